@@ -1,0 +1,152 @@
+"""Device interfaces a mission controller may use, and nothing else.
+
+Each call that takes time returns a SimPy event; its value is the result. The same
+controller code runs against the simulated devices of ``twin.sim`` (``simpy.Environment``)
+and against the real ones of ``hardware/`` (``simpy.rt.RealtimeEnvironment``), so nothing
+here knows a true position: only what a real robot can know.
+
+Angles: radians, counter-clockwise from east. Positions: local ENU metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import simpy
+
+
+@dataclass(frozen=True)
+class Pose:
+    """The robot's own estimate of where it is (GPS + compass/encoders), at ``t_s``."""
+
+    x_m: float
+    y_m: float
+    heading_rad: float
+    t_s: float
+    fix: bool = True  # False while dead-reckoning through a GPS dropout
+
+
+@dataclass(frozen=True)
+class GotoResult:
+    """How a ``Vehicle.goto`` ended: ``reached`` or why not (``reason``)."""
+
+    reached: bool
+    reason: str = ""  # "", "stopped", "battery empty", "outside geofence", "unreachable", "timeout", "link lost"
+    distance_m: float = 0.0  # distance driven by this call
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """One received tag pulse: time of arrival and received signal strength."""
+
+    t_s: float
+    rssi_dbm: float
+
+
+@dataclass(frozen=True)
+class Listening:
+    """What a receiver heard while dwelling on one frequency."""
+
+    frequency_mhz: float
+    t_start_s: float
+    dwell_s: float
+    pulses: tuple[Pulse, ...]
+    noise_floor_dbm: float
+
+
+@dataclass(frozen=True)
+class GpsFix:
+    x_m: float
+    y_m: float
+    t_s: float
+    hdop: float = 1.0
+
+
+@dataclass(frozen=True)
+class BatteryState:
+    soc: float  # state of charge, 0..1
+    voltage_v: float
+    power_w: float  # present draw
+    energy_used_wh: float
+    empty: bool = False
+
+
+@dataclass(frozen=True)
+class Message:
+    src: str
+    dst: str
+    payload: Any
+    t_sent_s: float
+    t_received_s: float | None = None
+    meta: dict = field(default_factory=dict)
+
+
+@runtime_checkable
+class Vehicle(Protocol):
+    def goto(self, x_m: float, y_m: float) -> simpy.Event:
+        """Drive to the point (routing around islands, inside the geofence). Value: GotoResult."""
+
+    def stop(self) -> simpy.Event:
+        """Stop and hold position. Value: None."""
+
+    def pose(self) -> Pose:
+        """The latest estimated pose (never the truth)."""
+
+
+@runtime_checkable
+class Servo(Protocol):
+    min_angle_rad: float
+    max_angle_rad: float
+
+    def rotate_to(self, angle_rad: float) -> simpy.Event:
+        """Turn the antenna to ``angle_rad`` relative to the robot's heading, within the
+        rotation limits (cable wrap). Value: the angle reached (rad) once settled."""
+
+    def angle(self) -> float:
+        """Present antenna angle relative to the heading, rad."""
+
+
+@runtime_checkable
+class Receiver(Protocol):
+    frequencies_mhz: tuple[float, ...]
+
+    def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
+        """Tune to a frequency and collect pulses for ``dwell_s`` seconds. Value: Listening."""
+
+
+@runtime_checkable
+class Gps(Protocol):
+    def fix(self) -> GpsFix | None:
+        """The latest fix, or None during a dropout."""
+
+
+@runtime_checkable
+class Radio(Protocol):
+    name: str
+
+    def send(self, dst: str, payload: Any) -> simpy.Event:
+        """Send a message. Value: True once handed to the link (delivery is not acknowledged)."""
+
+    def receive(self) -> simpy.Event:
+        """Next message addressed to this robot. Value: Message."""
+
+
+@runtime_checkable
+class Battery(Protocol):
+    def state(self) -> BatteryState: ...
+
+
+@dataclass
+class Robot:
+    """The devices of one robot, as a controller sees them."""
+
+    name: str
+    kind: str  # "boat" or "rover"
+    vehicle: Vehicle
+    servo: Servo
+    receiver: Receiver
+    gps: Gps
+    radio: Radio
+    battery: Battery
+    home_xy_m: tuple[float, float] = (0.0, 0.0)

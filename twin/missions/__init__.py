@@ -1,0 +1,1 @@
+"""Mission controllers: SimPy processes that talk only to device interfaces."""

@@ -1,0 +1,1 @@
+"""Run records: the telemetry stream, the measurement journal, Rerun recordings, summaries."""

@@ -1,0 +1,99 @@
+"""The telemetry stream: every observable thing that happens in a run, as one record.
+
+A record is a flat JSON-able dict ``{"kind": str, "t_s": float, ...}``. The world and the
+controllers emit records; sinks (the journal, the Rerun recorder, a list in tests)
+consume them. With no sink attached, ``Telemetry.enabled`` is False and emitters skip the
+work of building records, so a run without recording pays nothing.
+
+Record kinds and their fields (all positions local ENU metres, angles rad CCW from east):
+
+``run_start``  scenario, seed, origin_lat_lon ([lat, lon] or None), lake_outline_xy_m
+               ([[x, y], ...]), islands_xy_m ([[[x, y], ...], ...]), tags ([{name,
+               frequency_mhz, true_xy_m (None on hardware)}]), robots ([{name, kind,
+               home_xy_m}]), precision_m (target), duration_s
+``pose``       robot, true_xy_m (None on hardware), est_xy_m, heading_rad, fix (bool)
+``battery``    robot, soc, voltage_v, power_w, energy_used_wh
+``sample``     robot, sweep_id, frequency_mhz, servo_rad, bearing_world_rad, rssi_dbm
+               (None when nothing heard), n_pulses
+``bearing``    robot, sweep_id, tag, frequency_mhz, ok, reason, z_rad, z_twin_rad,
+               used_rad (the half an estimator used, or None), sensor_xy_m (estimated),
+               true_sensor_xy_m (None on hardware), duration_s, n_samples
+``estimate``   tag, mean_xy_m, cov_m2 ([[a, b], [b, c]]), n_bearings, method, target_m
+``detection``  robot, tag, frequency_mhz, rssi_dbm, xy_m
+``message``    src, dst, delivered (bool), reason, latency_s, distance_m, topic
+``link``       a, b, up (bool), distance_m
+``phase``      robot, phase, detail
+``plan``       robot, next_xy_m, why
+``path``       robot, name ("route", "lanes", "local_search", ...), points_xy_m
+``circle``     robot, tag, center_xy_m, radius_m, name
+``log``        level ("info" | "warn" | "error"), text, robot (or None)
+``run_end``    summary (the run summary dict)
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Protocol
+
+KINDS = frozenset(
+    "run_start pose battery sample bearing estimate detection message link phase plan path circle log run_end".split()
+)
+
+
+class Sink(Protocol):
+    def write(self, record: dict[str, Any]) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class Telemetry:
+    """Fans records out to sinks. Cheap when no sink is attached (check ``enabled``)."""
+
+    def __init__(self, sinks: list[Sink] | None = None) -> None:
+        self.sinks: list[Sink] = list(sinks or [])
+
+    @property
+    def enabled(self) -> bool:
+        return bool(self.sinks)
+
+    def add(self, sink: Sink) -> None:
+        self.sinks.append(sink)
+
+    def emit(self, kind: str, t_s: float, **fields: Any) -> None:
+        if not self.sinks:
+            return
+        if kind not in KINDS:
+            raise ValueError(f"unknown telemetry kind {kind!r}")
+        record = {"kind": kind, "t_s": float(t_s), **fields}
+        for sink in self.sinks:
+            sink.write(record)
+
+    def close(self) -> None:
+        for sink in self.sinks:
+            sink.close()
+
+
+class ListSink:
+    """Keeps records in memory (tests, and the recorder's buffer)."""
+
+    def __init__(self) -> None:
+        self.records: list[dict[str, Any]] = []
+
+    def write(self, record: dict[str, Any]) -> None:
+        self.records.append(record)
+
+    def close(self) -> None:
+        pass
+
+    def of(self, kind: str) -> list[dict[str, Any]]:
+        return [r for r in self.records if r["kind"] == kind]
+
+
+class CallbackSink:
+    def __init__(self, fn: Callable[[dict[str, Any]], None]) -> None:
+        self.fn = fn
+
+    def write(self, record: dict[str, Any]) -> None:
+        self.fn(record)
+
+    def close(self) -> None:
+        pass
