@@ -96,7 +96,7 @@ def load_scenario_text(
 ) -> Scenario:
     tree, lines = load_located(text, file)
     if not isinstance(tree, dict):
-        raise ScenarioError(file, 1, "", "a scenario file must be a mapping of sections")
+        raise ScenarioError(file, line_of(lines, ()), "", "a scenario file must be a mapping of sections")
     items = overrides.items() if isinstance(overrides, dict) else (overrides or [])
     for opath, value in items:
         apply_override(tree, opath, value, file)

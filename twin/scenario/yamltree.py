@@ -50,6 +50,8 @@ def load_located(text: str, file: str) -> tuple[Any, dict[Path, int]]:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
+        if exc.context_mark is not None and exc.problem_mark is not None and exc.problem_mark.index >= len(text.rstrip()):
+            mark = exc.context_mark  # an unclosed bracket: point where it opened, not at the end of file
         line = mark.line + 1 if mark else 1
         msg = " ".join(str(p) for p in (exc.context, exc.problem) if p)
         raise ScenarioError(file, line, "", f"malformed YAML: {msg}") from None

@@ -1,0 +1,7 @@
+# expect: 4: lake.outline: duplicate key
+lake:
+  outline: [[0, 0], [400, 0], [400, 300], [0, 300]]
+  outline: [[0, 0], [400, 0], [400, 300]]
+tags: []
+robots:
+  - {name: boat1, start: {x_m: 20, y_m: 20}}

@@ -1,0 +1,8 @@
+# expect: 8: robots[0].speed_mps: must be positive
+lake:
+  outline: [[0, 0], [400, 0], [400, 300], [0, 300]]
+tags: []
+robots:
+  - name: boat1
+    start: {x_m: 20, y_m: 20}
+    speed_mps: -1

@@ -1,0 +1,3 @@
+# expect: 2: a scenario file must be a mapping
+- just
+- a list

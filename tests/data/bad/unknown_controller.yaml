@@ -1,0 +1,8 @@
+# expect: 8: mission.controller: unknown controller 'teleport'
+lake:
+  outline: [[0, 0], [400, 0], [400, 300], [0, 300]]
+tags: []
+robots:
+  - {name: boat1, start: {x_m: 20, y_m: 20}}
+mission:
+  controller: teleport

@@ -1,0 +1,74 @@
+"""Helpers shared by subcommands: scenario loading with one-line errors, atomic writes."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "default.yaml"
+
+
+class CliError(Exception):
+    """A user-facing failure: printed as one line on stderr, exit code 2."""
+
+
+def add_scenario_args(parser, optional: bool = True) -> None:
+    if optional:
+        parser.add_argument("scenario", nargs="?", default=None,
+                            help="scenario YAML file (default: scenarios/default.yaml)")
+    else:
+        parser.add_argument("scenario", help="scenario YAML file")
+    parser.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE",
+                        help="override a scenario field, e.g. robots[0].speed_mps=1.5 (repeatable)")
+
+
+def load_from_args(args):
+    """The scenario named by ``args`` (with --seed and --set), or raise CliError."""
+    from twin.scenario import ScenarioError, load_scenario, parse_override
+
+    path = args.scenario or DEFAULT_SCENARIO
+    try:
+        overrides = [parse_override(o) for o in args.overrides]
+    except ValueError as exc:
+        raise CliError(f"{path}:--set: {exc}") from None
+    except Exception as exc:  # YAML errors in the value
+        raise CliError(f"{path}:--set: value is not valid YAML ({exc})") from None
+    try:
+        return load_scenario(path, overrides=overrides, seed=args.seed)
+    except ScenarioError as exc:
+        raise CliError(exc.one_line()) from None
+
+
+def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
+    """Write JSON to ``path`` via a temporary file and rename: never half-written."""
+    from twin.record.journal import _jsonable
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(_jsonable(data), fh, indent=2, allow_nan=False)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def guarded(fn):
+    """Wrap a subcommand: CliError -> one line on stderr and exit code 2."""
+
+    def wrapper(args) -> int:
+        try:
+            return fn(args)
+        except CliError as exc:
+            print(exc, file=sys.stderr)
+            return 2
+
+    return wrapper

@@ -1,0 +1,55 @@
+"""``twin run [SCENARIO]``: run a mission in simulation and print its summary."""
+
+from __future__ import annotations
+
+import sys
+
+from .common import CliError, add_scenario_args, guarded, load_from_args, write_json_atomic
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="run a scenario's mission and print the summary")
+    add_scenario_args(p)
+    p.add_argument("--until", type=float, default=None, metavar="T", help="stop at simulated time T seconds")
+    p.add_argument("--summary", metavar="FILE.json", help="write the run summary as JSON")
+    p.add_argument("--journal", metavar="FILE", help="append every record to a crash-safe journal (JSON lines)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    # recording and hardware flags are added by their modules
+    for extend in _EXTENSIONS:
+        extend(p)
+    p.set_defaults(func=run)
+
+
+_EXTENSIONS: list = []  # functions adding flags to the run parser
+_SINK_FACTORIES: list = []  # functions (args, scenario) -> telemetry sink or None
+
+
+@guarded
+def run(args) -> int:
+    from twin.record.summary import format_summary
+    from twin.record.telemetry import Telemetry
+
+    scenario = load_from_args(args)
+    telemetry = Telemetry()
+    try:
+        if args.journal:
+            from twin.record.journal import JournalWriter
+
+            telemetry.add(JournalWriter(args.journal))
+        for factory in _SINK_FACTORIES:
+            sink = factory(args, scenario)
+            if sink is not None:
+                telemetry.add(sink)
+    except OSError as exc:
+        raise CliError(f"cannot open output: {exc}") from None
+    try:
+        from twin.world import run as run_world
+
+        summary = run_world(scenario, telemetry=telemetry, until_s=args.until)
+    finally:
+        telemetry.close()
+    if args.summary:
+        write_json_atomic(args.summary, summary)
+    if not args.quiet:
+        print(format_summary(summary))
+    return 0

@@ -1,0 +1,36 @@
+"""The run summary: built from a finished mission, and printed for people."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """A readable, fixed-width report of a run summary."""
+    lines = [
+        f"scenario {s['scenario']}  seed {s['seed']}  controller {s.get('controller', '?')}",
+        f"simulated {s['sim_time_s'] / 3600:.2f} h in {s['wall_time_s']:.2f} s wall "
+        f"({s['sim_time_s'] / max(s['wall_time_s'], 1e-9):,.0f}x real time), {s['events']:,} events",
+        f"tags: {s.get('tags_detected', 0)} detected, {s.get('tags_localized', 0)} localized of {len(s['tags'])}",
+        "",
+        f"{'robot':<10}{'distance':>10}{'energy':>10}{'battery':>9}{'bearings':>10}  home",
+    ]
+    for name, r in s["robots"].items():
+        home = {True: "yes", False: "NO", None: "-"}[r.get("returned_home")]
+        lines.append(f"{name:<10}{r['distance_m']:>9.0f}m{r['energy_wh']:>8.1f}Wh{100 * r['battery_soc_end']:>8.0f}%"
+                     f"{r['bearings']:>10}  {home}")
+    lines += ["", f"{'tag':<9}{'MHz':>8}{'true x,y (m)':>16}{'estimate x,y (m)':>19}{'error':>8}{'1-sigma':>9}{'localized':>11}  why"]
+    for name, t in s["tags"].items():
+        true = "{:.0f},{:.0f}".format(*t["true_xy_m"])
+        est = "-" if t["estimate_xy_m"] is None else "{:.0f},{:.0f}".format(*t["estimate_xy_m"])
+        err = "-" if t["error_m"] is None else f"{t['error_m']:.1f}m"
+        sig = "-" if t.get("uncertainty_m") is None else f"{t['uncertainty_m']:.1f}m"
+        when = "-" if t["time_to_localize_s"] is None else f"{t['time_to_localize_s'] / 60:.0f} min"
+        loc = when if t["localized"] else "no"
+        lines.append(f"{name:<9}{t['frequency_mhz']:>8.3f}{true:>16}{est:>19}{err:>8}{sig:>9}{loc:>11}  {t.get('reason', '')}")
+    return "\n".join(lines)
+
+
+def finite_or_none(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)

@@ -1,0 +1,149 @@
+"""Run a scenario's mission controller over robot device bundles, in any SimPy env.
+
+The same function drives simulated robots (``twin.world``) and real ones
+(``hardware.runtime``, in a ``simpy.rt.RealtimeEnvironment``). It knows nothing true:
+the controllers report their estimates here, and a summary with truth is built by the
+caller that has it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import simpy
+
+from twin.devices import Robot
+from twin.missions.registry import controller_module
+from twin.record.telemetry import Telemetry
+from twin.scenario import Scenario, lake_polygon
+
+
+@dataclass(frozen=True)
+class TagInfo:
+    """What the crew knows of a tag before the mission: its name and frequency."""
+
+    name: str
+    frequency_mhz: float
+
+
+@dataclass
+class TagOutcome:
+    """What the mission concluded about one tag."""
+
+    name: str
+    frequency_mhz: float
+    detected: bool = False
+    estimate_xy_m: list[float] | None = None
+    cov_m2: list[list[float]] | None = None
+    localized: bool = False
+    time_to_localize_s: float | None = None
+    n_bearings: int = 0
+    method: str | None = None
+    reason: str = "never detected"
+
+
+def uncertainty_m(cov: np.ndarray) -> float:
+    """1-sigma length of the covariance's major axis, m (sqrt of the largest eigenvalue)."""
+    c = np.asarray(cov, dtype=float)
+    a, b, d = c[0, 0], c[0, 1], c[1, 1]
+    return math.sqrt(max(0.5 * (a + d) + math.sqrt(0.25 * (a - d) ** 2 + b * b), 0.0))
+
+
+class MissionContext:
+    """Everything a controller may know besides its devices, and where it reports."""
+
+    def __init__(self, env: simpy.Environment, scenario: Scenario, robots: list[Robot], telemetry: Telemetry) -> None:
+        self.env = env
+        self.scenario = scenario
+        self.robots = robots
+        self.telemetry = telemetry
+        self.water = lake_polygon(scenario)  # the map is known before the mission
+        self.tags = [TagInfo(t.name, t.frequency_mhz) for t in scenario.tags]
+        self.frequencies_mhz = tuple(t.frequency_mhz for t in self.tags)
+        self.precision_m = scenario.mission.precision_m
+        self.estimator = scenario.mission.estimator
+        self.settings = scenario.mission.settings
+        self.duration_s = scenario.mission.duration_s
+        self.outcomes = {t.name: TagOutcome(t.name, t.frequency_mhz) for t in self.tags}
+        self.bearings: dict[str, int] = {r.name: 0 for r in robots}
+        self.failed_bearings: dict[str, int] = {r.name: 0 for r in robots}
+        self.returned_home: dict[str, bool | None] = {r.name: None for r in robots}
+        self.events: list[str] = []
+        self._sweep_id = 0
+
+    def tag_by_frequency(self, frequency_mhz: float) -> TagInfo:
+        return min(self.tags, key=lambda t: abs(t.frequency_mhz - frequency_mhz))
+
+    # -- reporting -------------------------------------------------------------------
+    def log(self, text: str, level: str = "info", robot: str | None = None) -> None:
+        self.events.append(f"[{self.env.now:9.1f} s] {level}: {text}")
+        self.telemetry.emit("log", self.env.now, level=level, text=text, robot=robot)
+
+    def phase(self, robot: str, phase: str, detail: str = "") -> None:
+        self.telemetry.emit("phase", self.env.now, robot=robot, phase=phase, detail=detail)
+        self.log(f"{robot}: {phase}" + (f" ({detail})" if detail else ""), robot=robot)
+
+    def next_sweep_id(self) -> int:
+        self._sweep_id += 1
+        return self._sweep_id
+
+    def record_bearing(self, robot: Robot, tag: TagInfo, result: Any, used_rad: float | None = None) -> None:
+        """Count a bearing (``twin.bearing.BearingResult``) and emit its samples and rays."""
+        if result.ok:
+            self.bearings[robot.name] += 1
+        else:
+            self.failed_bearings[robot.name] += 1
+        tel = self.telemetry
+        if not tel.enabled:
+            return
+        sweep = self.next_sweep_id()
+        for s in result.samples:
+            tel.emit("sample", s.t_s, robot=robot.name, sweep_id=sweep, frequency_mhz=tag.frequency_mhz,
+                     servo_rad=s.servo_rad, bearing_world_rad=s.angle_world_rad,
+                     rssi_dbm=None if not math.isfinite(s.rssi_dbm) else s.rssi_dbm, n_pulses=s.n_pulses)
+        pose = result.sensor_pose
+        tel.emit("bearing", self.env.now, robot=robot.name, sweep_id=sweep, tag=tag.name,
+                 frequency_mhz=tag.frequency_mhz, ok=result.ok, reason=result.reason,
+                 z_rad=result.z_rad if result.ok else None, z_twin_rad=result.z_twin_rad if result.ok else None,
+                 used_rad=used_rad, sensor_xy_m=[pose.x_m, pose.y_m],
+                 true_sensor_xy_m=getattr(result, "true_sensor_xy_m", None),
+                 duration_s=result.duration_s, n_samples=len(result.samples))
+
+    def record_estimate(self, tag: TagInfo, mean_xy_m, cov_m2, n_bearings: int, method: str) -> TagOutcome:
+        """Store the latest estimate of a tag; it is localized once its 1-sigma major axis
+        (``uncertainty_m``) is at most the mission's ``precision_m``."""
+        out = self.outcomes[tag.name]
+        out.detected = True
+        out.estimate_xy_m = [float(mean_xy_m[0]), float(mean_xy_m[1])]
+        cov = np.asarray(cov_m2, dtype=float)
+        out.cov_m2 = cov.tolist()
+        out.n_bearings = n_bearings
+        out.method = method
+        if uncertainty_m(cov) <= self.precision_m:
+            if not out.localized:
+                out.localized = True
+                out.time_to_localize_s = float(self.env.now)
+            out.reason = "localized"
+        elif not out.localized:
+            out.reason = f"uncertainty {uncertainty_m(cov):.1f} m above the {self.precision_m:g} m target"
+        self.telemetry.emit("estimate", self.env.now, tag=tag.name, mean_xy_m=out.estimate_xy_m, cov_m2=out.cov_m2,
+                            n_bearings=n_bearings, method=method, target_m=self.precision_m)
+        return out
+
+
+def execute(env: simpy.Environment, robots: list[Robot], scenario: Scenario, telemetry: Telemetry | None = None,
+            until_s: float | None = None) -> MissionContext:
+    """Run the mission controller until it ends, or the duration limit, or ``until_s``."""
+    telemetry = telemetry or Telemetry()
+    ctx = MissionContext(env, scenario, robots, telemetry)
+    controller = controller_module(scenario.mission.controller)
+    mission = env.process(controller.run(env, robots, ctx))
+    limit = scenario.mission.duration_s if until_s is None else min(until_s, scenario.mission.duration_s)
+    deadline = env.timeout(max(limit - env.now, 0.0))
+    env.run(until=mission | deadline)
+    if not mission.triggered:
+        ctx.log(f"duration limit reached at {env.now:.0f} s", level="warn")
+    return ctx
