@@ -11,6 +11,7 @@ import importlib
 import sys
 
 SUBCOMMANDS = [
+    "twin.cli.bounds",
     "twin.cli.run",
     "twin.cli.validate",
 ]
