@@ -1,0 +1,1 @@
+"""Pure physical models (no SimPy, no scenario files): one module per model."""

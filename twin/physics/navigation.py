@@ -1,0 +1,270 @@
+"""Geofence and shortest-path routing in a lake (local ENU metres).
+
+The lake is a shapely ``Polygon`` (shoreline as exterior, islands as holes; a
+``MultiPolygon`` of several basins works too). Navigable water is the lake shrunk by
+``clearance_m`` with mitre joins, so every navigable point is at least ``clearance_m``
+from land (the mitre is conservative at headlands and exact along straight shores).
+
+Routing. A shortest path in a polygonal domain bends only at reflex vertices of the
+domain (island corners, headlands). ``WaterMap`` keeps those vertices, their visibility
+graph and the all-pairs shortest distances (Dijkstra, ``scipy.sparse.csgraph``), all
+precomputed once. A query tests the straight line, then the visibility of start and goal
+to every node in one vectorized sweep, then takes the minimum of
+``|s-i| + D[i, j] + |j-g|`` over all (i, j): no per-query graph search.
+
+Visibility tolerance. A segment is "visible" when it does not cross the boundary of the
+navigable water grown by ``EPS_M`` (1 micrometre). The nodes lie strictly inside that
+grown polygon, so segments that run along a shore or touch an island corner are legal,
+and the test needs no special cases for touching or collinear edges. Routes therefore
+stay inside the navigable water to within ``EPS_M``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+import shapely
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import shortest_path
+from shapely.geometry import MultiPolygon, Point, Polygon
+from shapely.geometry.polygon import orient
+
+EPS_M = 1e-6  # visibility / geofence tolerance, metres
+_CHUNK = 1 << 18  # segment x edge pairs per vectorized block (memory bound)
+
+XY = tuple[float, float]
+
+
+class Unreachable(ValueError):
+    """No water route: ``reason`` says why; ``suggestion`` is the nearest navigable point
+    of the start's part of the lake (or None)."""
+
+    def __init__(self, reason: str, point: Sequence[float] | None = None,
+                 suggestion: XY | None = None):
+        self.reason = reason
+        self.point = None if point is None else (float(point[0]), float(point[1]))
+        self.suggestion = suggestion
+        super().__init__(f"{reason}: {self.point}" if point is not None else reason)
+
+
+def path_length(points: Sequence[Sequence[float]]) -> float:
+    """Length of a polyline, metres."""
+    p = np.asarray(points, dtype=float)
+    if len(p) < 2:
+        return 0.0
+    return float(np.hypot(*np.diff(p, axis=0).T).sum())
+
+
+def _parts(geom) -> list[Polygon]:
+    if geom.is_empty:
+        return []
+    if isinstance(geom, Polygon):
+        return [orient(geom, 1.0)]
+    return [orient(g, 1.0) for g in geom.geoms if isinstance(g, Polygon) and not g.is_empty]
+
+
+def _rings(poly: Polygon):
+    yield poly.exterior
+    yield from poly.interiors
+
+
+def _blocked(ax, ay, bx, by, edges: np.ndarray) -> np.ndarray:
+    """(m,) bool: segment a-b intersects (or touches) any of ``edges`` (E, 4)."""
+    ax, ay, bx, by = (np.asarray(v, dtype=float).reshape(-1, 1) for v in (ax, ay, bx, by))
+    m = ax.shape[0]
+    out = np.zeros(m, dtype=bool)
+    if m == 0 or len(edges) == 0:
+        return out
+    qx1, qy1, qx2, qy2 = edges.T
+    ex, ey = qx2 - qx1, qy2 - qy1
+    step = max(1, _CHUNK // len(edges))
+    for lo in range(0, m, step):
+        sl = slice(lo, lo + step)
+        axs, ays, bxs, bys = ax[sl], ay[sl], bx[sl], by[sl]
+        d1 = ex * (ays - qy1) - ey * (axs - qx1)
+        d2 = ex * (bys - qy1) - ey * (bxs - qx1)
+        sx, sy = bxs - axs, bys - ays
+        d3 = sx * (qy1 - ays) - sy * (qx1 - axs)
+        d4 = sx * (qy2 - ays) - sy * (qx2 - axs)
+        out[sl] = ((d1 * d2 <= 0.0) & (d3 * d4 <= 0.0)).any(axis=1)
+    return out
+
+
+class WaterMap:
+    """Navigable water of one lake: geofence, nearest water point, shortest routes.
+
+    ``polygon``: lake outline with islands as holes, local metres. ``clearance_m``: the
+    minimum distance kept from any shore (3 m default: about 1.5 hull lengths of the 2 m
+    boat plus the ~1 m cross-track error of waypoint following; engineering assumption).
+    """
+
+    def __init__(self, polygon: Polygon | MultiPolygon, clearance_m: float = 3.0,
+                 mitre_limit: float = 5.0):
+        if clearance_m < 0:
+            raise ValueError("clearance_m must be >= 0")
+        self.clearance_m = float(clearance_m)
+        self.lake = shapely.make_valid(polygon) if not polygon.is_valid else polygon
+        water = self.lake.buffer(-self.clearance_m, join_style="mitre",
+                                 mitre_limit=mitre_limit) if clearance_m > 0 else self.lake
+        self.parts = _parts(water)
+        if not self.parts:
+            raise ValueError(f"no navigable water left with clearance {clearance_m} m")
+        self.water = self.parts[0] if len(self.parts) == 1 else MultiPolygon(self.parts)
+        # each part grown by EPS_M: the tolerance polygon every predicate uses
+        self._tol = [p.buffer(EPS_M, join_style="mitre", mitre_limit=10.0) for p in self.parts]
+        for g in (*self._tol, self.lake, self.water):
+            shapely.prepare(g)
+        self._tol_all = self._tol[0] if len(self._tol) == 1 else shapely.union_all(self._tol)
+        shapely.prepare(self._tol_all)
+        self._lake_tol = self.lake.buffer(EPS_M, join_style="mitre")
+        shapely.prepare(self._lake_tol)
+
+        edges = []
+        for tol in self._tol:
+            for ring in _rings(tol):
+                c = np.asarray(ring.coords, dtype=float)
+                edges.append(np.hstack([c[:-1], c[1:]]))
+        self._edges = np.vstack(edges)
+
+        nodes, comp = [], []
+        for k, part in enumerate(self.parts):
+            for ring in _rings(part):
+                c = np.asarray(ring.coords, dtype=float)[:-1]
+                prv, nxt = np.roll(c, 1, axis=0), np.roll(c, -1, axis=0)
+                u, v = c - prv, nxt - c
+                cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+                scale = np.hypot(*u.T) * np.hypot(*v.T)
+                reflex = cross < -1e-12 * np.maximum(scale, 1e-300)  # right turn: water angle > pi
+                nodes.append(c[reflex])
+                comp.append(np.full(int(reflex.sum()), k))
+        self.nodes = np.vstack(nodes) if nodes else np.zeros((0, 2))
+        self._comp = np.concatenate(comp) if comp else np.zeros(0, dtype=int)
+        self._dist, self._pred = self._all_pairs()
+
+    # ---------------------------------------------------------------- precompute
+    def _all_pairs(self):
+        n = len(self.nodes)
+        if n == 0:
+            return np.zeros((0, 0)), np.zeros((0, 0), dtype=np.int32)
+        i, j = np.triu_indices(n, k=1)
+        same = self._comp[i] == self._comp[j]
+        i, j = i[same], j[same]
+        a, b = self.nodes[i], self.nodes[j]
+        ok = ~_blocked(a[:, 0], a[:, 1], b[:, 0], b[:, 1], self._edges)
+        i, j = i[ok], j[ok]
+        w = np.hypot(*(self.nodes[i] - self.nodes[j]).T)
+        graph = csr_matrix((w, (i, j)), shape=(n, n))
+        self.n_edges = int(ok.sum())
+        dist, pred = shortest_path(graph, method="D", directed=False, return_predecessors=True)
+        return dist, pred
+
+    # ---------------------------------------------------------------- predicates
+    def contains(self, xy) -> bool | np.ndarray:
+        """True where ``xy`` ((2,) or (n, 2), metres) is navigable water (within EPS_M)."""
+        p = np.asarray(xy, dtype=float)
+        r = shapely.contains_xy(self._tol_all, p[..., 0], p[..., 1])
+        return bool(r) if p.ndim == 1 else r
+
+    def in_lake(self, xy) -> bool | np.ndarray:
+        """True where ``xy`` is inside the lake outline itself (clearance band included)."""
+        p = np.asarray(xy, dtype=float)
+        r = shapely.contains_xy(self._lake_tol, p[..., 0], p[..., 1])
+        return bool(r) if p.ndim == 1 else r
+
+    def part_of(self, xy) -> int:
+        """Index of the connected part of navigable water containing ``xy``, -1 if none."""
+        x, y = float(xy[0]), float(xy[1])
+        for k, tol in enumerate(self._tol):
+            if shapely.contains_xy(tol, x, y):
+                return k
+        return -1
+
+    def nearest_water_point(self, xy, from_xy=None) -> XY:
+        """Nearest navigable point to ``xy`` (itself if navigable). With ``from_xy``, the
+        nearest point of the part of the lake reachable from ``from_xy``."""
+        x, y = float(xy[0]), float(xy[1])
+        target = self.water
+        if from_xy is not None:
+            k = self.part_of(from_xy)
+            if k < 0:
+                k = self.part_of(self._nearest(self.water, from_xy))
+            target = self.parts[k]
+            if shapely.contains_xy(self._tol[k], x, y):
+                return (x, y)
+        elif self.contains((x, y)):
+            return (x, y)
+        return self._nearest(target, (x, y))
+
+    @staticmethod
+    def _nearest(geom, xy) -> XY:
+        line = shapely.shortest_line(geom, Point(float(xy[0]), float(xy[1])))
+        c = shapely.get_coordinates(line)[0]
+        return (float(c[0]), float(c[1]))
+
+    def visible(self, a, b) -> bool:
+        """True if the straight segment a-b stays in navigable water (within EPS_M)."""
+        if not (self.contains(a) and self.contains(b)):
+            return False
+        return not bool(_blocked(a[0], a[1], b[0], b[1], self._edges)[0])
+
+    # ---------------------------------------------------------------- routing
+    def route(self, start_xy, goal_xy, snap_goal: bool = False) -> list[XY]:
+        """Shortest water route from ``start_xy`` to ``goal_xy`` as [(x, y), ...] metres,
+        start and goal included.
+
+        A start in the clearance band (or up to ``clearance_m`` onto land, e.g. a robot
+        pushed ashore by wind) is joined to its nearest navigable point by a first
+        straight leg. A goal that is not navigable raises ``Unreachable`` ("goal on land"
+        / "goal too close to shore", with ``suggestion``), unless ``snap_goal`` replaces
+        it by the nearest reachable navigable point. A goal in another part of the lake
+        raises ``Unreachable("goal in a disconnected part of the lake")``.
+        """
+        s = (float(start_xy[0]), float(start_xy[1]))
+        g = (float(goal_xy[0]), float(goal_xy[1]))
+        prefix: list[XY] = []
+        if not self.contains(s):
+            s2 = self._nearest(self.water, s)
+            d = math.dist(s, s2)
+            if d > self.clearance_m + 1e-9 and not self._lake_tol.covers(
+                    shapely.linestrings([s, s2])):
+                raise Unreachable("start on land", s, s2)
+            prefix, s = [s], s2
+        if not self.contains(g):
+            sugg = self.nearest_water_point(g, from_xy=s)
+            if snap_goal:
+                g = sugg
+            else:
+                why = "goal too close to shore" if self.in_lake(g) else "goal on land"
+                raise Unreachable(why, g, sugg)
+        if s == g or not _blocked(s[0], s[1], g[0], g[1], self._edges)[0]:
+            return prefix + [s, g]
+        n = len(self.nodes)
+        if n == 0:
+            raise Unreachable("goal in a disconnected part of the lake", g,
+                              self.nearest_water_point(g, from_xy=s))
+        px = np.array([s[0], g[0]]).repeat(n)
+        py = np.array([s[1], g[1]]).repeat(n)
+        nx = np.tile(self.nodes[:, 0], 2)
+        ny = np.tile(self.nodes[:, 1], 2)
+        vis = ~_blocked(px, py, nx, ny, self._edges)
+        d = np.hypot(nx - px, ny - py)
+        d[~vis] = np.inf
+        cost = d[:n, None] + self._dist + d[None, n:]
+        k = int(np.argmin(cost))
+        i, j = divmod(k, n)
+        if not np.isfinite(cost[i, j]):
+            raise Unreachable("goal in a disconnected part of the lake", g,
+                              self.nearest_water_point(g, from_xy=s))
+        seq = [j]
+        while seq[-1] != i:
+            seq.append(int(self._pred[i, seq[-1]]))
+        mids = [(float(self.nodes[q, 0]), float(self.nodes[q, 1])) for q in reversed(seq)]
+        return prefix + [s] + mids + [g]
+
+    path_length = staticmethod(path_length)
+
+    def route_length(self, start_xy, goal_xy) -> float:
+        """Length of ``route(start_xy, goal_xy)``, metres."""
+        return path_length(self.route(start_xy, goal_xy))
