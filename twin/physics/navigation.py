@@ -98,13 +98,16 @@ class WaterMap:
     ``polygon``: lake outline with islands as holes, local metres. ``clearance_m``: the
     minimum distance kept from any shore (3 m default: about 1.5 hull lengths of the 2 m
     boat plus the ~1 m cross-track error of waypoint following; engineering assumption).
+    ``max_snap_m``: how far from navigable water a route may start (default
+    ``clearance_m + 10``: a pose estimate pushed ashore by ~5 m GPS error, thesis 7.2.2).
     """
 
     def __init__(self, polygon: Polygon | MultiPolygon, clearance_m: float = 3.0,
-                 mitre_limit: float = 5.0):
+                 max_snap_m: float | None = None, mitre_limit: float = 5.0):
         if clearance_m < 0:
             raise ValueError("clearance_m must be >= 0")
         self.clearance_m = float(clearance_m)
+        self.max_snap_m = self.clearance_m + 10.0 if max_snap_m is None else float(max_snap_m)
         self.lake = shapely.make_valid(polygon) if not polygon.is_valid else polygon
         water = self.lake.buffer(-self.clearance_m, join_style="mitre",
                                  mitre_limit=mitre_limit) if clearance_m > 0 else self.lake
@@ -214,9 +217,10 @@ class WaterMap:
         """Shortest water route from ``start_xy`` to ``goal_xy`` as [(x, y), ...] metres,
         start and goal included.
 
-        A start in the clearance band (or up to ``clearance_m`` onto land, e.g. a robot
-        pushed ashore by wind) is joined to its nearest navigable point by a first
-        straight leg. A goal that is not navigable raises ``Unreachable`` ("goal on land"
+        A start off the navigable water (in the clearance band, or an estimate up to
+        ``max_snap_m`` away, e.g. on land by GPS error) is joined to its nearest navigable
+        point by a first straight leg; from within ``clearance_m`` that leg provably stays
+        in the lake. A goal that is not navigable raises ``Unreachable`` ("goal on land"
         / "goal too close to shore", with ``suggestion``), unless ``snap_goal`` replaces
         it by the nearest reachable navigable point. A goal in another part of the lake
         raises ``Unreachable("goal in a disconnected part of the lake")``.
@@ -227,9 +231,9 @@ class WaterMap:
         if not self.contains(s):
             s2 = self._nearest(self.water, s)
             d = math.dist(s, s2)
-            if d > self.clearance_m + 1e-9 and not self._lake_tol.covers(
-                    shapely.linestrings([s, s2])):
-                raise Unreachable("start on land", s, s2)
+            if d > self.max_snap_m:
+                why = "start too far from navigable water" if self.in_lake(s) else "start on land"
+                raise Unreachable(why, s, s2)
             prefix, s = [s], s2
         if not self.contains(g):
             sugg = self.nearest_water_point(g, from_xy=s)
