@@ -1,0 +1,9 @@
+"""Studies: reproducible simulation experiments behind ``twin study NAME``.
+
+``STUDIES`` maps a study name to its module; each module has ``run(trials, out_dir, seed,
+...) -> dict`` (writes ``out_dir/NAME.{csv,png,json}``) and ``report(summary) -> str``.
+"""
+
+STUDIES = {
+    "beta-cautious": "twin.studies.beta_cautious",
+}
