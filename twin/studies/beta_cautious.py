@@ -245,9 +245,7 @@ def _plot(summary: dict, curves: dict, path: Path) -> None:
             logx_ticks(a, xs)
         a.legend()
 
-    sg = summary["sweep_gamma"]
-    for r in sg:
-        r["travel_bound_m"] = r["bound_s"] - r["N"] * BASE["t_m_s"]
+    sg = [{**r, "travel_bound_m": r["bound_s"] - r["N"] * BASE["t_m_s"]} for r in summary["sweep_gamma"]]
     sweep_plot(ax[1, 0], sg, "gamma", "travel_max_m", "travel_bound_m", "Fig 5.9a: distance vs gamma",
                "gamma", "distance (m)", True, "travel_median_m")
     sweep_plot(ax[1, 1], sg, "gamma", "n_measurements_max", "N", "Fig 5.9b: measurements vs gamma",
