@@ -12,6 +12,7 @@ import sys
 
 SUBCOMMANDS = [
     "twin.cli.bounds",
+    "twin.cli.locate",
     "twin.cli.study",
     "twin.cli.run",
     "twin.cli.validate",

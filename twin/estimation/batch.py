@@ -1,0 +1,521 @@
+"""Batch maximum-likelihood bearing-only estimator (thesis Eq 3.3, 3.13-3.14).
+
+The whole measurement set is kept; the estimate maximizes the Gaussian likelihood of
+all bearings, i.e. minimizes the weighted sum of squared wrapped residuals
+
+    J(x) = sum_i (wrap(z_i - h(s_i, x)) / sigma_i)^2  [+ (x - m0)^T P0^-1 (x - m0)]
+
+(the bracket only with a prior, which turns the MLE into the MAP estimate).  The solver
+is the Gauss-Newton iteration of Eq 3.13 with Levenberg-Marquardt step control (a step
+is only taken if it lowers J), re-linearizing every H_i at each iterate.  The
+covariance is the inverse of the information of Eq 3.14 at the solution.  Where the
+exact Hessian (information minus the second-order residual term) is positive definite
+the step uses it (a Newton step), which converges in a few iterations even with
+sigma = 15 deg residuals where plain Gauss-Newton zig-zags slowly; the information
+itself (Eq 3.14) is what the covariance is made of.  An
+ambiguous bearing {z, z + pi} contributes the residual of its nearer half
+(``axial_diff``), i.e. the max-mixture likelihood.
+
+Without a prior or start point the solver starts from the best (lowest J) of: the
+pseudo-linear least-squares point of all bearing lines, and the coordinate-wise median
+of pairwise ray intersections that lie in front of both sensors.
+
+Degenerate geometry (no bearing, one bearing, all sensors collinear with the target,
+all bearings taken from one spot) gives rank-deficient information.  The result then
+has ``status == "degenerate"`` (``"no_measurements"`` for none), ``ok == False``,
+``rank < 2``, a finite estimate (on the common bearing line, its position along the
+line arbitrary: by default one sensor-spread, at least 1 m, beyond the farthest sensor
+along the mean bearing), and a finite covariance with variance ``UNOBSERVED_VAR_M2``
+along the unobservable direction.  Bearings whose likelihood only grows towards
+infinity (parallel rays from distinct sensors, diverging rays) stop as ``"diverged"``
+with the last finite iterate.  No NaN, no exception escapes for any geometry.  The
+solve cost is linear in the number of bearings.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .base import (
+    DEFAULT_SIGMA_RAD,
+    UNOBSERVED_VAR_M2,
+    UpdateResult,
+    check_prior,
+    make_bearing,
+)
+from .measurement import MIN_RANGE2_M2, TWO_PI, Bearing
+
+STATUS_CONVERGED = "converged"
+STATUS_MAX_ITER = "max_iterations"
+STATUS_DEGENERATE = "degenerate"
+STATUS_DIVERGED = "diverged"
+STATUS_NO_MEASUREMENTS = "no_measurements"
+STATUS_AT_SENSOR = "at_sensor"
+
+#: A solution closer to a sensor than this fraction of the median sensor range is
+#: reported as ``at_sensor``: the likelihood has its singular peak on that sensor.
+AT_SENSOR_RTOL = 1e-3
+
+#: Maximum number of bearing pairs intersected for the start point (keeps it O(N)).
+MAX_START_PAIRS = 64
+#: Pairs of rays closer to parallel than this (|sin| of the angle between) are skipped.
+MIN_SIN_INTERSECT = math.sin(math.radians(2.0))
+
+
+@dataclass
+class BatchResult:
+    """Result of ``solve_batch``.
+
+    ``estimate_xy_m`` (2,) m and ``cov_m2`` (2, 2) m^2 are always finite.
+    ``information`` is the Fisher information at the estimate (Eq 3.14, plus the
+    prior's), 1/m^2.  ``status`` is one of converged, max_iterations, degenerate,
+    diverged, at_sensor, no_measurements; ``ok`` is True only for a converged,
+    full-rank fix.  ``at_sensor``: the iteration ran onto a sensor's own position,
+    the singular point of the bearing likelihood (rare, few noisy bearings).
+    ``cost`` is J at the estimate (chi-square with n - 2 degrees of freedom when the
+    model holds); ``residuals_rad`` the wrapped residuals z_i - h(s_i, x_hat).
+    """
+
+    estimate_xy_m: np.ndarray
+    cov_m2: np.ndarray
+    information: np.ndarray
+    status: str
+    rank: int
+    iterations: int
+    cost: float
+    n: int
+    message: str
+    residuals_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def ok(self) -> bool:
+        return self.status == STATUS_CONVERGED and self.rank == 2
+
+
+def _sym_eig(a: float, b: float, c: float) -> tuple[float, float, float, float]:
+    """Eigen-decomposition of [[a, b], [b, c]]: (lam_max, lam_min, vx, vy) with (vx, vy)
+    the unit eigenvector of lam_max."""
+    half_tr = 0.5 * (a + c)
+    d = math.hypot(0.5 * (a - c), b)
+    theta = 0.5 * math.atan2(2.0 * b, a - c)
+    return half_tr + d, half_tr - d, math.cos(theta), math.sin(theta)
+
+
+def information_rank(info: np.ndarray, rank_rtol: float = 1e-9) -> int:
+    """Numerical rank (0, 1, 2) of a 2x2 symmetric PSD information matrix: eigenvalues
+    at or below ``rank_rtol`` times the largest count as zero."""
+    lmax, lmin, _, _ = _sym_eig(float(info[0, 0]), float(info[0, 1]), float(info[1, 1]))
+    if not lmax > 0.0:
+        return 0
+    return 2 if lmin > rank_rtol * lmax else 1
+
+
+def covariance_from_information(info: np.ndarray, rank_rtol: float = 1e-9) -> np.ndarray:
+    """Covariance = information^-1 (Eq 3.14, 3.17); on rank deficiency the pseudo-inverse
+    plus ``UNOBSERVED_VAR_M2`` along the null direction (finite, never NaN)."""
+    a, b, c = float(info[0, 0]), float(info[0, 1]), float(info[1, 1])
+    lmax, lmin, vx, vy = _sym_eig(a, b, c)
+    if not lmax > 0.0:
+        return UNOBSERVED_VAR_M2 * np.eye(2)
+    if lmin > rank_rtol * lmax:
+        det = a * c - b * b
+        return np.array([[c / det, -b / det], [-b / det, a / det]])
+    v1 = np.array([vx, vy])
+    v2 = np.array([-vy, vx])
+    return np.outer(v1, v1) / lmax + UNOBSERVED_VAR_M2 * np.outer(v2, v2)
+
+
+class _Problem:
+    """Vectorized residuals, cost, information and gradient for one measurement set."""
+
+    def __init__(self, z, sx, sy, w, amb, prior):
+        self.z, self.sx, self.sy, self.w, self.amb = z, sx, sy, w, amb
+        self.any_amb = bool(amb.any())
+        self.all_amb = bool(amb.all())
+        self.prior = prior
+        if prior is not None:
+            m0, P0 = prior
+            det = P0[0, 0] * P0[1, 1] - P0[0, 1] ** 2
+            self.m0 = (float(m0[0]), float(m0[1]))
+            self.L = (P0[1, 1] / det, -P0[0, 1] / det, P0[0, 0] / det)
+
+    def residuals(self, x0: float, x1: float) -> np.ndarray:
+        d = self.z - np.arctan2(x1 - self.sy, x0 - self.sx)
+        if self.all_amb:
+            d2 = 2.0 * d
+            return 0.5 * (d2 - TWO_PI * np.floor((d2 + math.pi) / TWO_PI))
+        r = d - TWO_PI * np.floor((d + math.pi) / TWO_PI)
+        if self.any_amb:
+            r2 = 2.0 * r
+            ra = 0.5 * (r2 - TWO_PI * np.floor((r2 + math.pi) / TWO_PI))
+            r = np.where(self.amb, ra, r)
+        return r
+
+    def cost(self, x0: float, x1: float) -> float:
+        r = self.residuals(x0, x1)
+        J = float(np.dot(self.w, r * r))
+        if self.prior is not None:
+            e0, e1 = x0 - self.m0[0], x1 - self.m0[1]
+            l00, l01, l11 = self.L
+            J += l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1
+        return J
+
+    def linearize(self, x0: float, x1: float):
+        """(J, F00, F01, F11, g0, g1, T00, T01) at x: cost, information (Eq 3.14
+        [+ prior]), the Gauss-Newton right-hand side of Eq 3.13, and the second-order
+        residual term T = sum w r d2h/dx2 (T11 = -T00) of the exact Hessian F - T."""
+        dx = x0 - self.sx
+        dy = x1 - self.sy
+        r2 = np.maximum(dx * dx + dy * dy, MIN_RANGE2_M2)
+        res = self.residuals(x0, x1)
+        w = self.w
+        h0 = -dy / r2
+        h1 = dx / r2
+        wh0 = w * h0
+        wh1 = w * h1
+        F00 = float(np.dot(wh0, h0))
+        F01 = float(np.dot(wh0, h1))
+        F11 = float(np.dot(wh1, h1))
+        g0 = float(np.dot(wh0, res))
+        g1 = float(np.dot(wh1, res))
+        J = float(np.dot(w, res * res))
+        # d2h/dx0^2 = -2 h0 h1 = -d2h/dx1^2,  d2h/dx0dx1 = h0^2 - h1^2
+        wr = w * res
+        T00 = -2.0 * float(np.dot(wr, h0 * h1))
+        T01 = float(np.dot(wr, h0 * h0 - h1 * h1))
+        if self.prior is not None:
+            e0, e1 = x0 - self.m0[0], x1 - self.m0[1]
+            l00, l01, l11 = self.L
+            J += l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1
+            F00 += l00
+            F01 += l01
+            F11 += l11
+            g0 -= l00 * e0 + l01 * e1
+            g1 -= l01 * e0 + l11 * e1
+        return J, F00, F01, F11, g0, g1, T00, T01
+
+
+def _start_candidates(z, sx, sy, w, amb) -> list[tuple[float, float]]:
+    """Start points without a prior: pseudo-linear LS point of the bearing lines and
+    the median of forward pairwise ray intersections (at most MAX_START_PAIRS pairs)."""
+    out: list[tuple[float, float]] = []
+    n = z.size
+    c = np.cos(z)
+    s = np.sin(z)
+    # Pseudo-linear estimator: the line through s_i along z_i is n_i . x = n_i . s_i
+    # with normal n_i = (sin z_i, -cos z_i).  Weighted least squares, closed form 2x2.
+    rhs = s * sx - c * sy
+    A00 = float(np.dot(w, s * s))
+    A01 = float(-np.dot(w, s * c))
+    A11 = float(np.dot(w, c * c))
+    b0 = float(np.dot(w, s * rhs))
+    b1 = float(-np.dot(w, c * rhs))
+    det = A00 * A11 - A01 * A01
+    if det > 1e-9 * (A00 + A11) ** 2:
+        out.append(((A11 * b0 - A01 * b1) / det, (A00 * b1 - A01 * b0) / det))
+    if n >= 2:
+        # pair each bearing with the one half-way round in (axial) angle order, so the
+        # pairs cross at large angles; subsample evenly to keep it O(N)
+        axial = np.mod(z, math.pi)
+        order = np.argsort(axial, kind="stable")
+        half = max(1, n // 2)
+        idx = np.arange(n)
+        if n > MAX_START_PAIRS:
+            idx = np.linspace(0, n - 1, MAX_START_PAIRS).astype(int)
+        i = order[idx]
+        j = order[(idx + half) % n]
+        keep = i != j
+        i, j = i[keep], j[keep]
+        cross = c[i] * s[j] - s[i] * c[j]
+        good = np.abs(cross) > MIN_SIN_INTERSECT
+        i, j, cross = i[good], j[good], cross[good]
+        if i.size:
+            ex = sx[j] - sx[i]
+            ey = sy[j] - sy[i]
+            ti = (ex * s[j] - ey * c[j]) / cross
+            tj = (ex * s[i] - ey * c[i]) / cross
+            fwd = ((ti > 0.0) & (tj > 0.0)) | amb[i] | amb[j]
+            if np.any(fwd):
+                px = sx[i][fwd] + ti[fwd] * c[i][fwd]
+                py = sy[i][fwd] + ti[fwd] * s[i][fwd]
+                out.append((float(np.median(px)), float(np.median(py))))
+    return out
+
+
+def _degenerate_start(z, sx, sy, amb) -> tuple[float, float]:
+    """A finite start when no two bearing lines cross: a point on the mean bearing ray
+    beyond the farthest sensor (by the sensors' spread, at least 1 m)."""
+    cx, cy = float(np.mean(sx)), float(np.mean(sy))
+    spread = max(float(np.max(np.hypot(sx - cx, sy - cy))), 1.0)
+    if bool(amb.all()):
+        ang = 0.5 * math.atan2(float(np.sum(np.sin(2 * z))), float(np.sum(np.cos(2 * z))))
+        R = math.hypot(float(np.mean(np.sin(2 * z))), float(np.mean(np.cos(2 * z))))
+    else:
+        ang = math.atan2(float(np.sum(np.sin(z))), float(np.sum(np.cos(z))))
+        R = math.hypot(float(np.mean(np.sin(z))), float(np.mean(np.cos(z))))
+    if R < 1e-6:  # opposite bearings cancel: the sensors face each other
+        return cx, cy
+    dx, dy = math.cos(ang), math.sin(ang)
+    far = float(np.max((sx - cx) * dx + (sy - cy) * dy))
+    return cx + (far + spread) * dx, cy + (far + spread) * dy
+
+
+def solve_batch(
+    z_rad,
+    sensors_xy_m,
+    sigma_rad=DEFAULT_SIGMA_RAD,
+    *,
+    ambiguous=False,
+    x0=None,
+    prior_mean=None,
+    prior_cov=None,
+    max_iter: int = 50,
+    tol_sigma: float = 1e-6,
+    rank_rtol: float = 1e-9,
+    max_range_factor: float = 1e4,
+) -> BatchResult:
+    """Maximum-likelihood target position from N bearings (Eq 3.13-3.14).
+
+    ``z_rad`` (N,) world-frame bearings, radians; ``sensors_xy_m`` (N, 2) metres;
+    ``sigma_rad`` scalar or (N,); ``ambiguous`` bool or (N,) bool; ``x0`` an optional
+    start point; ``prior_mean``/``prior_cov`` an optional Gaussian prior (MAP).
+    Iterates Gauss-Newton with Levenberg-Marquardt damping until the step is shorter
+    than ``tol_sigma`` standard deviations (Mahalanobis length under the information)
+    or ``max_iter`` is reached.  An iterate farther than ``max_range_factor`` times the
+    sensors' spread (at least 1 m) from their centroid stops the solve as
+    ``diverged``.  Never raises for geometry; raises ValueError for malformed input.
+    """
+    z = np.asarray(z_rad, dtype=float).reshape(-1)
+    S = np.asarray(sensors_xy_m, dtype=float)
+    if z.size == 0 and S.size == 0:
+        S = S.reshape(0, 2)
+    if S.ndim != 2 or S.shape[1] != 2 or S.shape[0] != z.size:
+        raise ValueError("sensors_xy_m must have shape (N, 2) matching z_rad (N,)")
+    n = z.size
+    sig = np.broadcast_to(np.asarray(sigma_rad, dtype=float), (n,))
+    amb = np.broadcast_to(np.asarray(ambiguous, dtype=bool), (n,))
+    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(S))):
+        raise ValueError("bearings and sensor positions must be finite")
+    if n and not (np.all(sig > 0.0) and np.all(np.isfinite(sig))):
+        raise ValueError("sigma_rad must be positive and finite")
+    prior = check_prior(prior_mean, prior_cov)
+
+    if n == 0:
+        if prior is not None:
+            m0, P0 = prior
+            info = np.linalg.inv(P0)
+            return BatchResult(m0, P0, info, STATUS_CONVERGED, 2, 0, 0.0, 0,
+                               "no bearings: the prior is the estimate")
+        return BatchResult(np.zeros(2), UNOBSERVED_VAR_M2 * np.eye(2), np.zeros((2, 2)),
+                           STATUS_NO_MEASUREMENTS, 0, 0, 0.0, 0, "no bearings")
+
+    sx = np.ascontiguousarray(S[:, 0])
+    sy = np.ascontiguousarray(S[:, 1])
+    w = 1.0 / (sig * sig)
+    prob = _Problem(z, sx, sy, w, amb, prior)
+
+    cx, cy = float(np.mean(sx)), float(np.mean(sy))
+    spread = max(float(np.max(np.hypot(sx - cx, sy - cy))), 1.0)
+    max_range = max_range_factor * spread
+    if prior is not None:
+        max_range += math.hypot(prior[0][0] - cx, prior[0][1] - cy)
+
+    cands: list[tuple[float, float]] = []
+    if x0 is not None:
+        p = np.asarray(x0, dtype=float).reshape(-1)
+        if p.shape != (2,) or not np.all(np.isfinite(p)):
+            raise ValueError("x0 must be a finite point (x_m, y_m)")
+        cands.append((float(p[0]), float(p[1])))
+    if prior is not None:
+        cands.append((float(prior[0][0]), float(prior[0][1])))
+    cands.extend(_start_candidates(z, sx, sy, w, amb))
+    # keep starts within range and off the sensors (a bearing is undefined on its
+    # own sensor: all rays from one spot "intersect" there)
+    off = 1e-6 * spread
+    cands = [c for c in cands if math.hypot(c[0] - cx, c[1] - cy) <= max_range
+             and float(np.min(np.hypot(c[0] - sx, c[1] - sy))) > off]
+    if not cands:
+        cands.append(_degenerate_start(z, sx, sy, amb))
+    best = None
+    for c in cands:
+        J = prob.cost(*c)
+        if best is None or J < best[0]:
+            best = (J, c)
+    xa, xb = best[1]
+
+    J, F00, F01, F11, g0, g1, T00, T01 = prob.linearize(xa, xb)
+    mu = 1e-3
+    status = STATUS_MAX_ITER
+    it = 0
+    tol2 = tol_sigma * tol_sigma
+    while it < max_iter:
+        it += 1
+        tr = F00 + F11
+        if not tr > 0.0:
+            status = STATUS_DEGENERATE
+            break
+        # Newton step matrix F - T when positive definite (fast near large residuals,
+        # where plain Gauss-Newton zig-zags), else the Gauss-Newton matrix F (Eq 3.13)
+        a, b, c = F00 - T00, F01 - T01, F11 + T00
+        if not (a > 0.0 and a * c - b * b > 1e-12 * tr * tr):
+            a, b, c = F00, F01, F11
+        damp = mu * 0.5 * tr
+        a += damp
+        c += damp
+        det = a * c - b * b
+        d0 = (c * g0 - b * g1) / det
+        d1 = (a * g1 - b * g0) / det
+        step2 = F00 * d0 * d0 + 2.0 * F01 * d0 * d1 + F11 * d1 * d1
+        na, nb = xa + d0, xb + d1
+        lin = prob.linearize(na, nb)
+        Jn = lin[0]
+        if Jn <= J:
+            xa, xb = na, nb
+            decrease = J - Jn
+            J, F00, F01, F11, g0, g1, T00, T01 = lin
+            mu = max(mu * 0.1, 1e-12)
+            if math.hypot(xa - cx, xb - cy) > max_range:
+                status = STATUS_DIVERGED
+                break
+            if step2 <= tol2 or decrease <= 1e-15 * max(J, 1e-300):
+                status = STATUS_CONVERGED
+                break
+        else:
+            mu *= 10.0
+            if mu > 1e12:
+                # no descent step exists: a stationary point (or numerically flat)
+                status = STATUS_CONVERGED
+                break
+
+    info = np.array([[F00, F01], [F01, F11]])
+    rank = information_rank(info, rank_rtol)
+    cov = covariance_from_information(info, rank_rtol)
+    ranges = np.hypot(xa - sx, xb - sy)
+    near = int(np.argmin(ranges))
+    if n > 1 and ranges[near] < AT_SENSOR_RTOL * float(np.median(ranges)):
+        status = STATUS_AT_SENSOR
+    elif rank < 2 and status != STATUS_DIVERGED:
+        status = STATUS_DEGENERATE
+    messages = {
+        STATUS_CONVERGED: f"converged after {it} iterations",
+        STATUS_MAX_ITER: f"not converged after {max_iter} iterations",
+        STATUS_DEGENERATE: (
+            "degenerate geometry: the bearings do not fix a point (rank-"
+            f"{rank} information; one bearing, parallel bearings or sensors collinear "
+            "with the target); the position along the bearing line is arbitrary"
+        ),
+        STATUS_AT_SENSOR: (
+            f"the likelihood peaks on the sensor position of bearing {near} "
+            "where its own bearing is undefined; the fix is not usable"
+        ),
+        STATUS_DIVERGED: (
+            "diverged: the likelihood keeps increasing away from the sensors "
+            "(nearly parallel bearings)"
+        ),
+    }
+    return BatchResult(
+        estimate_xy_m=np.array([xa, xb]),
+        cov_m2=cov,
+        information=info,
+        status=status,
+        rank=rank,
+        iterations=it,
+        cost=J,
+        n=n,
+        message=messages[status],
+        residuals_rad=prob.residuals(xa, xb),
+    )
+
+
+class BatchEstimator:
+    """Batch MLE behind the uniform interface (``make_estimator("batch")``).
+
+    ``update`` keeps the bearing (no filtering); ``estimate``/``covariance`` solve the
+    whole set (Eq 3.13-3.14) lazily, warm-started from the previous solution, and cache
+    the result until the next update.  ``gate_nis`` (default None: no gate) rejects a
+    bearing whose squared innovation against the current fix, over S = H P H^T +
+    sigma^2, exceeds it; gating is only applied once the fix is ``ready``.
+    """
+
+    name = "batch"
+
+    def __init__(
+        self,
+        prior_mean=None,
+        prior_cov=None,
+        sigma_rad: float = DEFAULT_SIGMA_RAD,
+        gate_nis: float | None = None,
+        max_iter: int = 50,
+        tol_sigma: float = 1e-6,
+    ):
+        self._prior = check_prior(prior_mean, prior_cov)
+        self.sigma_rad = float(sigma_rad)
+        if not self.sigma_rad > 0.0:
+            raise ValueError("sigma_rad must be positive")
+        self.gate_nis = gate_nis
+        self.max_iter = int(max_iter)
+        self.tol_sigma = float(tol_sigma)
+        self.measurements: list[Bearing] = []
+        self.rejected: list[tuple[Bearing, str]] = []
+        self._result: BatchResult | None = None
+        self._last: BatchResult | None = None
+
+    def update(self, z_rad, sensor_xy_m, sigma_rad=None, ambiguous=False) -> UpdateResult:
+        """Keep one bearing (radians, world frame) taken at ``sensor_xy_m`` (m)."""
+        b = make_bearing(z_rad, sensor_xy_m,
+                         self.sigma_rad if sigma_rad is None else sigma_rad, ambiguous)
+        if self.gate_nis is not None and self.ready:
+            res = self.result()
+            x = res.estimate_xy_m
+            dx, dy = x[0] - b.x_m, x[1] - b.y_m
+            r2 = max(dx * dx + dy * dy, MIN_RANGE2_M2)
+            h = np.array([-dy / r2, dx / r2])
+            S = float(h @ res.cov_m2 @ h) + b.sigma_rad ** 2
+            y = b.z_rad - math.atan2(dy, dx)
+            y -= TWO_PI * math.floor((y + math.pi) / TWO_PI)
+            if b.ambiguous and abs(y) > 0.5 * math.pi:
+                y -= math.copysign(math.pi, y)
+            nis = y * y / S
+            if nis > self.gate_nis:
+                reason = (f"gated: innovation {math.degrees(y):.1f} deg, NIS {nis:.1f} "
+                          f"> {self.gate_nis:.1f}")
+                self.rejected.append((b, reason))
+                return UpdateResult(False, reason, b.z_rad, y, nis)
+        self.measurements.append(b)
+        self._result = None
+        return UpdateResult(True, "kept", b.z_rad)
+
+    def result(self) -> BatchResult:
+        """The (cached) batch solution of all kept bearings."""
+        if self._result is None:
+            ms = self.measurements
+            n = len(ms)
+            z = np.fromiter((m.z_rad for m in ms), float, n)
+            S = np.fromiter((v for m in ms for v in (m.x_m, m.y_m)), float, 2 * n)
+            sig = np.fromiter((m.sigma_rad for m in ms), float, n)
+            amb = np.fromiter((m.ambiguous for m in ms), bool, n)
+            x0 = None
+            if self._last is not None and self._last.rank == 2:
+                x0 = self._last.estimate_xy_m
+            prior = self._prior
+            self._result = solve_batch(
+                z, S.reshape(n, 2), sig, ambiguous=amb, x0=x0,
+                prior_mean=None if prior is None else prior[0],
+                prior_cov=None if prior is None else prior[1],
+                max_iter=self.max_iter, tol_sigma=self.tol_sigma,
+            )
+            self._last = self._result
+        return self._result
+
+    @property
+    def ready(self) -> bool:
+        return self.result().ok
+
+    def estimate(self) -> np.ndarray:
+        return self.result().estimate_xy_m.copy()
+
+    def covariance(self) -> np.ndarray:
+        return self.result().cov_m2.copy()
