@@ -1,0 +1,82 @@
+"""The same sweep on the local pool and on a real Dask LocalCluster: identical tables."""
+
+import math
+from pathlib import Path
+
+import pytest
+
+from sweep_fake import fake_run
+from twin.sweep import DaskBackend, LocalPool, ResultStore, SlurmOptions, make_plan, run_sweep, run_seed, slurm_job_script, without
+
+TINY = str(Path(__file__).parent / "data" / "sweep_tiny.yaml")
+SETS = ["battery.capacity_wh=13,300,500", "robots[0].speed_mps=0.8,1.5"]
+
+
+def canon(table):
+    """Rows as plain values, NaN made comparable."""
+    rows = without(table).to_pylist()
+    return [{k: ("nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()} for r in rows]
+
+
+def sweep(out, backend, runs=5, chunk=None):
+    plan = make_plan([TINY], SETS, runs)
+    outcome = run_sweep(plan, out, backend, run_fn=fake_run, progress=False, chunk=chunk)
+    return outcome, ResultStore(out).read()
+
+
+@pytest.fixture(scope="module")
+def pool_result(tmp_path_factory):
+    return sweep(tmp_path_factory.mktemp("pool"), LocalPool(2), chunk=2)
+
+
+def test_local_pool_records_every_run(pool_result):
+    outcome, table = pool_result
+    assert table.num_rows == outcome.total == 6 * 5
+    rows = table.to_pylist()
+    assert [(r["point"], r["run"]) for r in rows] == [(p, r) for p in range(6) for r in range(5)]
+    assert all(r["seed"] == run_seed(1234, r["run"]) for r in rows)
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert len(ok) == 20 and all(r["summary.seed"] == r["seed"] for r in ok)
+    assert ok[0]["summary.robots.boat1.energy_wh"] == ok[0]["metric.energy_wh"]
+    assert isinstance(ok[0]["summary.tags.tag01.true_xy_m"], list)
+
+
+def test_a_run_that_raises_is_recorded_with_its_message(pool_result):
+    outcome, table = pool_result
+    failed = [r for r in table.to_pylist() if r["status"] == "failed"]
+    assert len(failed) == outcome.failed == 10  # both capacity-13 points, every run
+    assert {r["param.battery.capacity_wh"] for r in failed} == {13}
+    assert all(r["error"] == "ValueError: battery of 13 Wh is unlucky" for r in failed)
+    assert "fake_run" in failed[0]["traceback"]
+    assert failed[0]["repro"].startswith("twin run ") and f"--seed {failed[0]['seed']}" in failed[0]["repro"]
+
+
+def test_dask_local_cluster_gives_the_same_table(pool_result, tmp_path):
+    _, pool_table = pool_result
+    outcome, dask_table = sweep(tmp_path, DaskBackend(workers=2), chunk=3)
+    assert outcome.ran == 30
+    assert dask_table.column_names == pool_table.column_names
+    assert canon(dask_table) == canon(pool_table)
+    assert dask_table.column("summary.wall_time_s") != pool_table.column("summary.wall_time_s")
+
+
+def test_one_worker_and_other_chunks_give_the_same_table(pool_result, tmp_path):
+    _, pool_table = pool_result
+    _, one = sweep(tmp_path, LocalPool(1), chunk=7)
+    assert canon(one) == canon(pool_table)
+
+
+def test_slurm_job_script_follows_the_options():
+    script = slurm_job_script(SlurmOptions(queue="short", account="carp", cores=8, memory="16GB",
+                                           walltime="02:30:00", jobs=3, host="127.0.0.1",
+                                           extra=["--qos=low"]))
+    lines = script.splitlines()
+    assert "#SBATCH -p short" in lines
+    assert "#SBATCH -A carp" in lines
+    assert "#SBATCH -t 02:30:00" in lines
+    assert "#SBATCH --qos=low" in lines
+    assert "#SBATCH --cpus-per-task=8" in lines
+    assert any(l.startswith("#SBATCH --mem=") for l in lines)
+    assert "export OMP_NUM_THREADS=1" in lines
+    worker = next(l for l in lines if "distributed.cli.dask_worker" in l or "dask-worker" in l or "dask worker" in l)
+    assert "--nworkers 8" in worker and "--nthreads 1" in worker and "tcp://127.0.0.1:" in worker

@@ -1,0 +1,26 @@
+"""Monte Carlo sweeps: seeded runs over a grid or sample of scenario fields.
+
+``make_plan`` -> ``run_sweep`` on a backend (``LocalPool`` or ``DaskBackend``) ->
+``ResultStore(out).read()`` -> ``report.point_table`` / ``plots.make_plots``.
+"""
+
+from .backends import DaskBackend, LocalPool, SlurmOptions, slurm_job_script
+from .engine import Plan, SweepError, SweepOutcome, check_points, make_plan, run_sweep
+from .results import ResultStore, without
+from .seeds import run_seed
+
+__all__ = [
+    "DaskBackend",
+    "LocalPool",
+    "Plan",
+    "ResultStore",
+    "SlurmOptions",
+    "SweepError",
+    "SweepOutcome",
+    "check_points",
+    "make_plan",
+    "run_seed",
+    "run_sweep",
+    "slurm_job_script",
+    "without",
+]

@@ -1,0 +1,194 @@
+"""Where the chunks run: a local process pool (default) or a Dask cluster.
+
+A backend is a context manager with ``workers`` (a size hint for chunking) and
+``map(fn, tasks)``, yielding ``(task, result_or_exception)`` as chunks finish. An
+exception there means the chunk itself was lost (a worker died); a run's own error is
+part of its result. Runs are seeded, so results are the same whatever the backend.
+
+- ``LocalPool(n)``: ``concurrent.futures.ProcessPoolExecutor`` (forkserver), nothing to
+  set up. A chunk whose worker dies is retried twice in a new pool, then reported lost.
+- ``DaskBackend(workers=n)``: a ``LocalCluster`` of n one-thread worker processes;
+  ``DaskBackend(address=...)``: an existing scheduler; ``DaskBackend(slurm=SlurmOptions)``:
+  a ``dask_jobqueue.SLURMCluster`` of ``jobs`` batch jobs. The scheduler binds to
+  ``host`` (127.0.0.1 for local clusters).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Iterator
+
+# one BLAS/OpenMP thread per worker process: workers are the parallelism
+_SINGLE_THREAD_ENV = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+
+
+def _mp_context():
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if "forkserver" in methods:
+        ctx.set_forkserver_preload(["twin.sweep.runner", "numpy", "scipy.stats"])
+    return ctx
+
+
+class LocalPool:
+    """A pool of ``workers`` local processes (default: one per CPU)."""
+
+    retries = 2
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = max(1, workers or os.cpu_count() or 1)
+        self._pool: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> "LocalPool":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._close(cancel=exc[0] is not None)
+
+    def _close(self, cancel: bool = False) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=cancel)
+            self._pool = None
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        for k, v in _SINGLE_THREAD_ENV.items():
+            os.environ.setdefault(k, v)
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=_mp_context())
+
+    def map(self, fn: Callable, tasks: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
+        pending = [(t, 0) for t in tasks]
+        while pending:
+            self._pool = self._pool or self._new_pool()
+            futures = {self._pool.submit(fn, t): (t, tries) for t, tries in pending}
+            pending = []
+            broken = False
+            while futures:
+                done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    task, tries = futures.pop(fut)
+                    try:
+                        yield task, fut.result()
+                    except BrokenProcessPool as exc:
+                        broken = True
+                        if tries < self.retries:
+                            pending.append((task, tries + 1))
+                        else:
+                            yield task, RuntimeError(f"worker process died ({exc})")
+                    except Exception as exc:  # noqa: BLE001 - reported as a lost chunk
+                        yield task, exc
+            if broken:
+                self._close()
+
+
+@dataclass
+class SlurmOptions:
+    """``dask_jobqueue.SLURMCluster`` settings: one worker process per core."""
+
+    queue: str | None = None
+    account: str | None = None
+    cores: int = 1
+    memory: str = "2GB"
+    walltime: str = "01:00:00"
+    jobs: int = 1
+    host: str | None = None  # scheduler address; None: dask-jobqueue's choice
+    interface: str | None = None
+    extra: list[str] = field(default_factory=list)  # more #SBATCH directives
+    local_directory: str | None = None
+    python: str = sys.executable
+
+    def cluster_kwargs(self) -> dict[str, Any]:
+        kw: dict[str, Any] = dict(
+            cores=self.cores,
+            processes=self.cores,
+            memory=self.memory,
+            walltime=self.walltime,
+            queue=self.queue,
+            account=self.account,
+            job_extra_directives=list(self.extra),
+            python=self.python,
+            job_script_prologue=[f"export {k}={v}" for k, v in _SINGLE_THREAD_ENV.items()],
+            job_name="twin-sweep",
+        )
+        if self.local_directory:
+            kw["local_directory"] = self.local_directory
+        if self.interface:
+            kw["interface"] = self.interface
+        if self.host:
+            kw["scheduler_options"] = {"host": self.host}
+        return kw
+
+
+def slurm_cluster(options: SlurmOptions):
+    """A ``SLURMCluster`` (no job submitted until it is scaled)."""
+    from dask_jobqueue import SLURMCluster
+
+    return SLURMCluster(**options.cluster_kwargs())
+
+
+def slurm_job_script(options: SlurmOptions) -> str:
+    """The batch script dask-jobqueue would submit for these options."""
+    cluster = slurm_cluster(options)
+    try:
+        return cluster.job_script()
+    finally:
+        cluster.close()
+
+
+class DaskBackend:
+    """Chunks on a Dask cluster: local, at ``address``, or on SLURM."""
+
+    def __init__(self, workers: int | None = None, address: str | None = None,
+                 slurm: SlurmOptions | None = None, host: str = "127.0.0.1") -> None:
+        if sum(x is not None for x in (address, slurm)) > 1:
+            raise ValueError("give at most one of address and slurm")
+        self.address, self.slurm, self.host = address, slurm, host
+        self.workers = max(1, workers or os.cpu_count() or 1)
+        self.cluster = None
+        self.client = None
+
+    def __enter__(self) -> "DaskBackend":
+        from distributed import Client, LocalCluster
+
+        if self.address:
+            self.client = Client(self.address)
+            n = sum(self.client.nthreads().values())
+            self.workers = max(1, n)
+        elif self.slurm:
+            self.cluster = slurm_cluster(self.slurm)
+            self.cluster.scale(jobs=self.slurm.jobs)
+            self.client = Client(self.cluster)
+            self.workers = self.slurm.jobs * self.slurm.cores
+        else:
+            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                        host=self.host, dashboard_address=None)
+            self.client = Client(self.cluster)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+    def map(self, fn: Callable, tasks: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
+        from distributed import as_completed
+
+        tasks = list(tasks)
+        futures = self.client.map(fn, tasks, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        try:
+            for fut in as_completed(futures):
+                task = tasks[index[fut.key]]
+                if fut.status == "error":
+                    yield task, fut.exception()
+                else:
+                    yield task, fut.result()
+                fut.release()
+        finally:
+            for f in futures:
+                f.cancel()
