@@ -14,6 +14,7 @@ SUBCOMMANDS = [
     "twin.cli.bounds",
     "twin.cli.locate",
     "twin.cli.study",
+    "twin.cli.sweep",
     "twin.cli.run",
     "twin.cli.validate",
 ]
