@@ -21,12 +21,14 @@ def wilson(successes: int, n: int, confidence: float = 0.95) -> tuple[float, flo
     """Rate and Wilson score interval (NaNs when ``n`` is 0)."""
     if n == 0:
         return (math.nan, math.nan, math.nan)
-    z = stats.norm.ppf(0.5 + confidence / 2)
+    z = float(stats.norm.ppf(0.5 + confidence / 2))
     p = successes / n
     denom = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (p, max(0.0, centre - half), min(1.0, centre + half))
+    lo = 0.0 if successes == 0 else max(0.0, float(centre - half))
+    hi = 1.0 if successes == n else min(1.0, float(centre + half))
+    return (p, lo, hi)
 
 
 def t_interval(values: list[float], confidence: float = 0.95) -> tuple[float, float, float, int]:
