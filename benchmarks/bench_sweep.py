@@ -1,0 +1,68 @@
+"""Sweep throughput: N six-hour single-boat runs of the default scenario on 1 and 2 workers.
+
+Prints wall time, runs per second and the scaling efficiency (rate on n workers over n
+times the rate on one), and checks that every worker count gave the same result table.
+A figure, not a pass/fail test.
+
+    python benchmarks/bench_sweep.py [--runs 1000] [--workers 1,2] [--dask]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from twin.sweep import DaskBackend, LocalPool, ResultStore, make_plan, run_sweep, without  # noqa: E402
+
+
+def _rows(table):
+    return [{k: ("nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
+            for r in without(table).to_pylist()]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--workers", default="1,2", help="comma-separated worker counts (1,2)")
+    ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "default.yaml"))
+    ap.add_argument("--dask", action="store_true", help="a Dask LocalCluster instead of the process pool")
+    ap.add_argument("--progress", action="store_true")
+    args = ap.parse_args()
+    counts = [int(w) for w in args.workers.split(",")]
+    # six simulated hours, one boat: the default scenario as it is, duration made explicit
+    sets = ["mission.duration_s=21600"]
+    plan = make_plan([args.scenario], sets, args.runs)
+    print(f"{args.runs} runs of {Path(args.scenario).name} (6 h simulated, one boat) on "
+          f"{'Dask LocalCluster' if args.dask else 'local process pool'}; {os.cpu_count()} CPUs")
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in counts:
+            backend = DaskBackend(workers=n) if args.dask else LocalPool(n)
+            t0 = time.perf_counter()
+            outcome = run_sweep(plan, Path(tmp) / f"w{n}", backend, progress=args.progress)
+            wall = time.perf_counter() - t0
+            table = ResultStore(Path(tmp) / f"w{n}").read()
+            run_wall = table.column("summary.wall_time_s").to_pylist() if "summary.wall_time_s" in table.column_names else []
+            per_run = sum(x for x in run_wall if x) / max(1, len(run_wall))
+            results[n] = (wall, outcome, _rows(table))
+            print(f"  {n} worker(s): {wall:7.1f} s wall, {outcome.ran / wall:6.2f} runs/s, "
+                  f"{outcome.failed} failed, {per_run:.3f} s per run inside the worker")
+    base_wall = results[counts[0]][0] * counts[0]
+    for n in counts[1:]:
+        eff = base_wall / (results[n][0] * n)
+        print(f"  scaling efficiency {counts[0]} -> {n} workers: {100 * eff:.1f}%")
+    same = all(results[n][2] == results[counts[0]][2] for n in counts)
+    print(f"  result tables identical across worker counts: {'yes' if same else 'NO'}")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
