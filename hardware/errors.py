@@ -27,12 +27,15 @@ class LinkLost(DeviceError):
 class ServoStall(DeviceError):
     """The servo stopped short of its goal (overload, blocked antenna, torque off).
 
-    ``angle_rad`` is where it stopped; ``detail`` what the servo reported."""
+    ``angle_rad`` is where it stopped; ``detail`` what the servo reported. (All three are
+    in ``args``: SimPy re-creates an exception from its args when it hands it on.)"""
 
-    def __init__(self, message: str, angle_rad: float, detail: str = "") -> None:
-        super().__init__(message)
-        self.angle_rad = angle_rad
-        self.detail = detail
+    def __init__(self, message: str, angle_rad: float = float("nan"), detail: str = "") -> None:
+        super().__init__(message, angle_rad, detail)
+        self.message, self.angle_rad, self.detail = message, angle_rad, detail
+
+    def __str__(self) -> str:
+        return self.message
 
 
 class ReceiverSilent(DeviceError):

@@ -77,7 +77,11 @@ class UdpRadio:
                 return
         self._inbox.append(msg)
 
-    def send(self, dst: str, payload: Any) -> simpy.Event:
+    def send(self, dst: str, payload: Any, topic: str = "") -> simpy.Event:
+        if topic and isinstance(payload, dict):
+            payload = {**payload, "topic": topic}
+        elif topic:
+            payload = {"topic": topic, "data": payload}
         rec = {"src": self.name, "dst": dst, "payload": _jsonable(payload),
                "t_sent_unix": self.bridge.unix_of_env_time(self.env.now)}
         data = json.dumps(rec, default=repr).encode()
