@@ -16,6 +16,7 @@ SUBCOMMANDS = [
     "twin.cli.study",
     "twin.cli.sweep",
     "twin.cli.run",
+    "twin.cli.replay",
     "twin.cli.validate",
 ]
 

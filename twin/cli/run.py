@@ -23,6 +23,11 @@ def register(sub) -> None:
 _EXTENSIONS: list = []  # functions adding flags to the run parser
 _SINK_FACTORIES: list = []  # functions (args, scenario) -> telemetry sink or None
 
+from twin.record import attach as _rerun  # noqa: E402  --rerun/--spawn/--connect; imports rerun only when used
+
+_EXTENSIONS.append(_rerun.add_arguments)
+_SINK_FACTORIES.append(_rerun.make_sink)
+
 
 @guarded
 def run(args) -> int:
