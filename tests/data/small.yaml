@@ -15,4 +15,4 @@ mission:
   controller: scripted
   duration_s: 7200
   params:
-    waypoints: [[250, 60], [340, 250], [150, 260], [60, 150]]
+    waypoints: [[250, 90], [360, 110], [340, 230], [150, 270], [60, 160], [120, 140]]

@@ -22,10 +22,13 @@ class ScriptedParams:
     return_home: bool = True
     scan_dwell_s: float = 2.5  # listen per frequency at a waypoint (about 2 pulses at 1.1 Hz)
     max_bearings_per_waypoint: int = 20
+    laps: int = 1  # times round the waypoints (until the battery reserve or the duration limit)
 
     def validate(self) -> None:
         if self.scan_dwell_s <= 0:
             raise FieldError("scan_dwell_s", "must be positive")
+        if self.laps < 1:
+            raise FieldError("laps", "must be at least 1")
 
     def check_scenario(self, scenario, builder) -> None:
         from twin.scenario import lake_polygon
@@ -62,9 +65,13 @@ def run(env, robots, ctx):
     waypoints = params.waypoints or default_waypoints(ctx.water)
     estimators = {t.name: make_estimator(ctx.estimator) for t in ctx.tags}
     bparams = BearingParams()
-    ctx.phase(robot.name, "scripted", f"{len(waypoints)} waypoints")
-    for i, (x, y) in enumerate(waypoints):
-        ctx.telemetry.emit("plan", env.now, robot=robot.name, next_xy_m=[x, y], why=f"scripted waypoint {i + 1}")
+    reserve = ctx.scenario.robot(robot.name).battery.reserve_soc
+    ctx.phase(robot.name, "scripted", f"{len(waypoints)} waypoints, {params.laps} lap(s)")
+    for i, (x, y) in enumerate(waypoints * params.laps):
+        if robot.battery.state().soc <= reserve:
+            ctx.log(f"{robot.name}: battery at its {reserve:.0%} reserve: going home", level="warn", robot=robot.name)
+            break
+        ctx.telemetry.emit("plan", env.now, robot=robot.name, next_xy_m=[x, y], why=f"scripted waypoint {i % len(waypoints) + 1}")
         res = yield robot.vehicle.goto(x, y)
         if not res.reached:
             ctx.log(f"{robot.name}: waypoint {i + 1} not reached: {res.reason}", level="warn", robot=robot.name)

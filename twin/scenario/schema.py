@@ -145,12 +145,12 @@ class StartConfig:
 
 @dataclass
 class BatteryConfig:
-    capacity_wh: float | None = None  # boat 500 Wh, rover 800 Wh (about 6 h, thesis ch 2)
+    capacity_wh: float | None = None  # kind default: boat 380 Wh, rover 480 Wh (about 6 h, thesis ch 2)
     initial_soc: float = 1.0
     cutoff_soc: float = 0.05  # the pack's protection cuts off here: the robot stops
     reserve_soc: float = 0.15  # the executive heads home before spending this
-    cells_series: int = 4
-    internal_resistance_ohm: float = 0.05
+    cells_series: int | None = None  # kind default: boat 4S, rover 7S
+    internal_resistance_ohm: float | None = None  # kind default: boat 0.05, rover 0.08 ohm
 
     def validate(self) -> None:
         _positive(self, "capacity_wh", "cells_series")
@@ -179,10 +179,9 @@ class PowerConfig:
 class AntennaConfig:
     front_back_db: float = 0.0  # 0: perfectly symmetric loop, z and z+pi indistinguishable
     null_depth_db: float | None = None
-    multipath: float | None = None  # relative amplitude of the local reflected component
 
     def validate(self) -> None:
-        _non_negative(self, "front_back_db", "null_depth_db", "multipath")
+        _non_negative(self, "front_back_db", "null_depth_db")
 
 
 @dataclass

@@ -1,0 +1,1 @@
+"""Simulated devices: the ``twin.devices`` interfaces over the world's truth and physics."""

@@ -1,0 +1,50 @@
+"""Simulated receiver: pulses of the tags on the tuned frequency, from the radio physics.
+
+No event per pulse: a dwell computes which pulses of each tag fall in its window
+(``twin.physics.radio.listen``) with the robot's true positions and the antenna's world
+angle at those times.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import simpy
+
+from twin.devices import Listening, Pulse
+from twin.physics import radio
+
+
+class SimReceiver:
+    def __init__(self, env, body, servo, sources, antenna, propagation, model, rng, frequencies_mhz) -> None:
+        self.env, self.body, self.servo = env, body, servo
+        self.sources = sources  # list of (TagRadio, FishMotion, depth_m)
+        self.antenna, self.propagation, self.model = antenna, propagation, model
+        self.rng = rng
+        self.frequencies_mhz = tuple(frequencies_mhz)
+        self._tuned: float | None = None
+
+    def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
+        return self.env.process(self._listen(float(frequency_mhz), float(dwell_s)))
+
+    def _listen(self, f: float, dwell_s: float):
+        env = self.env
+        if self._tuned != f:
+            yield env.timeout(self.model.tune_s)
+            self._tuned = f
+        t0 = float(env.now)
+        yield env.timeout(dwell_s)
+        t1 = float(env.now)
+        body = self.body
+        servo_angle = self.servo.angle()
+        heard = [(tag, fish, depth) for tag, fish, depth in self.sources if self.model.hears(f, tag.frequency_mhz)]
+        if body.plan is None:  # at rest: one position and heading for the whole window
+            rx = body.position_at(t0)
+            alpha = body.heading_at(t0) + servo_angle
+        else:
+            plan = body.plan
+            rx = plan.positions_at
+            alpha = lambda t: plan.headings_at(t) + servo_angle  # noqa: E731
+        sources = [(tag, fish.position_at(0.5 * (t0 + t1)), depth) for tag, fish, depth in heard]
+        t, rssi = radio.listen(f, t0, t1, sources, rx, alpha, self.antenna, self.propagation, self.model, self.rng)
+        pulses = tuple(Pulse(float(a), float(b)) for a, b in zip(t.tolist(), rssi.tolist()))
+        return Listening(f, t0, dwell_s, pulses, self.model.noise_floor_dbm)

@@ -1,0 +1,208 @@
+"""The SimPy world: build a lake, its tags and robots from a scenario, run the mission,
+and summarize it with the truth.
+
+``run(scenario)`` is the whole simulation; the mission itself runs in
+``twin.runtime.execute`` over simulated device bundles, exactly as it would over real
+ones. Randomness: one named stream per model from the scenario seed (``twin.rng``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import simpy
+
+from twin import rng as rngs
+from twin.devices import Robot
+from twin.physics.antenna import LoopAntenna
+from twin.physics.fish import FishMotion
+from twin.physics.navigation import WaterMap
+from twin.physics.propagation import Propagation
+from twin.physics.radio import TagRadio
+from twin.physics.receiver import ReceiverModel
+from twin.physics.servo import ServoModel
+from twin.record.telemetry import Telemetry
+from twin.runtime import execute, uncertainty_m
+from twin.scenario import Scenario, lake_polygon
+from twin.sim import kinds
+from twin.sim.battery import SimBattery
+from twin.sim.body import Body
+from twin.sim.gps import GridGps
+from twin.sim.radio import Network, SimRadio
+from twin.sim.receiver import SimReceiver
+from twin.sim.servo import SimServo
+from twin.sim.vehicle import SimVehicle
+
+
+class CountingEnvironment(simpy.Environment):
+    """A SimPy environment that counts the events it processes."""
+
+    def __init__(self, initial_time: float = 0) -> None:
+        super().__init__(initial_time)
+        self.events_processed = 0
+
+    def step(self) -> None:
+        self.events_processed += 1
+        super().step()
+
+
+class World:
+    """Everything true about one run, and the simulated devices over it."""
+
+    def __init__(self, scenario: Scenario, telemetry: Telemetry | None = None) -> None:
+        self.scenario = s = scenario
+        self.telemetry = telemetry or Telemetry()
+        self.env = env = CountingEnvironment()
+        self.water_polygon = lake_polygon(s)
+        self.water = WaterMap(self.water_polygon)
+        seed = s.seed
+        self.propagation = Propagation(ice_m=s.lake.ice_m, snow_m=s.lake.snow_m,
+                                       conductivity_us_cm=s.lake.water_conductivity_us_cm)
+        self.tags = []  # (TagConfig, TagRadio, FishMotion)
+        for t in s.tags:
+            radio = TagRadio.build(t.frequency_mhz, rngs.stream_seed(seed, "tag", t.name), self.propagation,
+                                   period_s=t.pulse_period_s, jitter_s=t.pulse_jitter_s, width_s=t.pulse_width_s,
+                                   tx_power_dbm=t.tx_power_dbm)
+            fish = FishMotion(t.position, self.water_polygon, t.motion.model, t.motion.speed_sigma_mps,
+                              t.motion.step_s, rngs.stream(seed, "fish", t.name))
+            self.tags.append((t, radio, fish))
+        sources = [(radio, fish, t.depth_m) for t, radio, fish in self.tags]
+        freqs = tuple(t.frequency_mhz for t in s.tags)
+
+        self.bodies: dict[str, Body] = {}
+        self.robots: list[Robot] = []
+        positions = {}
+        for rc in s.robots:
+            body = Body(env, rc.name, (rc.start.x_m, rc.start.y_m), math.radians(rc.start.heading_deg),
+                        kinds.battery(rc), kinds.power(rc))
+            self.bodies[rc.name] = body
+            positions[rc.name] = (lambda b=body: b.position_at(b.env.now))
+            gps = GridGps(env, body, kinds.gps_model(rc, rngs.stream(seed, "gps", rc.name)))
+            vehicle = SimVehicle(env, body, self.water, kinds.limits(rc), rc.speed_mps, gps, self.telemetry)
+            servo_model = kinds.servo(rc)
+            servo = SimServo(env, body, servo_model, body.power.servo_moving_w - body.power.servo_idle_w)
+            antenna = kinds.antenna(rc)
+            receiver = SimReceiver(env, body, servo, sources, antenna, self.propagation, kinds.receiver(rc),
+                                   rngs.stream(seed, "receiver", rc.name), freqs)
+            body.set_load("hotel", body.power.hotel_w())  # computer, sensors, receiver, idle servo and radio
+            self.robots.append(Robot(rc.name, rc.kind, vehicle, servo, receiver, gps, None, SimBattery(body),
+                                     home_xy_m=(rc.start.x_m, rc.start.y_m)))
+        base = s.comms.base if s.comms.base is not None else (s.robots[0].start.x_m, s.robots[0].start.y_m)
+        self.base_xy = base
+        positions["base"] = lambda: base
+        links = {tuple(sorted((lc.a, lc.b))): kinds.link(lc, rngs.stream(seed, "link", lc.a, lc.b)) for lc in s.comms.links}
+        self.network = Network(env, links, positions, self.telemetry)
+        for robot in self.robots:
+            robot.radio = SimRadio(env, robot.name, self.network)
+
+    # -- processes -------------------------------------------------------------------
+    def _reporter(self, robot: Robot, period_s: float):
+        """Each robot reports its pose and battery to the base, as the field system does."""
+        while True:
+            yield self.env.timeout(period_s)
+            pose = robot.vehicle.pose()
+            robot.radio.send("base", {"pose": (pose.x_m, pose.y_m), "soc": robot.battery.state().soc}, topic="status")
+
+    def _recorder(self, period_s: float):
+        """Poses and battery for the recording (only with a telemetry sink attached)."""
+        tel = self.telemetry
+        while True:
+            now = self.env.now
+            for robot in self.robots:
+                body = self.bodies[robot.name]
+                pose = robot.vehicle.pose()
+                tel.emit("pose", now, robot=robot.name, true_xy_m=body.position_at(now).tolist(),
+                         est_xy_m=[pose.x_m, pose.y_m], heading_rad=pose.heading_rad, fix=pose.fix)
+                b = robot.battery.state()
+                tel.emit("battery", now, robot=robot.name, soc=b.soc, voltage_v=b.voltage_v, power_w=b.power_w,
+                         energy_used_wh=b.energy_used_wh)
+            yield self.env.timeout(period_s)
+
+    def run(self, until_s: float | None = None) -> dict:
+        s, env, tel = self.scenario, self.env, self.telemetry
+        wall0 = time.perf_counter()
+        if tel.enabled:
+            tel.emit("run_start", 0.0, **self._run_start())
+            env.process(self._recorder(5.0))
+        for robot in self.robots:
+            if self.network.link(robot.name, "base") is not None:
+                env.process(self._reporter(robot, s.comms.report_period_s))
+        ctx = execute(env, self.robots, s, tel, until_s)
+        for body in self.bodies.values():
+            body.set_load("_end", 0.0)  # integrate energy up to the end
+        summary = self.summary(ctx, time.perf_counter() - wall0)
+        if tel.enabled:
+            tel.emit("run_end", env.now, summary=summary)
+        return summary
+
+    def _run_start(self) -> dict:
+        s = self.scenario
+        origin = s.lake.origin
+        return dict(scenario=s.name, seed=s.seed,
+                    origin_lat_lon=None if origin is None else [origin.lat_deg, origin.lon_deg],
+                    lake_outline_xy_m=[list(p) for p in s.lake.outline],
+                    islands_xy_m=[[list(p) for p in isl] for isl in s.lake.islands],
+                    tags=[{"name": t.name, "frequency_mhz": t.frequency_mhz, "true_xy_m": list(t.position)} for t in s.tags],
+                    robots=[{"name": r.name, "kind": r.kind, "home_xy_m": [r.start.x_m, r.start.y_m]} for r in s.robots],
+                    base_xy_m=list(self.base_xy), precision_m=s.mission.precision_m, duration_s=s.mission.duration_s)
+
+    def summary(self, ctx, wall_s: float) -> dict:
+        s, env = self.scenario, self.env
+        robots = {}
+        for robot in self.robots:
+            body = self.bodies[robot.name]
+            b = robot.battery.state()
+            robots[robot.name] = {
+                "kind": robot.kind,
+                "distance_m": body.distance_m(),
+                "energy_wh": b.energy_used_wh,
+                "battery_soc_end": b.soc,
+                "battery_empty": b.empty,
+                "bearings": ctx.bearings[robot.name],
+                "failed_bearings": ctx.failed_bearings[robot.name],
+                "returned_home": ctx.returned_home[robot.name],
+                "final_xy_m": body.position_at(env.now).tolist(),
+            }
+        tags = {}
+        for t, _, fish in self.tags:
+            out = ctx.outcomes[t.name]
+            true_xy = fish.position_at(env.now)
+            err = None if out.estimate_xy_m is None else float(np.hypot(*(np.asarray(out.estimate_xy_m) - true_xy)))
+            tags[t.name] = {
+                "frequency_mhz": t.frequency_mhz,
+                "true_xy_m": true_xy.tolist(),
+                "estimate_xy_m": out.estimate_xy_m,
+                "cov_m2": out.cov_m2,
+                "uncertainty_m": None if out.cov_m2 is None else uncertainty_m(np.asarray(out.cov_m2)),
+                "error_m": err,
+                "detected": out.detected,
+                "localized": out.localized,
+                "time_to_localize_s": out.time_to_localize_s,
+                "bearings": out.n_bearings,
+                "method": out.method,
+                "reason": out.reason,
+            }
+        counts = self.network.counts
+        return {
+            "scenario": s.name,
+            "source": s.source,
+            "seed": s.seed,
+            "controller": s.mission.controller,
+            "sim_time_s": float(env.now),
+            "wall_time_s": wall_s,
+            "events": env.events_processed,
+            "tags_detected": sum(t["detected"] for t in tags.values()),
+            "tags_localized": sum(t["localized"] for t in tags.values()),
+            "robots": robots,
+            "tags": tags,
+            "messages": {"sent": counts["sent"], "delivered": counts["delivered"], "dropped": counts["dropped"],
+                         "by_reason": {k[9:]: v for k, v in sorted(counts.items()) if k.startswith("dropped: ")}},
+            "log": ctx.events[-50:],
+        }
+
+
+def run(scenario: Scenario, *, telemetry: Telemetry | None = None, until_s: float | None = None) -> dict:
+    """Simulate ``scenario`` and return its summary (deterministic but for ``wall_time_s``)."""
+    return World(scenario, telemetry).run(until_s)
