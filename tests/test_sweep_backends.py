@@ -60,6 +60,17 @@ def test_dask_local_cluster_gives_the_same_table(pool_result, tmp_path):
     assert dask_table.column("summary.wall_time_s") != pool_table.column("summary.wall_time_s")
 
 
+def test_an_existing_scheduler_gives_the_same_table(pool_result, tmp_path):
+    from distributed import LocalCluster
+
+    _, pool_table = pool_result
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        _, table = sweep(tmp_path, DaskBackend(address=cluster.scheduler_address))
+    assert canon(table) == canon(pool_table)
+
+
 def test_one_worker_and_other_chunks_give_the_same_table(pool_result, tmp_path):
     _, pool_table = pool_result
     _, one = sweep(tmp_path, LocalPool(1), chunk=7)

@@ -137,9 +137,16 @@ class SweepOutcome:
     failures: list[dict[str, Any]] = field(default_factory=list)
 
 
-def chunk_size(n: int, workers: int) -> int:
-    """Runs per task: ~16 tasks per worker, at most 25 runs, to amortize task overhead."""
-    return max(1, min(25, math.ceil(n / (16 * max(1, workers)))))
+def chunk_sizes(n: int, workers: int, fixed: int | None = None) -> list[int]:
+    """Runs per task, guided: a quarter of the remaining runs per worker (at most 25),
+    shrinking to single runs at the end so no worker idles on a long last chunk."""
+    sizes, left = [], n
+    while left > 0:
+        k = fixed or max(1, min(25, math.ceil(left / (4 * max(1, workers)))))
+        k = min(k, left)
+        sizes.append(k)
+        left -= k
+    return sizes
 
 
 def run_sweep(plan: Plan, out: str | Path, backend, *, resume: bool = False, retry_failed: bool = False,
@@ -164,12 +171,14 @@ def run_sweep(plan: Plan, out: str | Path, backend, *, resume: bool = False, ret
     todo = [(fi, j) for fi, j in jobs
             if (j.point, j.run) not in done or (retry_failed and done[(j.point, j.run)] != "ok")]
     result = SweepOutcome(total=len(jobs), skipped=len(jobs) - len(todo))
-    k = chunk or chunk_size(len(todo), backend.workers)
     tasks: list[Task] = []
-    for fi in range(len(plan.files)):
-        mine = [j for f, j in todo if f == fi]
-        for i in range(0, len(mine), k):
-            tasks.append(Task(plan.files[fi], plan.texts[fi], tuple(mine[i : i + k]), run_fn))
+    i = 0
+    for k in chunk_sizes(len(todo), backend.workers, chunk):
+        piece = todo[i : i + k]
+        i += k
+        for fi in sorted({f for f, _ in piece}):  # a task holds one scenario file
+            mine = tuple(j for f, j in piece if f == fi)
+            tasks.append(Task(plan.files[fi], plan.texts[fi], mine, run_fn))
 
     from tqdm import tqdm
 
