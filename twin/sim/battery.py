@@ -10,8 +10,6 @@ class SimBattery:
         self.body = body
 
     def state(self) -> BatteryState:
-        body = self.body
-        body.set_load("_gauge", 0.0)  # integrate up to now
-        b = body.battery
-        p = body.total_power_w
-        return BatteryState(float(b.soc), float(b.voltage(p)), p, float(b.energy_used_wh), bool(b.empty))
+        """The gauge reading now. Read-only: reading it never changes the energy
+        bookkeeping, so a recorded run (more readings) ends bit for bit as an unrecorded one."""
+        return self.body.battery_state()

@@ -68,8 +68,11 @@ class Body:
         now = float(self.env.now)
         dt = now - self._t_power
         if dt > 0:
-            self.battery.draw(self.total_power_w, dt)
-            if self.battery.empty and self.empty_at_s is None:
+            b, p = self.battery, self.total_power_w
+            b.draw(p, dt)
+            if not b.empty and p > 0 and b.time_to_cutoff(p) <= 1e-6:
+                b.empty = True  # a motion cut at the computed cut-off time lands here, up to rounding
+            if b.empty and self.empty_at_s is None:
                 self.empty_at_s = now
         self._t_power = now
 
@@ -87,6 +90,20 @@ class Body:
         if self.battery.empty:
             return 0.0
         return float(self.battery.time_to_cutoff(self.total_power_w + extra_w))
+
+    def battery_state(self):
+        """Battery reading at ``env.now`` without integrating (see ``SimBattery.state``)."""
+        from twin.devices import BatteryState
+
+        b, p = self.battery, self.total_power_w
+        if b.empty:
+            return BatteryState(float(b.soc), float(b.voltage(p)), p, float(b.energy_used_wh), True)
+        pending_s = float(self.env.now) - self._t_power
+        dt = min(pending_s, b.time_to_cutoff(p)) if p > 0 else 0.0
+        used_wh = p * dt / 3600.0
+        soc = b.soc - used_wh / b.capacity_wh
+        empty = dt < pending_s
+        return BatteryState(float(soc), float(b.voltage(p, soc=soc)), p, float(b.energy_used_wh + used_wh), empty)
 
     @property
     def empty(self) -> bool:
