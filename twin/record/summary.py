@@ -14,12 +14,12 @@ def format_summary(s: dict[str, Any]) -> str:
         f"({s['sim_time_s'] / max(s['wall_time_s'], 1e-9):,.0f}x real time), {s['events']:,} events",
         f"tags: {s.get('tags_detected', 0)} detected, {s.get('tags_localized', 0)} localized of {len(s['tags'])}",
         "",
-        f"{'robot':<10}{'distance':>10}{'energy':>10}{'battery':>9}{'bearings':>10}  home",
+        f"{'robot':<10}{'distance':>10}{'energy':>10}{'battery':>9}{'bearings':>10}{'failed':>8}  home",
     ]
     for name, r in s["robots"].items():
         home = {True: "yes", False: "NO", None: "-"}[r.get("returned_home")]
         lines.append(f"{name:<10}{r['distance_m']:>9.0f}m{r['energy_wh']:>8.1f}Wh{100 * r['battery_soc_end']:>8.0f}%"
-                     f"{r['bearings']:>10}  {home}")
+                     f"{r['bearings']:>10}{r.get('failed_bearings', 0):>8}  {home}")
     lines += ["", f"{'tag':<9}{'MHz':>8}{'true x,y (m)':>16}{'estimate x,y (m)':>19}{'error':>8}{'1-sigma':>9}{'localized':>11}  why"]
     for name, t in s["tags"].items():
         true = "{:.0f},{:.0f}".format(*t["true_xy_m"])
