@@ -70,25 +70,34 @@ def _rings(poly: Polygon):
     yield from poly.interiors
 
 
-def _blocked(ax, ay, bx, by, edges: np.ndarray) -> np.ndarray:
-    """(m,) bool: segment a-b intersects (or touches) any of ``edges`` (E, 4)."""
+def _edge_table(edges: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per-edge terms of the orientation tests: (qx1, qy1, qx2, qy2, ex, ey, c)."""
+    qx1, qy1, qx2, qy2 = (np.ascontiguousarray(c) for c in edges.T)
+    ex, ey = qx2 - qx1, qy2 - qy1
+    return qx1, qy1, qx2, qy2, ex, ey, ex * qy1 - ey * qx1
+
+
+def _blocked(ax, ay, bx, by, et: tuple[np.ndarray, ...]) -> np.ndarray:
+    """(m,) bool: segment a-b intersects (or touches) any edge of table ``et``."""
     ax, ay, bx, by = (np.asarray(v, dtype=float).reshape(-1, 1) for v in (ax, ay, bx, by))
+    qx1, qy1, qx2, qy2, ex, ey, c = et
     m = ax.shape[0]
     out = np.zeros(m, dtype=bool)
-    if m == 0 or len(edges) == 0:
+    if m == 0 or len(ex) == 0:
         return out
-    qx1, qy1, qx2, qy2 = edges.T
-    ex, ey = qx2 - qx1, qy2 - qy1
-    step = max(1, _CHUNK // len(edges))
+    step = max(1, _CHUNK // len(ex))
     for lo in range(0, m, step):
         sl = slice(lo, lo + step)
         axs, ays, bxs, bys = ax[sl], ay[sl], bx[sl], by[sl]
-        d1 = ex * (ays - qy1) - ey * (axs - qx1)
-        d2 = ex * (bys - qy1) - ey * (bxs - qx1)
+        d1 = ex * ays - ey * axs - c  # side of a w.r.t. each edge
+        d2 = ex * bys - ey * bxs - c
         sx, sy = bxs - axs, bys - ays
-        d3 = sx * (qy1 - ays) - sy * (qx1 - axs)
-        d4 = sx * (qy2 - ays) - sy * (qx2 - axs)
-        out[sl] = ((d1 * d2 <= 0.0) & (d3 * d4 <= 0.0)).any(axis=1)
+        k = sx * ays - sy * axs
+        d3 = sx * qy1 - sy * qx1 - k  # side of each edge end w.r.t. the segment
+        d4 = sx * qy2 - sy * qx2 - k
+        hit = (d1 * d2 <= 0.0)
+        hit &= (d3 * d4 <= 0.0)
+        out[sl] = hit.any(axis=1)
     return out
 
 
@@ -129,9 +138,9 @@ class WaterMap:
             for ring in _rings(tol):
                 c = np.asarray(ring.coords, dtype=float)
                 edges.append(np.hstack([c[:-1], c[1:]]))
-        self._edges = np.vstack(edges)
+        self._edges = _edge_table(np.vstack(edges))
 
-        nodes, comp = [], []
+        nodes, comp, nbrs = [], [], []
         for k, part in enumerate(self.parts):
             for ring in _rings(part):
                 c = np.asarray(ring.coords, dtype=float)[:-1]
@@ -141,9 +150,11 @@ class WaterMap:
                 scale = np.hypot(*u.T) * np.hypot(*v.T)
                 reflex = cross < -1e-12 * np.maximum(scale, 1e-300)  # right turn: water angle > pi
                 nodes.append(c[reflex])
+                nbrs.append(np.hstack([prv[reflex], nxt[reflex]]))
                 comp.append(np.full(int(reflex.sum()), k))
         self.nodes = np.vstack(nodes) if nodes else np.zeros((0, 2))
         self._comp = np.concatenate(comp) if comp else np.zeros(0, dtype=int)
+        self._nbrs = np.vstack(nbrs) if nbrs else np.zeros((0, 4))  # prev xy, next xy
         self._dist, self._pred = self._all_pairs()
 
     # ---------------------------------------------------------------- precompute
@@ -152,8 +163,8 @@ class WaterMap:
         if n == 0:
             return np.zeros((0, 0)), np.zeros((0, 0), dtype=np.int32)
         i, j = np.triu_indices(n, k=1)
-        same = self._comp[i] == self._comp[j]
-        i, j = i[same], j[same]
+        keep = (self._comp[i] == self._comp[j]) & self._tangent(i, j) & self._tangent(j, i)
+        i, j = i[keep], j[keep]  # bitangent pairs only: no shortest path uses the others
         a, b = self.nodes[i], self.nodes[j]
         ok = ~_blocked(a[:, 0], a[:, 1], b[:, 0], b[:, 1], self._edges)
         i, j = i[ok], j[ok]
@@ -162,6 +173,12 @@ class WaterMap:
         self.n_edges = int(ok.sum())
         dist, pred = shortest_path(graph, method="D", directed=False, return_predecessors=True)
         return dist, pred
+
+    def _tangent(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Line from node j to node i leaves both ring neighbours of i on one side."""
+        v, w = self.nodes[i], self.nodes[i] - self.nodes[j]
+        p, q = self._nbrs[i, :2] - v, self._nbrs[i, 2:] - v
+        return (w[:, 0] * p[:, 1] - w[:, 1] * p[:, 0]) * (w[:, 0] * q[:, 1] - w[:, 1] * q[:, 0]) >= 0
 
     # ---------------------------------------------------------------- predicates
     def contains(self, xy) -> bool | np.ndarray:
@@ -252,9 +269,16 @@ class WaterMap:
         py = np.array([s[1], g[1]]).repeat(n)
         nx = np.tile(self.nodes[:, 0], 2)
         ny = np.tile(self.nodes[:, 1], 2)
-        vis = ~_blocked(px, py, nx, ny, self._edges)
-        d = np.hypot(nx - px, ny - py)
-        d[~vis] = np.inf
+        # a first (last) bend is a tangent point: both ring neighbours of the node lie on
+        # one side of the line to it; test visibility only for those (about half)
+        wx, wy = nx - px, ny - py
+        pvx, pvy = np.tile(self._nbrs[:, 0], 2) - nx, np.tile(self._nbrs[:, 1], 2) - ny
+        nvx, nvy = np.tile(self._nbrs[:, 2], 2) - nx, np.tile(self._nbrs[:, 3], 2) - ny
+        cand = (wx * pvy - wy * pvx) * (wx * nvy - wy * nvx) >= 0.0
+        idx = np.flatnonzero(cand)
+        d = np.full(2 * n, np.inf)
+        vis = ~_blocked(px[idx], py[idx], nx[idx], ny[idx], self._edges)
+        d[idx[vis]] = np.hypot(wx[idx[vis]], wy[idx[vis]])
         cost = d[:n, None] + self._dist + d[None, n:]
         k = int(np.argmin(cost))
         i, j = divmod(k, n)

@@ -52,30 +52,30 @@ def wrap_angle(a):
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def _dedupe(points) -> np.ndarray:
-    p = np.asarray(points, dtype=float).reshape(-1, 2)
-    if len(p) == 0:
+def _dedupe(points) -> list[tuple[float, float]]:
+    p = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
+    if not p:
         raise ValueError("plan_motion needs at least one point")
-    keep = [p[0]]
-    for q in p[1:]:
-        if math.dist(q, keep[-1]) > 1e-9:
-            keep.append(q)
-    return np.array(keep)
+    keep = [tuple(p[0])]
+    for x, y in p[1:]:
+        if math.hypot(x - keep[-1][0], y - keep[-1][1]) > 1e-9:
+            keep.append((x, y))
+    return keep
 
 
-def _merge_collinear(keep: np.ndarray) -> np.ndarray:
+def _merge_collinear(keep: list) -> list[tuple[float, float]]:
     """Drop waypoints that lie on a straight same-direction continuation."""
     out = [keep[0]]
     for i in range(1, len(keep) - 1):
-        a, b, c = out[-1], keep[i], keep[i + 1]
-        u, v = b - a, c - b
-        cross = u[0] * v[1] - u[1] * v[0]
-        if abs(cross) <= 1e-12 * math.hypot(*u) * math.hypot(*v) and u @ v > 0:
+        (ax, ay), (bx, by), (cx, cy) = out[-1], keep[i], keep[i + 1]
+        ux, uy, vx, vy = bx - ax, by - ay, cx - bx, cy - by
+        cross = ux * vy - uy * vx
+        if abs(cross) <= 1e-12 * math.hypot(ux, uy) * math.hypot(vx, vy) and ux * vx + uy * vy > 0:
             continue  # b lies on the straight leg a-c
-        out.append(b)
+        out.append(keep[i])
     if len(keep) > 1:
         out.append(keep[-1])
-    return np.array(out)
+    return out
 
 
 class MotionPlan:
@@ -91,13 +91,12 @@ class MotionPlan:
                  accel_mps2: float, waypoints: np.ndarray):
         self.t0 = float(t0_s)
         self.accel_mps2 = float(accel_mps2)
-        self.waypoints = waypoints
+        self.waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
         self.start = (float(start_xy[0]), float(start_xy[1]))
         if not rows:  # at rest: one empty turn phase
             rows = [(self.t0, 0.0, TURN, 0.0, 0.0, 0.0, heading0_rad, 0.0,
                      self.start[0], self.start[1], 0.0, 0.0, 0.0)]
-        rows = [tuple(int(v) if i == 2 else float(v) for i, v in enumerate(r)) for r in rows]
-        cols = list(zip(*rows))
+        cols = list(zip(*rows))  # rows hold Python floats (kind: int)
         for name, col in zip(self._FIELDS, cols):
             setattr(self, "_" + name, np.array(col, dtype=int if name == "kind" else float))
         self._tl = self._t.tolist()  # for scalar bisect
@@ -288,19 +287,17 @@ def plan_motion(points: Sequence[Sequence[float]], heading0_rad: float | None = 
         raise ValueError("speed must be positive")
     acc, rate = float(limits.accel_mps2), float(limits.turn_rate_rad_s)
     if len(pts) > 1 and heading0_rad is None:
-        d = pts[1] - pts[0]
-        heading0_rad = math.atan2(d[1], d[0])
+        heading0_rad = math.atan2(pts[1][1] - pts[0][1], pts[1][0] - pts[0][0])
     h = float(heading0_rad or 0.0)
     h_start = h
     t, s = float(t0_s), 0.0
     rows = []
-    for a, b in zip(pts[:-1], pts[1:]):
-        dx, dy = b - a
+    for (ox, oy), (bx, by) in zip(pts[:-1], pts[1:]):
+        dx, dy = bx - ox, by - oy
         L = math.hypot(dx, dy)
         ux, uy = dx / L, dy / L
         hd = math.atan2(dy, dx)
         dh = (hd - h + math.pi) % (2 * math.pi) - math.pi
-        ox, oy = float(a[0]), float(a[1])
         if dh != 0.0 and math.isfinite(rate):
             dur = abs(dh) / rate
             rows.append((t, dur, TURN, s, 0.0, 0.0, h, math.copysign(rate, dh),
