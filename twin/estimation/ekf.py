@@ -131,7 +131,12 @@ class EKF:
             return self._buffer(z_rad, sensor_xy_m, sigma_rad, ambiguous)
         sig = self.sigma_rad if sigma_rad is None else float(sigma_rad)
         z = float(z_rad)
-        s0, s1 = sensor_xy(sensor_xy_m)
+        try:  # fast path: a 2-tuple/list/array; Pose-like objects and errors below
+            s0, s1 = sensor_xy_m
+            s0 = float(s0)
+            s1 = float(s1)
+        except (TypeError, ValueError):
+            s0, s1 = sensor_xy(sensor_xy_m)
         if not (z - z == 0.0 and s0 - s0 == 0.0 and s1 - s1 == 0.0 and sig > 0.0):
             raise ValueError("bearing, sensor position and sigma must be finite, sigma > 0")
         out = _update_floats(self._x0, self._x1, self._p00, self._p01, self._p11,

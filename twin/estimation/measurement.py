@@ -11,7 +11,7 @@ ambiguous measurement {z, z + pi} split into a forward and a backward ray (secti
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -25,9 +25,8 @@ DEFAULT_SIGMA_RAD = math.pi / 12.0
 MIN_RANGE2_M2 = 1e-18
 
 
-@dataclass(frozen=True, slots=True)
-class Bearing:
-    """One bearing measurement as an estimator keeps it.
+class Bearing(NamedTuple):
+    """One bearing measurement as an estimator keeps it (immutable).
 
     ``z_rad`` is the world-frame bearing (math convention) from the sensor at
     (``x_m``, ``y_m``) towards the target; ``sigma_rad`` its standard deviation;

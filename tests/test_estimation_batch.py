@@ -1,0 +1,202 @@
+"""Batch maximum likelihood (thesis Eq 3.13-3.14): CRLB, Monte Carlo bias and NEES,
+wrapping, ambiguity, degenerate geometry."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from scipy.stats import binom, chi2
+
+from twin.estimation import (
+    UNOBSERVED_VAR_M2,
+    BatchEstimator,
+    bearing,
+    crlb,
+    fisher_information,
+    nees,
+    nees_interval,
+    solve_batch,
+    wrap_angle,
+)
+
+SIG = math.radians(15.0)
+
+
+def _ring(rng, center, n, r_lo=50.0, r_hi=200.0):
+    ang = rng.uniform(-math.pi, math.pi, n)
+    r = rng.uniform(r_lo, r_hi, n)
+    return np.asarray(center) + np.c_[r * np.cos(ang), r * np.sin(ang)]
+
+
+def _finite(res):
+    return np.all(np.isfinite(res.estimate_xy_m)) and np.all(np.isfinite(res.cov_m2)) \
+        and np.all(np.isfinite(res.information)) and math.isfinite(res.cost)
+
+
+def test_noise_free_solution_is_truth_and_covariance_is_crlb():
+    rng = np.random.default_rng(4)
+    truth = np.array([-35.0, 60.0])
+    S = _ring(rng, truth, 15)
+    res = solve_batch(bearing(S, truth), S, SIG)
+    assert res.ok and res.status == "converged" and res.rank == 2
+    assert np.allclose(res.estimate_xy_m, truth, atol=1e-6)
+    assert np.allclose(res.cov_m2, crlb(S, truth, SIG), rtol=1e-6)  # Eq 3.14 = Eq 3.19
+    assert res.cost == pytest.approx(0.0, abs=1e-12)
+
+
+def test_start_without_prior_finds_the_same_optimum_as_a_start_at_truth():
+    rng = np.random.default_rng(9)
+    for _ in range(30):
+        truth = rng.uniform(-100, 100, 2)
+        S = _ring(rng, truth, 8)
+        z = bearing(S, truth) + rng.normal(0, SIG, 8)
+        free = solve_batch(z, S, SIG)
+        warm = solve_batch(z, S, SIG, x0=truth)
+        assert free.ok and warm.ok
+        assert free.cost <= warm.cost + 1e-9
+        # the gradient vanishes at the solution (Eq 3.13 fixed point)
+        H = np.c_[-(free.estimate_xy_m[1] - S[:, 1]), free.estimate_xy_m[0] - S[:, 0]]
+        H /= np.sum((free.estimate_xy_m - S) ** 2, axis=1)[:, None]
+        g = H.T @ free.residuals_rad / SIG**2
+        assert np.sqrt(g @ free.cov_m2 @ g) < 1e-5
+
+
+def test_monte_carlo_unbiased_and_nees_chi_square_consistent():
+    """300 random geometries (30 bearings around a random target, ranges 50-200 m),
+    sigma = 15 deg.  Unbiased: the summed error, whitened by the summed CRLBs, is
+    chi-square(2).  Consistent: the mean NEES lies in the 99.9 % interval of
+    chi-square(2 M) / M, and the share of NEES above the chi2(2) 95 % point is binomial."""
+    rng = np.random.default_rng(2024)
+    M, N = 300, 30
+    errs, bounds, nees_est = [], [], []
+    for _ in range(M):
+        truth = rng.uniform(-100, 100, 2)
+        S = _ring(rng, truth, N)
+        z = wrap_angle(bearing(S, truth) + rng.normal(0, SIG, N))
+        res = solve_batch(z, S, SIG)
+        assert res.ok, res.message
+        e = res.estimate_xy_m - truth
+        errs.append(e)
+        bounds.append(crlb(S, truth, SIG))
+        nees_est.append(nees(e, res.cov_m2))
+    e_sum = np.sum(errs, axis=0)
+    T = float(e_sum @ np.linalg.solve(np.sum(bounds, axis=0), e_sum))
+    assert T < chi2.ppf(0.999, 2), f"bias statistic {T:.2f}"
+    lo, hi = nees_interval(M, probability=0.999)
+    mean_nees = float(np.mean(nees_est))
+    assert lo < mean_nees < hi, f"mean NEES {mean_nees:.3f} not in [{lo:.3f}, {hi:.3f}]"
+    tail = int(np.sum(np.array(nees_est) > chi2.ppf(0.95, 2)))
+    assert binom.ppf(0.0005, M, 0.05) <= tail <= binom.ppf(0.9995, M, 0.05)
+
+
+def test_wrapping_rotation_invariance_across_pi():
+    rng = np.random.default_rng(13)
+    truth = np.array([-150.0, 5.0])
+    S = np.c_[rng.uniform(-20, 20, 12), rng.uniform(-60, 60, 12)]
+    z = wrap_angle(bearing(S, truth) + rng.normal(0, SIG, 12))
+    assert np.any(z > 2.8) and np.any(z < -2.8)
+    a = solve_batch(z, S, SIG)
+    th = 1.1
+    R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    b = solve_batch(wrap_angle(z + th), S @ R.T, SIG)
+    assert a.ok and b.ok
+    assert np.allclose(R @ a.estimate_xy_m, b.estimate_xy_m, atol=1e-6)
+    assert np.allclose(R @ a.cov_m2 @ R.T, b.cov_m2, rtol=1e-6)
+    assert np.all(np.abs(a.residuals_rad) < 1.2)  # wrapped, never ~2 pi
+
+
+def test_ambiguous_bearings_are_invariant_to_which_half_was_reported():
+    rng = np.random.default_rng(21)
+    truth = np.array([10.0, 20.0])
+    S = _ring(rng, truth, 12)
+    z = bearing(S, truth) + rng.normal(0, SIG, 12)
+    flipped = wrap_angle(z + math.pi * rng.integers(0, 2, 12))
+    plain = solve_batch(z, S, SIG)
+    amb = solve_batch(flipped, S, SIG, ambiguous=True)
+    amb_ref = solve_batch(z, S, SIG, ambiguous=True)
+    assert amb.ok and np.allclose(amb.estimate_xy_m, amb_ref.estimate_xy_m, atol=1e-8)
+    assert np.linalg.norm(amb.estimate_xy_m - plain.estimate_xy_m) < 1.0
+    # the flipped set read as unambiguous is a different (worse) problem
+    assert solve_batch(flipped, S, SIG).cost > amb.cost + 10.0
+
+
+def test_prior_makes_a_single_bearing_solvable_map():
+    res = solve_batch([0.0], [[-100.0, 0.0]], SIG, prior_mean=[0.0, 10.0],
+                      prior_cov=20.0**2 * np.eye(2))
+    assert res.ok
+    assert abs(res.estimate_xy_m[1]) < 10.0  # pulled towards the bearing line y = 0
+    # information = prior information + that of the bearing at the MAP point
+    F = fisher_information([[-100.0, 0.0]], res.estimate_xy_m, SIG)
+    assert np.allclose(np.linalg.inv(res.cov_m2), np.eye(2) / 20.0**2 + F, rtol=1e-9)
+    lo, hi = np.linalg.eigvalsh(res.cov_m2)
+    assert lo < 20.0**2 * 0.7 and hi == pytest.approx(20.0**2, rel=1e-3)
+
+
+# ---------------------------------------------------------------- degenerate geometry
+@pytest.fixture
+def no_warnings():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        yield
+
+
+def test_all_sensors_collinear_with_target(no_warnings):
+    S = np.array([[-100.0, 0.0], [-50.0, 0.0], [0.0, 0.0]])
+    res = solve_batch(np.zeros(3), S, SIG)  # the target lies on the x axis, east
+    assert res.status == "degenerate" and not res.ok and res.rank == 1
+    assert _finite(res)
+    assert abs(res.estimate_xy_m[1]) < 1e-9 and res.estimate_xy_m[0] > 0.0  # on the ray
+    assert res.cov_m2[0, 0] == pytest.approx(UNOBSERVED_VAR_M2, rel=1e-6)  # along the line
+    assert res.cov_m2[1, 1] < 1e3  # across it the bearings do inform
+    assert "degenerate" in res.message
+
+
+def test_single_bearing_and_one_spot(no_warnings):
+    one = solve_batch([0.7], [[3.0, 4.0]], SIG)
+    assert one.status == "degenerate" and one.rank == 1 and _finite(one)
+    assert bearing([3.0, 4.0], one.estimate_xy_m) == pytest.approx(0.7)
+    spot = solve_batch([0.1, 0.5, 0.9], [[3.0, 3.0]] * 3, SIG)
+    assert spot.status == "degenerate" and _finite(spot)
+    assert np.linalg.norm(spot.estimate_xy_m - [3.0, 3.0]) > 0.5  # not on the sensor
+    none = solve_batch([], np.zeros((0, 2)), SIG)
+    assert none.status == "no_measurements" and none.rank == 0 and _finite(none)
+
+
+def test_parallel_and_diverging_rays(no_warnings):
+    par = solve_batch([0.5, 0.5, 0.5], [[0, 0], [0, 10], [0, 20]], SIG)
+    assert par.status == "diverged" and not par.ok and _finite(par)
+    div = solve_batch([0.1, -0.1], [[0, 10], [0, -10]], SIG)
+    assert not div.ok and _finite(div)
+
+
+def test_likelihood_peak_on_a_sensor_is_reported(no_warnings):
+    # ten noisy bearings where the MLE runs onto sensor 0 (found by random search)
+    S = np.array([[-100.051, -56.8], [92.591, 46.51], [-0.327, 52.557], [-12.419, -14.907],
+                  [-19.781, 9.514], [-233.183, -106.554], [-152.543, 3.719],
+                  [-200.577, 68.355], [50.541, 26.432], [-203.146, -67.062]])
+    z = np.array([0.40758, -2.0877, -2.27782, -2.35247, -2.34165, -0.08042, -1.00974,
+                  -0.98455, -2.17662, 0.24076])
+    res = solve_batch(z, S, SIG)
+    assert res.status == "at_sensor" and not res.ok and _finite(res)
+
+
+def test_batch_estimator_interface_and_gate():
+    rng = np.random.default_rng(3)
+    truth = np.array([5.0, -5.0])
+    S = _ring(rng, truth, 10)
+    z = bearing(S, truth) + rng.normal(0, SIG, 10)
+    est = BatchEstimator(sigma_rad=SIG)
+    for zi, si in zip(z, S):
+        assert est.update(zi, si).accepted
+    ref = solve_batch(z, S, SIG)
+    assert est.ready
+    assert np.allclose(est.estimate(), ref.estimate_xy_m, atol=1e-6)
+    assert np.allclose(est.covariance(), ref.cov_m2, rtol=1e-5)
+    gated = BatchEstimator(sigma_rad=SIG, gate_nis=9.0)
+    for zi, si in zip(z, S):
+        gated.update(zi, si)
+    res = gated.update(bearing(S[0], truth) + 2.0, S[0])
+    assert not res.accepted and res.reason.startswith("gated") and len(gated.rejected) == 1
