@@ -222,6 +222,7 @@ class RerunRecorder:
         self._delivered = 0
         self._lost = 0
         self._last_t = 0.0
+        self._last_wall: float | None = None
         self.counts: dict[str, int] = defaultdict(int)  # records seen per kind
 
     # -- the sink --------------------------------------------------------------------
@@ -243,16 +244,19 @@ class RerunRecorder:
             handler = getattr(self, "_on_" + rec["kind"], None)
             if not self._opened and rec["kind"] != "run_start":
                 self._open({"scenario": "unknown", "seed": None})
+            wall = rec.get("wall_time")
+            if wall is not None:
+                self._last_wall = wall
             if handler is not None:
-                handler(rec, float(rec["t_s"]), rec.get("wall_time"))
+                handler(rec, float(rec["t_s"]), wall)
         self._send()
 
     def close(self) -> None:
         if self.closed:
             return
-        for sweep_id in list(self._sweeps):  # sweeps cut short by the end of the run
-            self._emit_sweep(sweep_id, None)
         self.flush()
+        for sweep_id in list(self._sweeps):  # sweeps cut short by the end of the run
+            self._emit_sweep(sweep_id, None, wall=self._last_wall)
         self._finish_target()
         self._send()
         self.closed = True
@@ -443,7 +447,7 @@ class RerunRecorder:
             return
         self._target_logged = True
         end = max(self._last_t, float(self._duration_s or 0.0)) if self._duration_s else self._last_t
-        self._col("plots/uncertainty/target", rr.Scalars).row(end, None, scalars=[float(self._precision_m)])
+        self._col("plots/uncertainty/target", rr.Scalars).row(end, self._last_wall, scalars=[float(self._precision_m)])
 
     def _log(self, t: float, wall, robot: str | None, level: str, text: str) -> None:
         self._col(f"log/{_part(robot) if robot else 'run'}", rr.TextLog).row(t, wall, text=[text], level=[level])
@@ -658,6 +662,9 @@ class RerunRecorder:
 
             text = json.dumps(summary, indent=2, default=str)
         self._static("summary", rr.TextDocument(text, media_type=rr.MediaType.TEXT))
+        for name, robot in (summary.get("robots") or {}).items():  # the final state of charge
+            if isinstance(robot, dict) and robot.get("battery_soc_end") is not None:
+                self._col(f"plots/battery/soc/{_part(name)}", rr.Scalars).row(t, wall, scalars=[float(robot["battery_soc_end"])])
         self._log(t, wall, None, "INFO", "run end")
 
 
