@@ -164,3 +164,11 @@ def test_geofence_predicates():
     assert wm.nearest_water_point((50, 50)) == (50.0, 50.0)
     assert wm.nearest_water_point((-10, 50)) == pytest.approx((3.0, 50.0))
     assert path_length([(0, 0), (3, 4), (3, 10)]) == 11.0
+
+
+def test_rerouting_from_a_route_vertex():
+    wm = WaterMap(_square_lake(), clearance_m=3.0)
+    r = wm.route((50, 100), (150, 100))
+    again = wm.route(r[1], (150, 100))  # robot stopped on the island corner
+    assert again == r[1:]
+    assert wm.route((50, 100), (50, 100)) == [(50.0, 100.0), (50.0, 100.0)]
