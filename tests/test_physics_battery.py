@@ -111,3 +111,12 @@ def test_default_packs():
     assert rover_battery().capacity_wh == ROVER_CAPACITY_WH
     assert 22 < rover_battery().ocv(0.5) < 28  # 24 V class
     assert Battery(100.0, soc0=0.5).energy_wh == pytest.approx(50.0)
+
+
+def test_draw_to_the_computed_cutoff_time_empties_despite_rounding():
+    b = Battery(123.456, cutoff_soc=0.07)
+    p = 47.3
+    t_cut = b.time_to_cutoff(p)
+    b.draw(p, 1000.0)
+    t_left = t_cut - 1000.0
+    assert b.draw(p, t_left * (1 - 1e-12)) == pytest.approx(t_left) and b.empty

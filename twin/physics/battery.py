@@ -31,6 +31,8 @@ import numpy as np
 # Li-ion (NMC) open-circuit voltage per cell against state of charge: a typical curve,
 # piecewise linear (engineering approximation of published NMC 18650 curves).
 OCV_SOC = np.array([0.0, 0.05, 0.10, 0.20, 0.30, 0.40, 0.50, 0.60, 0.70, 0.80, 0.90, 1.00])
+CUTOFF_TOL_S = 1e-6  # a cut-off this close after a draw's end is taken as reached
+
 OCV_CELL_V = np.array([3.00, 3.30, 3.45, 3.55, 3.62, 3.68, 3.74, 3.80, 3.87, 3.95, 4.05, 4.20])
 
 
@@ -168,7 +170,9 @@ class Battery:
 
     def draw(self, power_w: float, dt_s: float) -> float:
         """Deliver ``power_w`` for ``dt_s``; returns the seconds actually delivered
-        (< ``dt_s`` when cut-off came first, after which ``empty`` is True)."""
+        (< ``dt_s`` when cut-off came first, after which ``empty`` is True). A cut-off
+        within ``CUTOFF_TOL_S`` after ``dt_s`` counts as reached, so a world that ends a
+        step at ``now + time_to_cutoff(p)`` sees ``empty`` despite float rounding."""
         if dt_s <= 0:
             return 0.0
         if power_w <= 0:
@@ -176,10 +180,10 @@ class Battery:
         if self.empty:
             return 0.0
         t_cut = self.time_to_cutoff(power_w)
-        if t_cut <= dt_s:
+        if t_cut <= dt_s + CUTOFF_TOL_S:
             self._e_j -= power_w * t_cut
             self.empty = True
-            return t_cut
+            return min(t_cut, float(dt_s))
         self._e_j -= power_w * dt_s
         return float(dt_s)
 
