@@ -1,4 +1,5 @@
-"""The same sweep on the local pool and on a real Dask LocalCluster: identical tables."""
+"""The same sweep of the real world on the local pool and on a real Dask LocalCluster:
+identical result tables (less ``wall_time_s``); a run that raises is recorded."""
 
 import math
 from pathlib import Path
@@ -6,10 +7,14 @@ from pathlib import Path
 import pytest
 
 from sweep_fake import fake_run
-from twin.sweep import DaskBackend, LocalPool, ResultStore, SlurmOptions, make_plan, run_sweep, run_seed, slurm_job_script, without
+from twin.sweep import (DaskBackend, LocalPool, ResultStore, SlurmOptions, make_plan, run_seed, run_sweep,
+                        slurm_job_script, without)
 
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT = str(ROOT / "scenarios" / "default.yaml")
 TINY = str(Path(__file__).parent / "data" / "sweep_tiny.yaml")
-SETS = ["battery.capacity_wh=13,300,500", "robots[0].speed_mps=0.8,1.5"]
+SETS = ["battery.capacity_wh=150,500", "robots[0].speed_mps=1.0,1.5", "mission.duration_s=2700"]
+RUNS = 3
 
 
 def canon(table):
@@ -18,9 +23,9 @@ def canon(table):
     return [{k: ("nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()} for r in rows]
 
 
-def sweep(out, backend, runs=5, chunk=None):
-    plan = make_plan([TINY], SETS, runs)
-    outcome = run_sweep(plan, out, backend, run_fn=fake_run, progress=False, chunk=chunk)
+def sweep(out, backend, chunk=None):
+    plan = make_plan([DEFAULT], SETS, RUNS)
+    outcome = run_sweep(plan, out, backend, progress=False, chunk=chunk)
     return outcome, ResultStore(out).read()
 
 
@@ -31,30 +36,23 @@ def pool_result(tmp_path_factory):
 
 def test_local_pool_records_every_run(pool_result):
     outcome, table = pool_result
-    assert table.num_rows == outcome.total == 6 * 5
+    assert table.num_rows == outcome.total == 4 * RUNS and outcome.failed == 0
     rows = table.to_pylist()
-    assert [(r["point"], r["run"]) for r in rows] == [(p, r) for p in range(6) for r in range(5)]
-    assert all(r["seed"] == run_seed(1234, r["run"]) for r in rows)
-    ok = [r for r in rows if r["status"] == "ok"]
-    assert len(ok) == 20 and all(r["summary.seed"] == r["seed"] for r in ok)
-    assert ok[0]["summary.robots.boat1.energy_wh"] == ok[0]["metric.energy_wh"]
-    assert isinstance(ok[0]["summary.tags.tag01.true_xy_m"], list)
-
-
-def test_a_run_that_raises_is_recorded_with_its_message(pool_result):
-    outcome, table = pool_result
-    failed = [r for r in table.to_pylist() if r["status"] == "failed"]
-    assert len(failed) == outcome.failed == 10  # both capacity-13 points, every run
-    assert {r["param.battery.capacity_wh"] for r in failed} == {13}
-    assert all(r["error"] == "ValueError: battery of 13 Wh is unlucky" for r in failed)
-    assert "fake_run" in failed[0]["traceback"]
-    assert failed[0]["repro"].startswith("twin run ") and f"--seed {failed[0]['seed']}" in failed[0]["repro"]
+    assert [(r["point"], r["run"]) for r in rows] == [(p, r) for p in range(4) for r in range(RUNS)]
+    assert all(r["seed"] == run_seed(20261213, r["run"]) == r["summary.seed"] for r in rows)
+    assert all(r["summary.robots.boat1.energy_wh"] == r["metric.energy_wh"] for r in rows)
+    assert isinstance(rows[0]["summary.tags.carp01.true_xy_m"], list)
+    assert {r["metric.tags_total"] for r in rows} == {15}
+    # the points differ: a bigger pack ends fuller
+    soc = {(r["param.battery.capacity_wh"], r["run"]): r["metric.battery_left_soc"] for r in rows
+           if r["param.robots[0].speed_mps"] == 1.0}
+    assert all(soc[(500, k)] > soc[(150, k)] for k in range(RUNS))
 
 
 def test_dask_local_cluster_gives_the_same_table(pool_result, tmp_path):
     _, pool_table = pool_result
     outcome, dask_table = sweep(tmp_path, DaskBackend(workers=2), chunk=3)
-    assert outcome.ran == 30
+    assert outcome.ran == 4 * RUNS
     assert dask_table.column_names == pool_table.column_names
     assert canon(dask_table) == canon(pool_table)
     assert dask_table.column("summary.wall_time_s") != pool_table.column("summary.wall_time_s")
@@ -73,8 +71,21 @@ def test_an_existing_scheduler_gives_the_same_table(pool_result, tmp_path):
 
 def test_one_worker_and_other_chunks_give_the_same_table(pool_result, tmp_path):
     _, pool_table = pool_result
-    _, one = sweep(tmp_path, LocalPool(1), chunk=7)
+    _, one = sweep(tmp_path, LocalPool(1), chunk=5)
     assert canon(one) == canon(pool_table)
+
+
+def test_a_run_that_raises_is_recorded_with_its_message(tmp_path):
+    plan = make_plan([TINY], ["battery.capacity_wh=13,300"], 4)
+    outcome = run_sweep(plan, tmp_path, LocalPool(2), run_fn=fake_run, progress=False, chunk=3)
+    rows = ResultStore(tmp_path).read().to_pylist()
+    failed = [r for r in rows if r["status"] == "failed"]
+    assert len(rows) == 8 and len(failed) == outcome.failed == 4  # every run at 13 Wh, none dropped
+    assert {r["param.battery.capacity_wh"] for r in failed} == {13}
+    assert all(r["error"] == "ValueError: battery of 13 Wh is unlucky" for r in failed)
+    assert "fake_run" in failed[0]["traceback"]
+    assert failed[0]["repro"].startswith("twin run ") and f"--seed {failed[0]['seed']}" in failed[0]["repro"]
+    assert all(r["status"] == "ok" and r["error"] is None for r in rows if r not in failed)
 
 
 def test_slurm_job_script_follows_the_options():
@@ -89,5 +100,5 @@ def test_slurm_job_script_follows_the_options():
     assert "#SBATCH --cpus-per-task=8" in lines
     assert any(l.startswith("#SBATCH --mem=") for l in lines)
     assert "export OMP_NUM_THREADS=1" in lines
-    worker = next(l for l in lines if "distributed.cli.dask_worker" in l or "dask-worker" in l or "dask worker" in l)
+    worker = next(l for l in lines if "dask_worker" in l)
     assert "--nworkers 8" in worker and "--nthreads 1" in worker and "tcp://127.0.0.1:" in worker
