@@ -31,9 +31,8 @@ import numpy as np
 # Li-ion (NMC) open-circuit voltage per cell against state of charge: a typical curve,
 # piecewise linear (engineering approximation of published NMC 18650 curves).
 OCV_SOC = np.array([0.0, 0.05, 0.10, 0.20, 0.30, 0.40, 0.50, 0.60, 0.70, 0.80, 0.90, 1.00])
-CUTOFF_TOL_S = 1e-6  # a cut-off this close after a draw's end is taken as reached
-
 OCV_CELL_V = np.array([3.00, 3.30, 3.45, 3.55, 3.62, 3.68, 3.74, 3.80, 3.87, 3.95, 4.05, 4.20])
+CUTOFF_TOL_S = 1e-6  # a cut-off this close after a draw's end is taken as reached
 
 
 @dataclass(frozen=True)
