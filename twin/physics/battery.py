@@ -24,6 +24,7 @@ while sweeping / 0.5 W holding, radio 0.5 W idle + 1.5 W while transmitting.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,17 @@ import numpy as np
 OCV_SOC = np.array([0.0, 0.05, 0.10, 0.20, 0.30, 0.40, 0.50, 0.60, 0.70, 0.80, 0.90, 1.00])
 OCV_CELL_V = np.array([3.00, 3.30, 3.45, 3.55, 3.62, 3.68, 3.74, 3.80, 3.87, 3.95, 4.05, 4.20])
 CUTOFF_TOL_S = 1e-6  # a cut-off this close after a draw's end is taken as reached
+_SOC, _OCV = OCV_SOC.tolist(), OCV_CELL_V.tolist()
+
+
+def _interp(x: float, xs: list[float], ys: list[float]) -> float:
+    """Scalar np.interp (clamped) without array overhead."""
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[-1]:
+        return ys[-1]
+    k = bisect_right(xs, x) - 1
+    return ys[k] + (ys[k + 1] - ys[k]) * (x - xs[k]) / (xs[k + 1] - xs[k])
 
 
 @dataclass(frozen=True)
@@ -136,7 +148,7 @@ class Battery:
     def ocv(self, soc: float | None = None) -> float:
         """Open-circuit pack voltage at ``soc`` (default: present SOC), volts."""
         s = self.soc if soc is None else soc
-        return self.cells_series * float(np.interp(s, OCV_SOC, OCV_CELL_V))
+        return self.cells_series * _interp(float(s), _SOC, _OCV)
 
     def voltage(self, power_w: float = 0.0, soc: float | None = None) -> float:
         """Terminal voltage while delivering ``power_w``: V = OCV - R P / V, volts
@@ -155,7 +167,7 @@ class Battery:
         need = (vc + self.r_ohm * max(power_w, 0.0) / vc) / self.cells_series  # OCV per cell
         if need >= OCV_CELL_V[-1]:
             return 1.0
-        s_v = float(np.interp(need, OCV_CELL_V, OCV_SOC)) if need > OCV_CELL_V[0] else 0.0
+        s_v = _interp(need, _OCV, _SOC)
         return max(self.cutoff_soc, s_v)
 
     def time_to_cutoff(self, power_w: float) -> float:
