@@ -68,10 +68,8 @@ class Body:
         now = float(self.env.now)
         dt = now - self._t_power
         if dt > 0:
-            b, p = self.battery, self.total_power_w
-            b.draw(p, dt)
-            if not b.empty and p > 0 and b.time_to_cutoff(p) <= 1e-6:
-                b.empty = True  # a motion cut at the computed cut-off time lands here, up to rounding
+            b = self.battery
+            b.draw(self.total_power_w, dt)
             if b.empty and self.empty_at_s is None:
                 self.empty_at_s = now
         self._t_power = now
