@@ -247,3 +247,45 @@ def test_no_rerun_flag_no_rerun_import():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(__file__).parents[1])
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.skipif(not RERUN.exists(), reason="no rerun executable")
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")
+def test_connect_streams_the_same_content_to_a_viewer_server(tmp_path):
+    import socket
+    import time
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    saved = tmp_path / "viewer.rrd"
+    server = subprocess.Popen([str(RERUN), "--save", str(saved), "--port", str(port)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20
+        while True:  # wait for the server to listen
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+                break
+            except OSError:
+                assert time.monotonic() < deadline, "rerun --save did not start"
+                time.sleep(0.1)
+        records = synthetic_run(600.0)
+        rec = RerunRecorder(connect=f"rerun+http://127.0.0.1:{port}/proxy", flush_interval_s=0.05)
+        assert rec.streaming
+        for r in records:
+            rec.write(r)
+        rec.close()
+        direct = content(record(records, tmp_path / "direct.rrd"))
+        while time.monotonic() < deadline:  # the server writes as data arrives
+            if saved.exists() and saved.stat().st_size > 0:
+                try:
+                    if content(saved) == direct:
+                        break
+                except Exception:  # a half-written last message
+                    pass
+            time.sleep(0.2)
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+    assert content(saved) == direct

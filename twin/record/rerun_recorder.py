@@ -657,6 +657,10 @@ class RerunRecorder:
             from .summary import format_summary
 
             text = format_summary(summary)
+            if "sim_time_s" in summary and text.splitlines()[1:2] and text.splitlines()[1].startswith("simulated"):  # wall time of a simulation is no part of the run's picture
+                lines = text.splitlines()
+                lines[1] = f"simulated {summary['sim_time_s'] / 3600:.2f} h, {summary.get('events', 0):,} events"
+                text = "\n".join(lines)
         except Exception:  # a partial summary (hardware, crash): show it raw
             import json
 
