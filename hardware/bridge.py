@@ -92,6 +92,11 @@ class Bridge:
         """Env seconds that ``wall_s`` wall seconds amount to."""
         return wall_s / self.factor
 
+    def timeout_s(self, env_s: float, min_wall_s: float = 0.25) -> float:
+        """A device timeout in env seconds, never shorter than ``min_wall_s`` of wall time:
+        serial and network latencies do not shrink with a small time factor."""
+        return max(env_s, min_wall_s / self.factor)
+
     # -- handoff -----------------------------------------------------------------------
     def post(self, fn: Callable[..., Any], *args: Any) -> None:
         """Run ``fn(*args)`` inside the SimPy loop at its next drain. Thread-safe."""
@@ -121,7 +126,7 @@ class Bridge:
     def call(self, worker: Worker, fn: Callable[..., Any], *args: Any, timeout_s: float, what: str) -> simpy.Event:
         """Run ``fn(*args)`` on ``worker``; the event succeeds with its return value, fails
         with the exception it raised, or fails with ``DeviceTimeout`` after ``timeout_s``
-        env seconds, whichever comes first (a late answer is dropped). The event is
+        env seconds (at least 0.25 s of wall time), whichever comes first (a late answer is dropped). The event is
         pre-defused: a failure nobody waits for is not fatal to the run."""
         ev = self.env.event()
         ev.defused = True
@@ -142,6 +147,7 @@ class Bridge:
             self.post(deliver, ok, value)
 
         worker.submit(job)
+        timeout_s = self.timeout_s(timeout_s)
         timer = self.env.timeout(timeout_s)
         timer.callbacks.append(
             lambda _e: deliver(False, DeviceTimeout(f"{what}: no answer within {timeout_s:g} s"))

@@ -43,6 +43,7 @@ ADDR_PRESENT_CURRENT = 126
 ADDR_PRESENT_POSITION = 132
 FEEDBACK_LEN = 14  # 122 .. 135
 POSITION_MODE = 3
+RETRIES = 3  # a status packet lost to line noise is retried, then it is a timeout
 CURRENT_UNIT_MA = 2.69
 HW_ERROR_BITS = {0: "input voltage", 2: "overheating", 3: "motor encoder", 4: "electrical shock", 5: "overload"}
 
@@ -55,14 +56,33 @@ def hw_error_text(bits: int) -> str:
     return ", ".join(name for b, name in HW_ERROR_BITS.items() if bits & (1 << b)) or "none"
 
 
+def _port_handler(device: str, min_timeout_ms: float):
+    """dynamixel-sdk's PortHandler, with two changes: reads wait up to 1 ms for data
+    instead of spinning (the SDK polls a timeout=0 port: it burns a core and starves other
+    threads), and a floor on the status-packet timeout (``packet_timeout_ms``)."""
+    from dynamixel_sdk import PortHandler
+
+    class Port(PortHandler):
+        def setupPort(self, cflag_baud):
+            ok = super().setupPort(cflag_baud)
+            self.ser.timeout = 0.001
+            return ok
+
+        def setPacketTimeout(self, packet_length):
+            super().setPacketTimeout(packet_length)
+            self.packet_timeout = max(self.packet_timeout, min_timeout_ms)
+
+    return Port(device)
+
+
 class DxlBus:
     """Blocking register access to one servo (runs on the servo's worker thread)."""
 
     def __init__(self, cfg: ServoRig) -> None:
-        from dynamixel_sdk import PacketHandler, PortHandler
+        from dynamixel_sdk import PacketHandler
 
         self.cfg = cfg
-        self.port = PortHandler(cfg.port)
+        self.port = _port_handler(cfg.port, cfg.packet_timeout_ms)
         if not self.port.openPort():
             raise DeviceError(f"cannot open {cfg.port}")
         if not self.port.setBaudRate(cfg.baud):
@@ -81,20 +101,32 @@ class DxlBus:
             raise DeviceError(f"servo {self.cfg.id}: {what}: {self.pk.getRxPacketError(error)}")
         return error
 
+    def _retry(self, fn, *args):
+        """One transaction, retried up to ``RETRIES`` times on a lost or corrupt status packet."""
+        from dynamixel_sdk.robotis_def import COMM_RX_CORRUPT, COMM_RX_TIMEOUT
+
+        for _ in range(RETRIES):
+            out = fn(self.port, self.cfg.id, *args)
+            result = out[-2]
+            if result not in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT):
+                return out
+            self.port.clearPort()
+        return out
+
     def write(self, addr: int, size: int, value: int) -> int:
         fn = {1: self.pk.write1ByteTxRx, 2: self.pk.write2ByteTxRx, 4: self.pk.write4ByteTxRx}[size]
-        result, error = fn(self.port, self.cfg.id, addr, int(value) & ((1 << (8 * size)) - 1))
+        result, error = self._retry(fn, addr, int(value) & ((1 << (8 * size)) - 1))
         return self._check(result, error, f"write {addr}")
 
     def read(self, addr: int, size: int) -> int:
         fn = {1: self.pk.read1ByteTxRx, 2: self.pk.read2ByteTxRx, 4: self.pk.read4ByteTxRx}[size]
-        value, result, error = fn(self.port, self.cfg.id, addr)
+        value, result, error = self._retry(fn, addr)
         self._check(result, error, f"read {addr}")
         return value
 
     def feedback(self) -> tuple[bool, float, int, int]:
         """(moving, present current mA, present position ticks, error byte of the status)."""
-        data, result, error = self.pk.readTxRx(self.port, self.cfg.id, ADDR_MOVING, FEEDBACK_LEN)
+        data, result, error = self._retry(self.pk.readTxRx, ADDR_MOVING, FEEDBACK_LEN)
         self._check(result, error, "read feedback")
         b = bytes(data)
         moving = bool(b[0])

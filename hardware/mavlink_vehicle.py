@@ -9,8 +9,11 @@ GLOBAL_POSITION_INT is within ``arrive_radius_m`` of the target. ``stop`` comman
 running ``goto`` ends with reason "link lost" and HOLD is commanded (it lands if the
 link comes back; ArduPilot's own GCS failsafe, FS_GCS_ENABLE, holds the vehicle meanwhile).
 
-Every goto is checked against the geofence (the lake's water shrunk by
-``geofence_margin_m``) before anything is sent. Positions: local ENU metres about the
+Every goto is checked against the geofence before anything is sent: the scenario's
+``twin.physics.navigation.WaterMap`` (the water less the shore clearance), which also
+routes around islands; the autopilot is sent one straight leg at a time, each ending when
+GLOBAL_POSITION_INT is within ``arrive_radius_m`` and the ground speed (vx, vy) below
+0.2 m/s. Positions: local ENU metres about the
 scenario's origin (``twin.scenario.geo``); heading: GLOBAL_POSITION_INT.hdg (centidegrees
 clockwise from north) turned into radians counter-clockwise from east.
 """
@@ -59,6 +62,7 @@ class MavlinkVehicle:
         self.report = report or (lambda level, text: None)
         self.listeners: list[Callable[[Any], None]] = []
         self._pose: Pose | None = None
+        self.ground_speed_mps = 0.0
         self._pos_event = self.env.event()
         self._last_hb_s: float | None = None
         self.link_up = False
@@ -102,6 +106,7 @@ class MavlinkVehicle:
             if heading is None:
                 heading = self._pose.heading_rad if self._pose else 0.0
             self._pose = Pose(float(x), float(y), heading, float(self.env.now), True)
+            self.ground_speed_mps = math.hypot(msg.vx, msg.vy) / 100.0
             ev, self._pos_event = self._pos_event, self.env.event()
             ev.succeed(self._pose)
         elif kind == "COMMAND_ACK":
@@ -116,7 +121,7 @@ class MavlinkVehicle:
             yield self.env.timeout(period)
             if not self.link_up or self._last_hb_s is None:
                 continue
-            if self.env.now - self._last_hb_s > self.cfg.link_timeout_s:
+            if self.env.now - self._last_hb_s > self.bridge.timeout_s(self.cfg.link_timeout_s, 0.5):
                 self.link_up = False
                 self.report("warn", f"{self.name}: no vehicle heartbeat for {self.cfg.link_timeout_s:g} s: "
                                     f"link lost, commanding {self.cfg.hold_mode}")
@@ -170,12 +175,10 @@ class MavlinkVehicle:
         return self.env.process(self._goto(float(x_m), float(y_m)))
 
     def _goto(self, x: float, y: float):
-        if self.geofence is not None:
-            import shapely
-
-            if not shapely.contains_xy(self.geofence, x, y):
-                self.report("warn", f"{self.name}: goto ({x:.1f}, {y:.1f}) refused: outside geofence")
-                return GotoResult(False, "outside geofence")
+        fence = self.geofence
+        if fence is not None and not fence.contains((x, y)):
+            self.report("warn", f"{self.name}: goto ({x:.1f}, {y:.1f}) refused: outside geofence")
+            return GotoResult(False, "outside geofence")
         if not self.link_up:
             return GotoResult(False, "link lost")
         token = self._goto_token
@@ -188,29 +191,41 @@ class MavlinkVehicle:
         ok = yield self.env.process(self._wait_until(lambda: self.armed, cfg.command_timeout_s, self._send_arm, 0.5))
         if not ok:
             return GotoResult(False, "link lost" if not self.link_up else "timeout")
-        lat, lon = enu_to_latlon([[x, y]], self.origin)[0]
         start = self.pose()
-        dist0 = math.hypot(x - start.x_m, y - start.y_m) if start.fix else 0.0
-        deadline = self.env.now + cfg.goto_timeout_factor * dist0 / max(self.speed_mps, 0.1) + 60.0
+        legs = [(x, y)]
+        if fence is not None and hasattr(fence, "route") and start.fix:
+            from twin.physics.navigation import Unreachable
+
+            try:  # the autopilot drives straight lines: route around islands here
+                legs = [tuple(p) for p in fence.route((start.x_m, start.y_m), (x, y), snap_goal=True)[1:]] or legs
+            except Unreachable as exc:
+                return GotoResult(False, f"unreachable: {exc}")
         driven, last = 0.0, start
-        next_send = self.env.now
-        while True:
-            if token != self._goto_token:
-                return GotoResult(False, self._goto_end_reason, driven)
-            p = self.pose()
-            if p.fix and last.fix:
-                driven += math.hypot(p.x_m - last.x_m, p.y_m - last.y_m)
-            last = p
-            if p.fix and math.hypot(x - p.x_m, y - p.y_m) <= cfg.arrive_radius_m:
-                return GotoResult(True, "", driven)
-            if self.env.now >= deadline:
-                self.report("warn", f"{self.name}: goto ({x:.1f}, {y:.1f}) timed out")
-                self._send_mode(cfg.hold_mode)
-                return GotoResult(False, "timeout", driven)
-            if self.env.now >= next_send:
-                self._send_target(lat, lon)
-                next_send = self.env.now + cfg.goto_resend_s
-            yield self._pos_event | self.env.timeout(min(cfg.goto_resend_s, 1.0))
+        for lx, ly in legs:
+            lat, lon = enu_to_latlon([[lx, ly]], self.origin)[0]
+            p0 = self.pose()
+            dist0 = math.hypot(lx - p0.x_m, ly - p0.y_m) if p0.fix else 0.0
+            deadline = self.env.now + cfg.goto_timeout_factor * dist0 / max(self.speed_mps, 0.1) + 60.0
+            next_send = self.env.now
+            while True:
+                if token != self._goto_token:
+                    return GotoResult(False, self._goto_end_reason, driven)
+                p = self.pose()
+                if p.fix and last.fix:
+                    driven += math.hypot(p.x_m - last.x_m, p.y_m - last.y_m)
+                last = p
+                if (p.fix and math.hypot(lx - p.x_m, ly - p.y_m) <= cfg.arrive_radius_m
+                        and self.ground_speed_mps <= 0.2):
+                    break
+                if self.env.now >= deadline:
+                    self.report("warn", f"{self.name}: goto ({x:.1f}, {y:.1f}) timed out")
+                    self._send_mode(cfg.hold_mode)
+                    return GotoResult(False, "timeout", driven)
+                if self.env.now >= next_send:
+                    self._send_target(lat, lon)
+                    next_send = self.env.now + cfg.goto_resend_s
+                yield self._pos_event | self.env.timeout(min(cfg.goto_resend_s, 1.0))
+        return GotoResult(True, "", driven)
 
     def stop(self) -> simpy.Event:
         """HOLD; the event succeeds (None) when the vehicle reports HOLD or after

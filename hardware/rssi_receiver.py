@@ -154,9 +154,10 @@ class LineReceiver:
         t0 = float(env.now)
         yield env.timeout(dwell_s)
         t1 = float(env.now)
-        deadline = t1 + self.cfg.silence_s
+        silence = self.bridge.timeout_s(self.cfg.silence_s, 0.5)
+        deadline = t1 + silence
         while self._last_stamp_env < t1:  # wait for the stream to pass the window's end
-            if env.now >= deadline or (self.silent() and env.now - t0 >= self.cfg.silence_s):
+            if env.now >= deadline:
                 raise ReceiverSilent(f"receiver silent: no line for {self.cfg.silence_s:g} s")
             yield env.timeout(self.bridge.poll_s)
         tol = self.cfg.frequency_tolerance_khz / 1000.0

@@ -257,7 +257,13 @@ class DynamixelEmulator:
                 if pkt[4] != self.id:
                     continue  # another id or broadcast: not ours to answer
                 self.packets += 1
-                reply = self.handle(pkt[7], unstuff(pkt[8:-2]))
+                try:
+                    reply = self.handle(pkt[7], unstuff(pkt[8:-2]))
+                except Exception as exc:  # noqa: BLE001 - report, answer "result fail", keep serving
+                    import sys
+
+                    print(f"dynamixel emulator: {type(exc).__name__}: {exc}", file=sys.stderr)
+                    reply = self._status(ERR_RESULT_FAIL)
                 if reply is not None and not self.muted:
                     self._reply(reply)
 

@@ -120,7 +120,7 @@ class MavlinkVehicleEmulator:
 
     # -- outbound --------------------------------------------------------------------------------
     def _send(self, msg) -> None:
-        if not self.silent and self.conn.port is not None and getattr(self.conn, "last_address", None):
+        if not self.silent and (getattr(self.conn, "clients", None) or getattr(self.conn, "last_address", None)):
             self.link.send(msg)
 
     def _telemetry_loop(self) -> None:
@@ -134,6 +134,20 @@ class MavlinkVehicleEmulator:
             if wait > 0 and self._stop.wait(wait):
                 return
             t = self.clock()
+            try:
+                msgs = self._due(t, next_slow)
+            except Exception as exc:  # noqa: BLE001 - an emulator bug must not look like a dead link
+                import sys
+
+                print(f"vehicle emulator: {type(exc).__name__}: {exc}", file=sys.stderr)
+                continue
+            if t >= next_slow:
+                next_slow = t + 1.0
+            for m in msgs:
+                self._send(m)
+
+    def _due(self, t: float, next_slow: float) -> list:
+        if True:
             with self.world.lock:
                 self.robot.tick(t)
                 if (self.mode == GUIDED and self.last_gcs_hb is not None
@@ -141,10 +155,8 @@ class MavlinkVehicleEmulator:
                     self._set_mode(t, HOLD)  # GCS failsafe
                 msgs = [self._position(t)]
                 if t >= next_slow:
-                    next_slow = t + 1.0
                     msgs = [self._heartbeat(), *self._status(t), *msgs]
-            for m in msgs:
-                self._send(m)
+            return msgs
 
     def _heartbeat(self):
         kind = mavlink.MAV_TYPE_SURFACE_BOAT if self.robot.kind == "boat" else mavlink.MAV_TYPE_GROUND_ROVER
@@ -167,7 +179,7 @@ class MavlinkVehicleEmulator:
         lat, lon = enu_to_latlon([[x, y]], self.origin)[0]
         current_ca = int(round(b.power_w / max(b.voltage_v, 1e-3) * 100)) if b.voltage_v > 0 else -1
         remaining = int(round(100 * b.soc))
-        cells = self.robot.cfg.battery.cells_series
+        cells = self.robot.cfg.battery.cells_series or 4
         per_cell_mv = int(round(1000 * b.voltage_v / cells))
         volts = [per_cell_mv] * cells + [65535] * (10 - cells)
         sensors = mavlink.MAV_SYS_STATUS_SENSOR_GPS

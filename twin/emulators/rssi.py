@@ -73,6 +73,8 @@ class RssiEmulator:
                 if f is not None:
                     t0 = max(t_prev, self._t_tuned)
                     ts, rs = self.robot.pulses(f, t0, t)
+                    keep = ts >= t0  # a pulse straddling the chunk start was sent with the last chunk
+                    ts, rs = ts[keep], rs[keep]
                     lines = [f"P,{self.clock.unix(a):.6f},{f:.6f},{b:.1f}" for a, b in zip(ts.tolist(), rs.tolist())]
                 floor = self.robot.sim_receiver.model.noise_floor_dbm
             lines.append(f"N,{self.clock.unix(t):.6f},{floor:.1f}")

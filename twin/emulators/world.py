@@ -62,11 +62,13 @@ class EmuRobot:
         self.gps = robot.gps  # twin.sim.gps.GridGps: error_at(t)
         self.battery = robot.battery  # twin.sim.battery.SimBattery
         self.sim_receiver = robot.receiver
+        self.sim_vehicle = robot.vehicle
         self.limits = kinds.limits(rc)
         self.speed_mps = rc.speed_mps
         self.servo_model = kinds.servo(rc)
         self.antenna_angle = lambda t: 0.0  # replaced by the Dynamixel emulator's angle_at
-        self.target_xy: tuple[float, float] | None = None
+        self.target_xy: tuple[float, float] | None = None  # true goal of the present plan
+        self.commanded_xy: tuple[float, float] | None = None  # the target as commanded (estimate frame)
         self.gps_forced_loss = False  # fault: the receiver reports no fix
 
     # -- truth and estimate ----------------------------------------------------------------
@@ -90,10 +92,11 @@ class EmuRobot:
     def drive_to(self, t: float, x: float, y: float) -> None:
         """Head straight for the estimated point (x, y) from where we are at ``t``."""
         body = self.body
+        if self.commanded_xy is not None and math.hypot(x - self.commanded_xy[0], y - self.commanded_xy[1]) < 0.05:
+            return  # the same target again (the GCS resends it): keep driving the present plan
+        self.commanded_xy = (x, y)
         ex, ey, _, _ = self.gps.error_at(t)
         goal = (x - ex, y - ey)  # steer so that the estimate arrives there
-        if self.target_xy is not None and math.hypot(goal[0] - self.target_xy[0], goal[1] - self.target_xy[1]) < 0.05:
-            return  # the same target again: keep driving the present plan
         body.settle(t)
         start = body.position_at(t)
         if math.hypot(goal[0] - start[0], goal[1] - start[1]) < 1e-3:
@@ -101,8 +104,7 @@ class EmuRobot:
             return
         plan = plan_motion([tuple(start), goal], body.heading_at(t), self.speed_mps, self.limits, t0_s=t)
         body.start_plan(plan)
-        span = plan.t_end - plan.t0
-        mean_w = body.power.propulsion_energy_wh(plan.speed_integrals()) * 3600.0 / span if span > 0 else 0.0
+        mean_w = self.sim_vehicle._propulsion_mean_w(plan)  # the simulated vehicle's power model
         body.set_load("propulsion", mean_w)
         self.target_xy = goal
 
@@ -114,7 +116,7 @@ class EmuRobot:
                 body.plan = plan.truncate(t, brake=False)
             body.settle(t)
         body.set_load("propulsion", 0.0)
-        self.target_xy = None
+        self.target_xy = self.commanded_xy = None
 
     def tick(self, t: float) -> None:
         """End a finished plan (so the propulsion load stops)."""

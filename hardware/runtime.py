@@ -1,0 +1,252 @@
+"""Run a scenario's mission on real devices, in wall-clock time.
+
+``run_hardware(scenario, rig)`` builds one ``twin.devices.Robot`` per rig robot from the
+drivers of this package, in a ``simpy.rt.RealtimeEnvironment`` (``factor`` wall seconds
+per mission second: 1 on the boat; smaller under ``twin hil``), waits for every device to
+come up, and hands the bundles to ``twin.runtime.execute``, exactly as the simulation
+does. Safety is on whatever the controller does: the driver's geofence check before every
+goto and HOLD on link loss, and ``hardware.safety`` returns home on low battery. A device
+failure that escapes the controller (``DeviceError``) ends the mission: every vehicle is
+told to HOLD, and the summary says why (``aborted``).
+
+Journal: with a ``JournalWriter`` among the telemetry sinks every record is on disk as it
+happens, flushed and fsynced per record. (``resume`` is reserved: replaying a journal to
+continue an interrupted mission is not implemented yet.)
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from twin.devices import Robot
+from twin.physics.navigation import WaterMap
+from twin.record.telemetry import Telemetry
+from twin.runtime import execute, uncertainty_m
+from twin.scenario import Scenario, lake_polygon
+
+from .battery import MavlinkBattery
+from .bridge import Bridge, realtime_env
+from .dynamixel_servo import DynamixelServo
+from .errors import DeviceError
+from .gps import GpsdGps, NmeaGps, VehicleGps
+from .mavlink_vehicle import MavlinkVehicle
+from .rig import EMULATOR, Rig, RigError, check_against
+from .rssi_receiver import LineReceiver
+from .safety import GuardedVehicle, battery_guard
+from .udp_radio import UdpRadio
+
+
+class HardwareError(RuntimeError):
+    """The rig could not be brought up (one line, says which device)."""
+
+
+@dataclass
+class Truth:
+    """What a hardware-in-the-loop world knows and a boat does not (for the summary)."""
+
+    tag_xy: Callable[[str], list[float]]
+    robot_xy: Callable[[str], list[float]]
+    robot_distance_m: Callable[[str], float]
+    extra: dict = field(default_factory=dict)
+
+
+def scenario_origin(scenario: Scenario, default: tuple[float, float] | None = None) -> tuple[float, float]:
+    o = scenario.lake.origin
+    if o is not None:
+        return (o.lat_deg, o.lon_deg)
+    if default is not None:
+        return default
+    raise HardwareError(f"{scenario.source}: lake.origin is needed to run on hardware (GPS speaks lat/lon)")
+
+
+class HardwareRun:
+    """The devices of one hardware run and the environment they live in."""
+
+    def __init__(self, scenario: Scenario, rig: Rig, telemetry: Telemetry, factor: float | None = None,
+                 origin: tuple[float, float] | None = None) -> None:
+        check_against(rig, scenario)
+        if rig.uses_emulator():
+            raise RigError(rig.source, "-", rig.uses_emulator()[0], "'emulator' only works under twin hil")
+        self.scenario, self.rig, self.telemetry = scenario, rig, telemetry
+        self.factor = factor or rig.time_factor
+        self.env = realtime_env(self.factor)
+        self.bridge = Bridge(self.env, rig.poll_wall_s)
+        self.origin = origin or scenario_origin(scenario)
+        self.water = WaterMap(lake_polygon(scenario))
+        self.robots: list[Robot] = []
+        self.vehicles: dict[str, MavlinkVehicle] = {}
+        self.servos: dict[str, DynamixelServo] = {}
+        self.guards: dict[str, GuardedVehicle] = {}
+        try:
+            for rr in rig.robots:
+                self._build(rr)
+        except Exception:
+            self.bridge.close()
+            raise
+
+    def report(self, level: str, text: str, robot: str | None = None) -> None:
+        self.telemetry.emit("log", self.env.now, level=level, text=text, robot=robot)
+
+    def _build(self, rr) -> None:
+        rc = self.scenario.robot(rr.name)
+        rep = lambda level, text, n=rr.name: self.report(level, text, n)  # noqa: E731
+        key = rr.vehicle.signing_key(self.rig.base_dir)
+        vehicle = MavlinkVehicle(self.bridge, rr.vehicle, self.origin, geofence=self.water, speed_mps=rc.speed_mps,
+                                 signing_key=key, report=rep, name=rr.name)
+        self.vehicles[rr.name] = vehicle
+        servo = DynamixelServo(self.bridge, rr.servo, report=rep, name=f"{rr.name} servo")
+        self.servos[rr.name] = servo
+        freqs = tuple(t.frequency_mhz for t in self.scenario.tags)
+        receiver = LineReceiver(self.bridge, rr.receiver, freqs)
+        if rr.gps.source == "gpsd":
+            gps = GpsdGps(self.bridge, rr.gps, self.origin)
+        elif rr.gps.source == "nmea":
+            gps = NmeaGps(self.bridge, rr.gps, self.origin)
+        else:
+            gps = VehicleGps(vehicle, rr.gps, self.origin)
+        battery = MavlinkBattery(vehicle, rr.battery)
+        radio = UdpRadio(self.bridge, rr.name, rr.radio, self.telemetry)
+        guarded = GuardedVehicle(vehicle)
+        self.guards[rr.name] = guarded
+        self.robots.append(Robot(rr.name, rc.kind, guarded, servo, receiver, gps, radio, battery,
+                                 home_xy_m=(rc.start.x_m, rc.start.y_m)))
+
+    def bring_up(self, timeout_s: float = 15.0) -> None:
+        """Wait for every vehicle's heartbeat and position and set every servo up."""
+        env = self.env
+        waits = []
+        for name, v in self.vehicles.items():
+            waits.append((f"{name} vehicle", v.wait_ready(timeout_s)))
+        for name, s in self.servos.items():
+            waits.append((f"{name} servo", s.setup()))
+        for what, ev in waits:
+            try:
+                ok = env.run(until=ev)
+            except DeviceError as exc:
+                raise HardwareError(f"{what}: {exc}") from None
+            if ok is False:
+                raise HardwareError(f"{what}: no heartbeat/position within {timeout_s:g} s "
+                                    f"({self.rig.robot(what.split()[0]).vehicle.connection})")
+
+    def _recorder(self, period_s: float):
+        tel = self.telemetry
+        while True:
+            now = self.env.now
+            for robot in self.robots:
+                p = robot.vehicle.pose()
+                tel.emit("pose", now, robot=robot.name, true_xy_m=None,
+                         est_xy_m=[p.x_m, p.y_m] if math.isfinite(p.x_m) else None, heading_rad=p.heading_rad,
+                         fix=robot.gps.fix() is not None)
+                b = robot.battery.state()
+                tel.emit("battery", now, robot=robot.name, soc=b.soc, voltage_v=b.voltage_v, power_w=b.power_w,
+                         energy_used_wh=b.energy_used_wh)
+            yield self.env.timeout(period_s)
+
+    def run(self, until_s: float | None = None, truth: Truth | None = None, robots: list[Robot] | None = None,
+            record_period_s: float = 5.0) -> dict:
+        s, env, tel = self.scenario, self.env, self.telemetry
+        wall0 = time.perf_counter()
+        robots = robots or self.robots
+        if tel.enabled:
+            tel.emit("run_start", env.now, **self._run_start(truth))
+            env.process(self._recorder(record_period_s))
+        for robot in self.robots:
+            rc = s.robot(robot.name)
+            env.process(battery_guard(env, robot, self.guards[robot.name], rc.battery.reserve_soc,
+                                      lambda lv, tx, n=robot.name: self.report(lv, tx, n)))
+        aborted = None
+        t_start = env.now
+        ctx = None
+        try:
+            ctx = execute(env, robots, s, tel, None if until_s is None else until_s - t_start + env.now)
+        except DeviceError as exc:
+            aborted = f"{type(exc).__name__}: {exc}"
+            self.report("error", f"mission aborted: {aborted}; holding all vehicles")
+            holds = [v.stop() for v in self.vehicles.values()]
+            env.run(until=env.all_of(holds))
+        summary = self.summary(ctx, time.perf_counter() - wall0, truth, aborted)
+        if tel.enabled:
+            tel.emit("run_end", env.now, summary=summary)
+        return summary
+
+    def _run_start(self, truth: Truth | None) -> dict:
+        s = self.scenario
+        return dict(scenario=s.name, seed=s.seed, origin_lat_lon=list(self.origin),
+                    lake_outline_xy_m=[list(p) for p in s.lake.outline],
+                    islands_xy_m=[[list(p) for p in isl] for isl in s.lake.islands],
+                    tags=[{"name": t.name, "frequency_mhz": t.frequency_mhz,
+                           "true_xy_m": truth.tag_xy(t.name) if truth else None} for t in s.tags],
+                    robots=[{"name": r.name, "kind": r.kind, "home_xy_m": [r.start.x_m, r.start.y_m]} for r in s.robots],
+                    precision_m=s.mission.precision_m, duration_s=s.mission.duration_s,
+                    hardware={"rig": self.rig.name, "time_factor": self.factor})
+
+    def summary(self, ctx, wall_s: float, truth: Truth | None, aborted: str | None) -> dict:
+        s, env = self.scenario, self.env
+        robots = {}
+        for robot in self.robots:
+            b = robot.battery.state()
+            p = robot.vehicle.pose()
+            robots[robot.name] = {
+                "kind": robot.kind,
+                "distance_m": truth.robot_distance_m(robot.name) if truth else None,
+                "energy_wh": b.energy_used_wh,
+                "battery_soc_end": b.soc,
+                "battery_empty": b.empty,
+                "bearings": ctx.bearings[robot.name] if ctx else 0,
+                "failed_bearings": ctx.failed_bearings[robot.name] if ctx else 0,
+                "returned_home": ctx.returned_home[robot.name] if ctx else None,
+                "final_xy_m": truth.robot_xy(robot.name) if truth else [p.x_m, p.y_m],
+                "servo_stalls": self.servos[robot.name].stalls,
+                "vehicle_link_up": self.vehicles[robot.name].link_up,
+            }
+        tags = {}
+        for t in s.tags:
+            out = ctx.outcomes[t.name] if ctx else None
+            true_xy = truth.tag_xy(t.name) if truth else None
+            est = out.estimate_xy_m if out else None
+            err = None if est is None or true_xy is None else float(np.hypot(*(np.asarray(est) - true_xy)))
+            tags[t.name] = {
+                "frequency_mhz": t.frequency_mhz, "true_xy_m": true_xy, "estimate_xy_m": est,
+                "cov_m2": out.cov_m2 if out else None,
+                "uncertainty_m": None if not out or out.cov_m2 is None else uncertainty_m(np.asarray(out.cov_m2)),
+                "error_m": err, "detected": bool(out and out.detected), "localized": bool(out and out.localized),
+                "time_to_localize_s": out.time_to_localize_s if out else None,
+                "bearings": out.n_bearings if out else 0, "method": out.method if out else None,
+                "reason": out.reason if out else (aborted or ""),
+            }
+        return {
+            "scenario": s.name, "source": s.source, "seed": s.seed, "controller": s.mission.controller,
+            "hardware": {"rig": self.rig.name, "rig_source": self.rig.source, "time_factor": self.factor},
+            "aborted": aborted,
+            "sim_time_s": float(env.now), "wall_time_s": wall_s, "events": 0,
+            "tags_detected": sum(t["detected"] for t in tags.values()),
+            "tags_localized": sum(t["localized"] for t in tags.values()),
+            "robots": robots, "tags": tags,
+            "messages": {"sent": sum(r.radio.sent for r in self.robots),
+                         "delivered": sum(r.radio.received for r in self.robots), "dropped": 0, "by_reason": {}},
+            "log": (ctx.events[-50:] if ctx else []),
+        }
+
+    def close(self) -> None:
+        self.bridge.close()
+
+
+def run_hardware(scenario: Scenario, rig: Rig, *, telemetry: Telemetry | None = None, until_s: float | None = None,
+                 factor: float | None = None, resume: str | None = None, truth: Truth | None = None,
+                 origin: tuple[float, float] | None = None) -> dict:
+    """Bring the rig up, run the mission, close the devices; returns the run summary."""
+    telemetry = telemetry or Telemetry()
+    hw = HardwareRun(scenario, rig, telemetry, factor, origin)
+    try:
+        hw.bring_up()
+        robots = None
+        if resume:
+            raise HardwareError("--resume is not implemented yet: the journal is written, replay is not")
+        return hw.run(until_s, truth, robots)
+    finally:
+        hw.close()

@@ -1,0 +1,17 @@
+# Hardware-in-the-loop test mission: one boat takes three bearings on one tag, 40-60 m away.
+name: hil-short
+seed: 11
+lake:
+  origin: {lat_deg: 44.9931, lon_deg: -93.0577}
+  outline: [[0, 0], [300, 0], [300, 200], [0, 200]]
+tags:
+  - {name: a, frequency_mhz: 48.5, position: [150, 120], depth_m: 0.5}
+robots:
+  - name: boat1
+    start: {x_m: 100, y_m: 80, heading_deg: 0}
+mission:
+  controller: scripted
+  duration_s: 1200
+  params:
+    waypoints: [[110, 80], [190, 80], [150, 60]]
+    return_home: false

@@ -1,0 +1,211 @@
+"""Hardware-in-the-loop: the twin's world behind wire-level emulators, the real drivers of
+``hardware/`` in front of them, one scenario and seed.
+
+``HilSession(scenario, rig, factor)`` starts, per scenario robot, a MAVLink vehicle
+(UDP), a Dynamixel servo (pty), an NMEA GPS (pty) read by one real gpsd, and an RSSI
+stream (UDP), all over one ``EmuWorld`` clocked at ``factor`` wall seconds per simulated
+second, plus a UDP "base" that takes the robots' messages; ``rig_for(...)`` returns the
+rig with every ``emulator`` field replaced by the real endpoint. ``run_hil`` runs the
+mission through ``hardware.runtime`` and returns its summary, with the emulator's truth.
+
+A rig robot named ``"*"`` applies to every scenario robot. Without gpsd installed, a rig
+asking for gpsd is switched to the NMEA serial driver reading the pty directly
+(``gps_fallback``), and the summary says so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+import socket
+import threading
+from pathlib import Path
+
+from hardware.rig import EMULATOR, RIGS_DIR, Rig, load_rig, with_endpoints
+
+from .dynamixel import DynamixelEmulator
+from .mavlink_vehicle import MavlinkVehicleEmulator
+from .nmea import Gpsd, NmeaEmulator
+from .rssi import RssiEmulator
+from .world import EmuWorld
+
+DEFAULT_RIG = RIGS_DIR / "emulators.yaml"
+DEFAULT_ORIGIN = (44.9778, -93.2650)  # used when the scenario has no lake.origin
+
+
+def free_udp_address() -> str:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return f"127.0.0.1:{s.getsockname()[1]}"
+
+
+def expand_rig(rig: Rig, scenario) -> Rig:
+    """Clone a ``"*"`` robot entry for every scenario robot without its own entry."""
+    star = [r for r in rig.robots if r.name == "*"]
+    if not star:
+        return rig
+    own = {r.name: r for r in rig.robots if r.name != "*"}
+    robots = [own.get(rc.name) or dataclasses.replace(star[0], name=rc.name) for rc in scenario.robots]
+    new = dataclasses.replace(rig, robots=robots)
+    new.source = rig.source
+    return new
+
+
+class BaseStation:
+    """Counts the datagrams the robots send to ``base``."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.address = f"127.0.0.1:{self.sock.getsockname()[1]}"
+        self.messages = 0
+        self._stop = threading.Event()
+        self._t = threading.Thread(target=self._loop, daemon=True, name="emu-base")
+        self._t.start()
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.sock.recvfrom(65536)
+                self.messages += 1
+            except (socket.timeout, TimeoutError):
+                continue
+            except OSError:
+                return
+
+    def close(self) -> None:
+        self._stop.set()
+        self._t.join(timeout=1.0)
+        self.sock.close()
+
+
+class HilSession:
+    def __init__(self, scenario, rig: Rig | None = None, factor: float = 1.0, use_gpsd: bool | None = None) -> None:
+        self.scenario = scenario
+        self.factor = factor
+        self.rig = expand_rig(rig or load_rig(DEFAULT_RIG), scenario)
+        o = scenario.lake.origin
+        self.origin = (o.lat_deg, o.lon_deg) if o is not None else DEFAULT_ORIGIN
+        self.world = EmuWorld(scenario, factor)
+        self.vehicles: dict[str, MavlinkVehicleEmulator] = {}
+        self.servos: dict[str, DynamixelEmulator] = {}
+        self.gps: dict[str, NmeaEmulator] = {}
+        self.rssi: dict[str, RssiEmulator] = {}
+        self.gpsd: Gpsd | None = None
+        self.gps_fallback = False
+        self.base = BaseStation()
+        self._closers = [self.base.close]
+        wants_gpsd = any(r.gps.source == "gpsd" for r in self.rig.robots)
+        if use_gpsd is None:
+            use_gpsd = shutil.which("gpsd") is not None
+        try:
+            self._start(wants_gpsd and use_gpsd)
+        except Exception:
+            self.close()
+            raise
+        self.gps_fallback = wants_gpsd and not use_gpsd
+
+    def _start(self, with_gpsd: bool) -> None:
+        endpoints: dict[str, dict] = {}
+        radio_addr = {r.name: (free_udp_address() if r.radio.address == EMULATOR else r.radio.address)
+                      for r in self.rig.robots}
+        for rr in self.rig.robots:
+            robot = self.world.robots[rr.name]
+            key = rr.vehicle.signing_key(self.rig.base_dir)
+            v = MavlinkVehicleEmulator(self.world, robot, self.origin, signing_key=key,
+                                       system_id=rr.vehicle.system_id)
+            self.vehicles[rr.name] = v
+            self._closers.append(v.close)
+            s = DynamixelEmulator(self.world.clock, rr.servo.id, robot.servo_model, rr.servo.zero_ticks,
+                                  rr.servo.direction)
+            self.servos[rr.name] = s
+            self._closers.append(s.close)
+            robot.antenna_angle = s.angle_at
+            g = NmeaEmulator(self.world, robot, self.origin)
+            self.gps[rr.name] = g
+            self._closers.append(g.close)
+            rx_addr = free_udp_address() if rr.receiver.address in (None, EMULATOR) else rr.receiver.address
+            r = RssiEmulator(self.world, robot, rx_addr)
+            self.rssi[rr.name] = r
+            self._closers.append(r.close)
+            peers = {}
+            for name, addr in rr.radio.peers.items():
+                peers[name] = (self.base.address if name == "base" else radio_addr.get(name, addr)) \
+                    if addr == EMULATOR else addr
+            endpoints[rr.name] = {
+                "vehicle.connection": f"udpout:{v.endpoint}",
+                "servo.port": s.device,
+                "receiver.address": rx_addr,
+                "gps.device": g.device,
+                "radio.address": radio_addr[rr.name],
+                "radio.peers": peers,
+            }
+        if with_gpsd:
+            self.gpsd = Gpsd([g.device for g in self.gps.values()])
+            self._closers.append(self.gpsd.close)
+            for ep in endpoints.values():
+                ep["gps.gpsd"] = self.gpsd.endpoint
+        rig = with_endpoints(self.rig, endpoints)
+        if not with_gpsd:  # no gpsd here: read the NMEA pty directly
+            rig = dataclasses.replace(rig, robots=[
+                dataclasses.replace(r, gps=dataclasses.replace(r.gps, source="nmea", gpsd="127.0.0.1:2947"))
+                if r.gps.source == "gpsd" else r for r in rig.robots])
+            rig.source = self.rig.source
+        self.driver_rig = rig
+
+    def truth(self):
+        from hardware.runtime import Truth
+
+        w = self.world
+        return Truth(tag_xy=lambda name: w.true_tag_xy(name),
+                     robot_xy=lambda name: w.robots[name].true_xy(w.now()).tolist(),
+                     robot_distance_m=lambda name: float(w.robots[name].body.distance_m()))
+
+    def close(self) -> None:
+        for fn in reversed(self._closers):
+            try:
+                fn()
+            except Exception:  # noqa: BLE001
+                pass
+        self._closers = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=None, until_s: float | None = None,
+            resume: str | None = None, faults=None, use_gpsd: bool | None = None) -> dict:
+    """Run ``scenario`` through the real drivers against the emulators; the summary has
+    the emulator's truth and a ``hil`` section (time factor, gpsd, fallbacks)."""
+    from hardware.runtime import run_hardware
+
+    with HilSession(scenario, rig, factor, use_gpsd) as session:
+        stop = threading.Event()
+        if faults:
+            threading.Thread(target=_fault_loop, args=(session, faults, stop), daemon=True).start()
+        try:
+            summary = run_hardware(scenario, session.driver_rig, telemetry=telemetry, until_s=until_s, factor=factor,
+                                   resume=resume, truth=session.truth(), origin=session.origin)
+        finally:
+            stop.set()
+        summary["hil"] = {"time_factor": factor, "gpsd": session.gpsd is not None,
+                          "gps_fallback_nmea": session.gps_fallback,
+                          "vehicle_messages_in": {n: dict(v.received) for n, v in session.vehicles.items()},
+                          "servo_packets": {n: s.packets for n, s in session.servos.items()},
+                          "base_messages": session.base.messages}
+        return summary
+
+
+def _fault_loop(session: HilSession, faults, stop: threading.Event) -> None:
+    """``faults``: [(t_s, fn(session))] on the emulator clock."""
+    clock = session.world.clock
+    for t_s, fn in sorted(faults, key=lambda f: f[0]):
+        while not stop.is_set() and clock() < t_s:
+            stop.wait(min(clock.wall_s(t_s - clock()), 0.05))
+        if stop.is_set():
+            return
+        fn(session)
