@@ -18,6 +18,7 @@ SUBCOMMANDS = [
     "twin.cli.run",
     "twin.cli.replay",
     "twin.cli.validate",
+    "twin.cli.hil",
 ]
 
 

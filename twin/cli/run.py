@@ -28,6 +28,10 @@ from twin.record import attach as _rerun  # noqa: E402  --rerun/--spawn/--connec
 _EXTENSIONS.append(_rerun.add_arguments)
 _SINK_FACTORIES.append(_rerun.make_sink)
 
+from hardware import cli as _hardware  # noqa: E402  --hardware RIG.yaml
+
+_EXTENSIONS.append(_hardware.add_arguments)
+
 
 @guarded
 def run(args) -> int:
@@ -48,9 +52,14 @@ def run(args) -> int:
     except OSError as exc:
         raise CliError(f"cannot open output: {exc}") from None
     try:
-        from twin.world import run as run_world
+        if getattr(args, "hardware", None):
+            from hardware.cli import run_on_hardware
 
-        summary = run_world(scenario, telemetry=telemetry, until_s=args.until)
+            summary = run_on_hardware(args, scenario, telemetry)
+        else:
+            from twin.world import run as run_world
+
+            summary = run_world(scenario, telemetry=telemetry, until_s=args.until)
     finally:
         telemetry.close()
     if args.summary:
