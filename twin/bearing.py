@@ -1,0 +1,255 @@
+"""The bearing procedure: sweep the loop, listen at each step, fit, return the bearing.
+
+Controller-side code over the device interfaces only (``twin.devices``), so it runs
+unchanged against the simulated devices and the real servo and analyser. Thesis ch 2:
+"rotating the antenna to find the orientation which corresponds to the maximum RSSI. We
+typically sample every 15 deg. [...] we fit a polynomial to the samples and solve for the
+bearing of maximum signal strength"; a reliable bearing takes about 1-2 minutes; the
+antenna is symmetric, so z + pi is an equally valid bearing (5.1).
+
+The sweep: from the servo limit nearest the antenna to the other (cable wrap), every
+``step_deg``; at each angle a ``dwell_s`` listen on the tag's frequency (3 s: about 3.3
+pulses at 1.1 Hz). Each angle's sample is the mean (dB) of its pulses, at world angle
+heading + servo angle (the heading read before and after the dwell, averaged).
+
+The fit (``fit="poly"``, default): the loop's pattern has period pi, so the samples are
+folded onto [0, pi) (z and z + pi measure the same axis); a quadratic in angle is fitted
+by least squares to the folded samples within ``fit_half_width_deg`` (52.5 deg: three
+steps either side, from both lobes: 14 samples; at least 2.5 steps for coarse steps) of
+the strongest folded orientation
+(``anchor="smooth"``: the one whose samples within 1.5 steps, both lobes, have the
+highest mean, so one lucky pulse cannot pick a side lobe), re-centred once on the vertex; the vertex is the bearing axis. ``z_rad`` is
+the end of the axis whose lobe was stronger (meaningful only with a front/back ratio),
+``z_twin_rad = z + pi``. ``fit="trig"``: least squares of the first harmonics of 2 theta
+(the figure-eight) over all heard samples; ``fit="max"``: the strongest sample, no fit.
+
+Never a made-up bearing: a sweep that hears nothing, too few angles (``min_angles``), a
+flat pattern (peak less than ``min_contrast_db`` above the weakest angle, an unheard angle
+counting as the noise floor), a fit without a maximum, or a weak peak (fitted peak less
+than ``min_snr_db`` = 12 dB above the noise floor, i.e. 6 dB over the detection
+threshold: below that the pattern's flanks drop under the threshold and the fit runs on
+a censored, noise-dominated lobe; these bearings made the error's tails heavy) returns
+``ok=False`` with the reason and ``z_rad=None``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from twin.devices import Pose, Robot
+from twin.physics.servo import sweep_angles
+
+TWO_PI = 2.0 * math.pi
+
+
+def _wrap(a: float, period: float = TWO_PI) -> float:
+    """Wrap to [-period/2, period/2)."""
+    return a - period * math.floor(a / period + 0.5)
+
+
+@dataclass(frozen=True)
+class BearingParams:
+    step_deg: float = 15.0  # thesis ch 2
+    dwell_s: float = 3.0  # per angle; 24 x (3.03 s + 0.75 s servo) ~ 91 s a bearing
+    min_pulses: int = 1  # pulses an angle needs to count as heard
+    min_angles: int = 6  # heard angles a sweep needs
+    min_contrast_db: float = 4.0  # strongest minus weakest angle
+    min_snr_db: float = 12.0  # fitted peak above the noise floor
+    fit: str = "poly"  # "poly" | "trig" | "max"
+    poly_degree: int = 2
+    fit_half_width_deg: float = 52.5
+    fold: bool = True  # use the loop's pi symmetry in the fit
+    aggregate: str = "mean"  # per angle: "mean" or "max" of the pulses' dB
+    anchor: str = "smooth"  # where the local fit starts: "smooth", "max" or "trig"
+
+    def __post_init__(self) -> None:
+        if self.fit not in ("poly", "trig", "max"):
+            raise ValueError(f"fit must be 'poly', 'trig' or 'max', not {self.fit!r}")
+        if self.anchor not in ("smooth", "max", "trig"):
+            raise ValueError(f"anchor must be 'smooth', 'max' or 'trig', not {self.anchor!r}")
+        if self.aggregate not in ("mean", "max"):
+            raise ValueError(f"aggregate must be 'mean' or 'max', not {self.aggregate!r}")
+        if self.step_deg <= 0 or self.dwell_s <= 0:
+            raise ValueError("step_deg and dwell_s must be positive")
+
+
+@dataclass(frozen=True)
+class BearingSample:
+    angle_world_rad: float  # loop-plane world angle (heading + servo)
+    servo_rad: float
+    rssi_dbm: float  # nan when the angle heard fewer than min_pulses
+    n_pulses: int
+    t_s: float  # start of the dwell
+
+
+@dataclass(frozen=True)
+class BearingResult:
+    ok: bool
+    reason: str  # "" when ok
+    z_rad: float | None  # world frame, wrapped to [-pi, pi); None when not ok
+    z_twin_rad: float | None  # z + pi, wrapped: equally valid for a symmetric loop
+    samples: tuple[BearingSample, ...]
+    sensor_pose: Pose  # the pose at the start of the sweep
+    t_start_s: float
+    duration_s: float
+    peak_rssi_dbm: float | None
+    frequency_mhz: float = 0.0
+    noise_floor_dbm: float | None = None
+
+    def as_measurement(self, sigma_rad: float = math.pi / 12.0):
+        """The bearing as ``twin.estimation.measurement.Bearing`` (ambiguous), for estimators."""
+        if not self.ok:
+            raise ValueError(f"failed bearing has no measurement: {self.reason}")
+        from twin.estimation.measurement import Bearing
+
+        return Bearing(self.z_rad, self.sensor_pose.x_m, self.sensor_pose.y_m, sigma_rad, ambiguous=True)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    z_rad: float | None
+    peak_dbm: float | None
+    reason: str = ""
+
+
+def _poly_peak(d: np.ndarray, r: np.ndarray, degree: int, half_width: float):
+    """Vertex (offset, value) of a least-squares polynomial on ``d`` (rad), or a reason."""
+    if np.unique(np.round(d, 6)).size < degree + 1:
+        return None, None, f"{np.unique(np.round(d, 6)).size} orientations in the fit window, need {degree + 1}"
+    c = np.polyfit(d, r, degree)
+    if degree == 2:
+        if c[0] >= 0:
+            return None, None, "fitted polynomial has no maximum (flat or convex peak)"
+        v = -c[1] / (2.0 * c[0])
+        if abs(v) > half_width:
+            return None, None, "fitted maximum outside the fit window"
+    else:
+        roots = np.roots(np.polyder(c))
+        cand = [x.real for x in roots if abs(x.imag) < 1e-9 and abs(x.real) <= half_width
+                and np.polyval(np.polyder(c, 2), x.real) < 0]
+        if not cand:
+            return None, None, "fitted polynomial has no maximum inside the fit window"
+        v = max(cand, key=lambda x: np.polyval(c, x))
+    return float(v), float(np.polyval(c, v)), ""
+
+
+def fit_bearing(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) -> FitResult:
+    """Bearing (world, rad) of maximum signal from heard samples (angles, dB); nan = unheard."""
+    a = np.asarray(angles_rad, dtype=float)
+    r = np.asarray(rssi_dbm, dtype=float)
+    ok = np.isfinite(r)
+    a, r = a[ok], r[ok]
+    if a.size == 0:
+        return FitResult(None, None, "nothing heard")
+    step = math.radians(params.step_deg)
+    period = math.pi if params.fold else TWO_PI
+    if params.fit == "max":
+        i = int(np.argmax(r))
+        return FitResult(_wrap(a[i]), float(r[i]))
+    if params.fit == "trig":
+        cols = [np.ones_like(a), np.cos(2 * a), np.sin(2 * a)]
+        if not params.fold:
+            cols += [np.cos(a), np.sin(a)]
+        A = np.stack(cols, axis=1)
+        if a.size < A.shape[1] + 1:
+            return FitResult(None, None, f"{a.size} samples for a {A.shape[1]}-term fit")
+        coef = np.linalg.lstsq(A, r, rcond=None)[0]
+        grid = np.linspace(-math.pi, math.pi, 1440, endpoint=False)
+        g = [np.ones_like(grid), np.cos(2 * grid), np.sin(2 * grid)]
+        if not params.fold:
+            g += [np.cos(grid), np.sin(grid)]
+        vals = np.stack(g, axis=1) @ coef
+        i = int(np.argmax(vals))
+        if coef[1] ** 2 + coef[2] ** 2 < 1e-12:
+            return FitResult(None, None, "fitted pattern is flat")
+        return FitResult(_wrap(float(grid[i])), float(vals[i]))
+    # poly: local polynomial around the strongest (folded) orientation
+    half = math.radians(max(params.fit_half_width_deg, 2.5 * params.step_deg))
+    if params.anchor == "trig":
+        anchor = fit_bearing(a, r, replace(params, fit="trig")).z_rad
+        if anchor is None:
+            return FitResult(None, None, "fitted pattern is flat")
+    else:  # "smooth": mean over +-1.5 steps (folded); "max": each sample alone
+        reach = 1.5 * step if params.anchor == "smooth" else 1e-9
+        near = np.abs(((a[:, None] - a[None, :]) + period / 2) % period - period / 2) <= reach + 1e-9
+        anchor = float(a[int(np.argmax((near * r[None, :]).sum(axis=1) / near.sum(axis=1)))])
+    v = peak = None
+    for _ in range(2):
+        d = (a - anchor + period / 2) % period - period / 2
+        sel = np.abs(d) <= half + 1e-9
+        v, peak, why = _poly_peak(d[sel], r[sel], params.poly_degree, half)
+        if v is None:
+            return FitResult(None, None, why)
+        anchor += v
+    axis = anchor
+    if params.fold:  # which end of the axis: the stronger lobe
+        d0 = np.abs(np.array([_wrap(x - axis) for x in a]))
+        front = r[d0 <= half].mean() if np.any(d0 <= half) else -np.inf
+        back = r[d0 >= math.pi - half].mean() if np.any(d0 >= math.pi - half) else -np.inf
+        if back > front:
+            axis += math.pi
+    return FitResult(_wrap(axis), peak)
+
+
+def _mean_angle(a: float, b: float) -> float:
+    return a + 0.5 * _wrap(b - a)
+
+
+def measure_bearing(env, robot: Robot, frequency_mhz: float, params: BearingParams = BearingParams()):
+    """SimPy process: one bearing on ``frequency_mhz``. Use as
+    ``result = yield env.process(measure_bearing(env, robot, f, params))``; value: BearingResult."""
+    t_start = env.now
+    pose0 = robot.vehicle.pose()
+    servo = robot.servo
+    angles = sweep_angles(servo.angle(), servo.min_angle_rad, servo.max_angle_rad, math.radians(params.step_deg))
+    samples: list[BearingSample] = []
+    floor = None
+    for target in angles:
+        reached = yield servo.rotate_to(target)
+        servo_rad = float(reached) if reached is not None else servo.angle()
+        h0 = robot.vehicle.pose().heading_rad
+        t_dwell = env.now
+        listening = yield robot.receiver.listen(frequency_mhz, params.dwell_s)
+        h1 = robot.vehicle.pose().heading_rad
+        floor = listening.noise_floor_dbm
+        vals = [p.rssi_dbm for p in listening.pulses]
+        if len(vals) >= params.min_pulses and vals:
+            rssi = float(np.mean(vals)) if params.aggregate == "mean" else float(max(vals))
+        else:
+            rssi = math.nan
+        samples.append(BearingSample(_wrap(_mean_angle(h0, h1) + servo_rad), servo_rad, rssi, len(vals), t_dwell))
+    return _conclude(samples, pose0, t_start, env.now - t_start, frequency_mhz, floor, params)
+
+
+def _conclude(samples, pose0, t_start, duration, frequency_mhz, floor, params) -> BearingResult:
+    def fail(reason: str) -> BearingResult:
+        return BearingResult(False, reason, None, None, tuple(samples), pose0, t_start, duration,
+                             peak, frequency_mhz, floor)
+
+    rssi = np.array([s.rssi_dbm for s in samples])
+    heard = np.isfinite(rssi)
+    peak = float(np.max(rssi[heard])) if heard.any() else None
+    n_pulses = sum(s.n_pulses for s in samples)
+    if n_pulses == 0:
+        return fail(f"no pulses heard: {frequency_mhz:.4f} MHz")
+    if heard.sum() < params.min_angles:
+        return fail(f"too few angles heard: {int(heard.sum())} of {len(samples)} (need {params.min_angles})")
+    weakest = float(np.min(rssi[heard]))
+    if not heard.all() and floor is not None:
+        weakest = min(weakest, floor)  # an unheard angle was below the detection threshold
+    contrast = peak - weakest
+    if contrast < params.min_contrast_db:
+        return fail(f"flat sweep: {contrast:.1f} dB from weakest to strongest angle (need {params.min_contrast_db:g})")
+    fit = fit_bearing([s.angle_world_rad for s in samples], rssi, params)
+    if fit.z_rad is None:
+        return fail(f"fit failed: {fit.reason}")
+    if floor is not None and fit.peak_dbm - floor < params.min_snr_db:
+        return fail(f"weak peak: {fit.peak_dbm - floor:.1f} dB above the noise floor (need {params.min_snr_db:g})")
+    return BearingResult(True, "", fit.z_rad, _wrap(fit.z_rad + math.pi), tuple(samples), pose0, t_start,
+                         duration, fit.peak_dbm, frequency_mhz, floor)
+
+
+__all__ = ["BearingParams", "BearingResult", "BearingSample", "FitResult", "fit_bearing", "measure_bearing"]

@@ -1,0 +1,172 @@
+"""Loop antenna on the servo: gain against the angle to the tag, and the multipath that
+bends the pattern where the robot stands.
+
+Thesis ch 2, 5.1 and Fig 9.5b: the signal is strongest when the plane of the loop points
+at the tag; the antenna is symmetric, so a sweep cannot tell bearing z from z + pi.
+
+Pattern. A small loop's voltage for a plane wave arriving at angle ``phi`` from the loop
+plane is ``cos(phi)`` (power cos^2: maximum in the plane, nulls along the axis, half
+power at +-45 deg). Here ``s(phi) = sign(cos phi) |cos phi|^(q/2)`` with ``q`` set by
+``beamwidth_deg`` (90 deg: q = 2, the small loop), mixed with an in-phase omnidirectional
+"antenna effect" term ``b`` (feed imbalance) that gives the ``front_back_db`` ratio (0 dB
+default: perfectly symmetric), and an incoherent floor ``null_depth_db`` below the peak
+(25 dB default: imperfect balance and mechanics fill the nulls).
+
+Multipath (``SiteMultipath``). What the loop sees is the direct wave plus K weaker waves
+scattered by the surroundings (shore, reeds, ice ridges, the robot's own hull and mast),
+each with a complex amplitude ``a_k`` and arrival direction ``theta_k``; the voltages
+add coherently: ``V(alpha) = s(alpha - theta_0) + sum_k a_k s(alpha - theta_k)``. With a
+symmetric loop this stays a figure-eight with period pi, but its maximum is pulled off the
+true bearing and its nulls fill: the classic site error of loop direction finders. Each
+path has the same amplitude ``|a_k| = sqrt(10^(power_ratio_db/10) / K)`` (total scattered
+power ``power_ratio_db`` = -7.5 dB below the direct wave: Rician K = 7.5 dB, an assumption for
+a low antenna over open water) and a phase uniform on the circle that turns over
+``corr_length_m`` (3 m, half a wavelength at 49 MHz: the path difference changes as the
+robot moves); directions are uniform on the circle and change over
+``direction_corr_length_m`` (15 m, the distance to the scatterers). Both come from
+spatially smooth random fields per tag, so repeated bearings from one spot share their
+bias and bearings from places a few metres apart do not. For small scattering the peak
+moves by about ``sum_k |a_k| cos(psi_k) sin(theta_k - theta_0)`` rad: a sum of K = 6
+independent bounded terms, hence a near-Gaussian site error of std
+``sqrt(10^(power_ratio_db/10)) / 2`` rad (12 deg at -7.5 dB), to which the RSSI noise of the
+sweep adds (per-pulse fading, receiver noise: ``twin.bearing`` fits through it). This is
+how sigma ~ 15 deg
+(thesis ch 2, Fig 3.3) emerges here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .fields import GaussianFieldBank
+
+FRONT_BACK_DB = 0.0
+NULL_DEPTH_DB = 25.0
+BEAMWIDTH_DEG = 90.0
+MULTIPATH_PATHS = 6
+MULTIPATH_POWER_RATIO_DB = -7.5
+MULTIPATH_CORR_M = 3.0
+MULTIPATH_DIRECTION_CORR_M = 15.0
+
+
+@dataclass(frozen=True)
+class LoopAntenna:
+    """Directional loop: gain (dB) against ``phi`` = angle from the loop plane to the wave.
+
+    ``peak_gain_dbi`` is the gain on the loop plane (the link budget's EIRP absorbs the
+    loop's inefficiency, so 0 by default). ``multipath``: None keeps the site's scattered
+    waves as they are (``SiteMultipath``, -7.5 dB); a number rescales them for this robot to
+    that rms amplitude relative to the direct wave (scenario ``antenna.multipath``: its hull,
+    mast and mount), 0 removes them.
+    """
+
+    front_back_db: float = FRONT_BACK_DB
+    null_depth_db: float = NULL_DEPTH_DB
+    beamwidth_deg: float = BEAMWIDTH_DEG
+    peak_gain_dbi: float = 0.0
+    multipath: float | None = None
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.beamwidth_deg < 180.0:
+            raise ValueError("beamwidth_deg must be within (0, 180)")
+        if self.front_back_db < 0 or self.null_depth_db <= 0:
+            raise ValueError("front_back_db must be >= 0 and null_depth_db > 0")
+        if self.multipath is not None and self.multipath < 0:
+            raise ValueError("multipath must be >= 0")
+
+    @property
+    def _q(self) -> float:
+        return math.log(0.5) / math.log(math.cos(math.radians(self.beamwidth_deg) / 2.0))
+
+    @property
+    def _b(self) -> float:
+        f = 10.0 ** (self.front_back_db / 20.0)
+        return (f - 1.0) / (f + 1.0)
+
+    @property
+    def _floor(self) -> float:
+        return 10.0 ** (-self.null_depth_db / 10.0)
+
+    def voltage(self, phi_rad) -> np.ndarray:
+        """Relative voltage (real, 1 on the loop plane) for a wave at ``phi_rad`` from the plane."""
+        c = np.cos(phi_rad)
+        q = self._q
+        s = c if abs(q - 2.0) < 1e-12 else np.sign(c) * np.abs(c) ** (q / 2.0)
+        b = self._b
+        return (s + b) / (1.0 + b) if b else s
+
+    def gain_db(self, phi_rad) -> np.ndarray:
+        """Free-field power gain (dBi) for a single wave at ``phi_rad`` from the loop plane."""
+        v = self.voltage(phi_rad)
+        fl = self._floor
+        return 10.0 * np.log10((1.0 - fl) * v * v + fl) + self.peak_gain_dbi
+
+    def gain_multipath_db(self, alpha_rad, theta_direct_rad: float, amps=None, thetas_rad=None) -> np.ndarray:
+        """Power gain (dB, relative to the direct wave's power) of a loop whose plane points at
+        world angle(s) ``alpha_rad``, with the direct wave from ``theta_direct_rad`` and
+        scattered waves of complex relative amplitude ``amps`` from ``thetas_rad``, each of
+        shape (K,), or (N, K) for one set per angle (a moving robot)."""
+        alpha = np.asarray(alpha_rad, dtype=float)
+        v0 = self.voltage(alpha - theta_direct_rad)
+        fl = self._floor
+        if amps is None or len(amps) == 0:
+            return 10.0 * np.log10((1.0 - fl) * v0 * v0 + fl) + self.peak_gain_dbi
+        amps = np.asarray(amps)
+        vk = self.voltage(alpha[..., None] - np.asarray(thetas_rad))  # (N, K)
+        v = v0 + np.sum(vk * amps, axis=-1)
+        total = 1.0 + np.sum(amps.real**2 + amps.imag**2, axis=-1)
+        p = (1.0 - fl) * (v.real**2 + v.imag**2) + fl * total
+        return 10.0 * np.log10(p) + self.peak_gain_dbi
+
+
+class SiteMultipath:
+    """Scattered waves seen at each receiver position, for one tag (see module docstring).
+
+    ``at(x, y)`` returns ``(amps, thetas)``: complex relative amplitudes (K,) and world
+    arrival directions (K,) rad, deterministic in ``seed`` and smooth over position.
+    """
+
+    def __init__(self, n_paths: int = MULTIPATH_PATHS, power_ratio_db: float = MULTIPATH_POWER_RATIO_DB,
+                 corr_length_m: float = MULTIPATH_CORR_M,
+                 direction_corr_length_m: float = MULTIPATH_DIRECTION_CORR_M, seed=0) -> None:
+        self.n_paths = int(n_paths)
+        self.power_ratio_db = float(power_ratio_db)
+        seed = list(seed) if isinstance(seed, (list, tuple)) else [int(seed)]
+        self._amp = GaussianFieldBank(2 * self.n_paths, corr_length_m, seed + [1])
+        self._dir = GaussianFieldBank(2 * self.n_paths, direction_corr_length_m, seed + [2])
+        self._rho = math.sqrt(10.0 ** (self.power_ratio_db / 10.0) / max(self.n_paths, 1))
+
+    @property
+    def rms_amplitude(self) -> float:
+        """rms amplitude of all scattered waves together, relative to the direct wave."""
+        return math.sqrt(10.0 ** (self.power_ratio_db / 10.0)) if self.n_paths else 0.0
+
+    def at(self, x_m: float, y_m: float) -> tuple[np.ndarray, np.ndarray]:
+        if self.n_paths == 0:
+            return np.empty(0, complex), np.empty(0)
+        g = self._amp.at(x_m, y_m)
+        phase = np.arctan2(g[self.n_paths:], g[: self.n_paths])
+        d = self._dir.at(x_m, y_m)
+        thetas = np.arctan2(d[self.n_paths:], d[: self.n_paths])
+        return self._rho * np.exp(1j * phase), thetas
+
+    def at_many(self, xy_m) -> tuple[np.ndarray, np.ndarray]:
+        """``at`` for N points (N, 2): amplitudes and directions of shape (N, K)."""
+        xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
+        if self.n_paths == 0:
+            return np.empty((len(xy), 0), complex), np.empty((len(xy), 0))
+        g = self._amp.at_many(xy)
+        phase = np.arctan2(g[:, self.n_paths:], g[:, : self.n_paths])
+        d = self._dir.at_many(xy)
+        return self._rho * np.exp(1j * phase), np.arctan2(d[:, self.n_paths:], d[:, : self.n_paths])
+
+    @classmethod
+    def from_amplitude(cls, multipath: float, **kw) -> "SiteMultipath":
+        """From the scenario's ``antenna.multipath``: rms relative amplitude of all the
+        scattered waves together (0.42 = -7.5 dB, the default); 0 turns multipath off."""
+        if multipath <= 0:
+            return cls(n_paths=0, **kw)
+        return cls(power_ratio_db=20.0 * math.log10(multipath), **kw)

@@ -1,0 +1,165 @@
+"""The radio link of one dwell: tag schedule x propagation x antenna x receiver.
+
+This is what a simulated receiver calls while it listens: given the window, where the
+tag and the robot are and where the loop points at each pulse, it returns the pulses the
+receiver reports. Vectorised over the pulses of the window: no per-pulse Python.
+
+    true power (dBm) = tx_power - Propagation.loss_db(d, depth) + shadowing(rx position)
+                       + LoopAntenna.gain_multipath_db(alpha, theta_tag, site paths)
+                       + fading(pulse)
+    reported        = receiver.measure(true power)  (+ the receiver's false alarms)
+
+``d`` is the horizontal distance and ``theta_tag`` the world direction from the receiver
+to the tag, ``alpha`` the world angle of the loop plane (robot heading + servo angle).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Iterable
+
+import numpy as np
+
+from .antenna import LoopAntenna, SiteMultipath
+from .propagation import DEFAULT_TX_POWER_DBM, Propagation, ShadowingField, fading_db
+from .receiver import ReceiverModel
+from .tag import TagSchedule
+
+
+class TagRadio:
+    """One tag as the radio sees it: frequency, EIRP, pulse schedule and its spatial
+    random fields (shadowing and multipath over receiver positions; None turns one off)."""
+
+    def __init__(self, frequency_mhz: float, schedule: TagSchedule, tx_power_dbm: float = DEFAULT_TX_POWER_DBM,
+                 shadowing: ShadowingField | None = None, multipath: SiteMultipath | None = None) -> None:
+        self.frequency_mhz = float(frequency_mhz)
+        self.schedule = schedule
+        self.tx_power_dbm = float(tx_power_dbm)
+        self.shadowing = shadowing
+        self.multipath = multipath
+
+    @classmethod
+    def build(cls, frequency_mhz: float, seed: int, propagation: Propagation = Propagation(), *,
+              period_s: float = 1.0 / 1.1, jitter_s: float = 0.02, width_s: float = 0.02,
+              phase_s: float | None = None, tx_power_dbm: float | None = None,
+              multipath_amplitude: float | None = None) -> "TagRadio":
+        """A tag with its own fields from one integer ``seed`` (e.g. ``twin.rng.stream_seed``).
+        ``phase_s`` None: uniform in one period; ``multipath_amplitude`` None: antenna default
+        (-7.5 dB), else the rms relative amplitude of the scattered waves (0: none)."""
+        s = int(seed) % (2**63)
+        if phase_s is None:
+            phase_s = float(np.random.default_rng([s, 0]).uniform(0.0, period_s))
+        sched = TagSchedule(period_s, jitter_s, width_s, phase_s, seed=s)
+        shadow = (ShadowingField(propagation.shadowing_sigma_db, propagation.shadowing_corr_m, seed=[s, 3])
+                  if propagation.shadowing_sigma_db > 0 else None)
+        if multipath_amplitude is None:
+            mp = SiteMultipath(seed=[s, 4])
+        else:
+            mp = SiteMultipath.from_amplitude(multipath_amplitude, seed=[s, 4])
+        power = DEFAULT_TX_POWER_DBM if tx_power_dbm is None else tx_power_dbm
+        return cls(frequency_mhz, sched, power, shadow, mp)
+
+
+def _scattered(tag: TagRadio, antenna: LoopAntenna) -> bool:
+    return tag.multipath is not None and tag.multipath.n_paths > 0 and antenna.multipath != 0
+
+
+def _scale(tag: TagRadio, antenna: LoopAntenna) -> float:
+    if antenna.multipath is None:
+        return 1.0
+    return antenna.multipath / tag.multipath.rms_amplitude
+
+
+def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_rad,
+                    antenna: LoopAntenna, propagation: Propagation, rng: np.random.Generator) -> np.ndarray:
+    """True received power (dBm at the antenna port) of pulses, before the receiver.
+
+    ``rx_xy``: (2,) for a robot standing still, or (N, 2) per pulse; ``antenna_world_rad``:
+    (N,) loop-plane world angles per pulse (or a scalar with (N, 2) positions). ``tag_xy``
+    (2,): tag position. Includes shadowing, multipath and per-pulse fading (``rng``).
+    """
+    rx = np.asarray(rx_xy, dtype=float)
+    alpha = np.atleast_1d(np.asarray(antenna_world_rad, dtype=float))
+    tx, ty = float(tag_xy[0]), float(tag_xy[1])
+    if rx.ndim == 1:
+        dx, dy = tx - rx[0], ty - rx[1]
+        d = math.hypot(dx, dy)
+        theta = math.atan2(dy, dx)
+        base = tag.tx_power_dbm - propagation.loss_db(d, depth_m)
+        if tag.shadowing is not None:
+            base += tag.shadowing.at(rx[0], rx[1])
+        if _scattered(tag, antenna):
+            amps, thetas = tag.multipath.at(rx[0], rx[1])
+            gain = antenna.gain_multipath_db(alpha, theta, amps * _scale(tag, antenna), thetas)
+        else:
+            gain = antenna.gain_multipath_db(alpha, theta)
+        n = alpha.size
+    else:
+        n = len(rx)
+        alpha = np.broadcast_to(alpha, (n,))
+        dx, dy = tx - rx[:, 0], ty - rx[:, 1]
+        d = np.hypot(dx, dy)
+        theta = np.arctan2(dy, dx)
+        base = tag.tx_power_dbm - propagation.loss_db(d, depth_m)
+        if tag.shadowing is not None:
+            base = base + tag.shadowing.at_many(rx)
+        if _scattered(tag, antenna):
+            amps, thetas = tag.multipath.at_many(rx)
+            gain = antenna.gain_multipath_db(alpha, theta, amps * _scale(tag, antenna), thetas)
+        else:
+            gain = antenna.gain_multipath_db(alpha, theta)
+    return base + gain + fading_db(rng, n, propagation.fading_sigma_db)
+
+
+Source = tuple[TagRadio, "np.ndarray | tuple[float, float]", float]  # (tag, tag_xy, depth_m)
+Track = "np.ndarray | tuple[float, float] | Callable[[np.ndarray], np.ndarray]"
+
+
+def listen(frequency_mhz: float, t0: float, t1: float, sources: Iterable[Source], rx_xy, antenna_world_rad,
+           antenna: LoopAntenna, propagation: Propagation, receiver: ReceiverModel,
+           rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Pulses reported while dwelling on ``frequency_mhz`` over ``[t0, t1)``.
+
+    ``sources``: ``(TagRadio, tag_xy, depth_m)`` of the tags (only those in the passband
+    are heard). ``rx_xy``: (2,) or a function of the pulse times (N,) -> (N, 2);
+    ``antenna_world_rad``: a float or a function of times -> (N,). Returns
+    ``(t_s, rssi_dbm)`` sorted by time, false alarms included.
+    """
+    ts, rs = [], []
+    for tag, tag_xy, depth in sources:
+        if not receiver.hears(frequency_mhz, tag.frequency_mhz):
+            continue
+        t = tag.schedule.pulse_times(t0, t1)
+        if t.size == 0:
+            continue
+        xy = rx_xy(t) if callable(rx_xy) else rx_xy
+        a = antenna_world_rad(t) if callable(antenna_world_rad) else np.full(t.size, float(antenna_world_rad))
+        p = pulse_power_dbm(tag, tag_xy, depth, xy, a, antenna, propagation, rng)
+        r, kept = receiver.measure(p, rng)
+        if r.size:
+            ts.append(t[kept])
+            rs.append(r)
+    fa_t, fa_r = receiver.false_alarms(t0, t1, rng)
+    if fa_t.size:
+        ts.append(fa_t)
+        rs.append(fa_r)
+    if not ts:
+        return np.empty(0), np.empty(0)
+    if len(ts) == 1:
+        return ts[0], rs[0]
+    t = np.concatenate(ts)
+    r = np.concatenate(rs)
+    order = np.argsort(t, kind="stable")
+    return t[order], r[order]
+
+
+def detection_range_m(depth_m: float, propagation: Propagation = Propagation(),
+                      receiver: ReceiverModel = ReceiverModel(), antenna: LoopAntenna = LoopAntenna(),
+                      tx_power_dbm: float = DEFAULT_TX_POWER_DBM) -> float:
+    """Median range (m) at which a pulse is detected with the loop pointed at the tag: where
+    the median measured power 10 log10(S + N) equals floor + threshold (about the 50%
+    detection point; shadowing, fading and RSSI noise spread it, ``miss_prob`` caps it)."""
+    n = receiver.noise_floor_dbm
+    s_needed = n + 10.0 * math.log10(10.0 ** (receiver.threshold_db / 10.0) - 1.0)
+    max_loss = tx_power_dbm + antenna.peak_gain_dbi - s_needed
+    return propagation.range_for_loss_m(max_loss, depth_m)

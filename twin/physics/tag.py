@@ -1,0 +1,95 @@
+"""Tag transmitter: when a tag pulses, and on which frequency.
+
+Thesis ch 2 and Fig 9.5a: ATS tags in the 48-50 MHz band emit an uncoded pulse at about
+1.1 Hz, each tag on its own frequency, 10-20 tags a lake. Pulse width (~20 ms) and a
+small period jitter are engineering assumptions for ATS-like VHF fish tags.
+
+Pulses are not simulated one event each: a receiver dwelling on a window asks
+``TagSchedule.pulse_times(t0, t1)`` and gets every pulse of the window at once.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+PULSE_RATE_HZ = 1.1  # thesis ch 2
+BAND_MHZ = (48.0, 50.0)  # thesis ch 2
+
+
+class TagSchedule:
+    """Pulse start times of one tag: ``phase_s + k * period_s + jitter_k`` for k = 0, 1, ...
+
+    ``jitter_k`` is uniform in ``[-jitter_s, +jitter_s]``, drawn in blocks of ``block``
+    pulses from ``np.random.default_rng([seed, block_index])`` (counter-based), so the
+    times do not depend on which windows were asked before, nor in which order. The tag
+    is on from t = 0: no pulse index below 0.
+
+    A pulse belongs to a window ``[t0, t1)`` when it overlaps it: ``start < t1`` and
+    ``start + width_s > t0``; the time reported is the pulse's start (which may lie up to
+    ``width_s`` before ``t0``).
+    """
+
+    def __init__(self, period_s: float = 1.0 / PULSE_RATE_HZ, jitter_s: float = 0.02,
+                 width_s: float = 0.02, phase_s: float = 0.0, seed: int = 0,
+                 block: int = 512) -> None:
+        if period_s <= 0 or width_s <= 0:
+            raise ValueError("period_s and width_s must be positive")
+        if not 0 <= jitter_s < period_s / 2:
+            raise ValueError("jitter_s must be within [0, period_s / 2)")
+        self.period_s = float(period_s)
+        self.jitter_s = float(jitter_s)
+        self.width_s = float(width_s)
+        self.phase_s = float(phase_s)
+        self.seed = int(seed)
+        self.block = int(block)
+        self._cache: dict[int, np.ndarray] = {}
+
+    def __repr__(self) -> str:
+        return (f"TagSchedule(period_s={self.period_s:g}, jitter_s={self.jitter_s:g}, "
+                f"width_s={self.width_s:g}, phase_s={self.phase_s:g}, seed={self.seed})")
+
+    def _block(self, b: int) -> np.ndarray:
+        starts = self._cache.get(b)
+        if starts is None:
+            if len(self._cache) > 64:  # a mission moves forward in time: keep it small
+                self._cache.clear()
+            k = np.arange(b * self.block, (b + 1) * self.block, dtype=float)
+            jit = np.random.default_rng([self.seed, b]).uniform(-self.jitter_s, self.jitter_s, self.block)
+            starts = self.phase_s + k * self.period_s + jit
+            self._cache[b] = starts
+        return starts
+
+    def pulse_times(self, t0: float, t1: float) -> np.ndarray:
+        """Start times (s, sorted) of the pulses overlapping ``[t0, t1)``."""
+        if t1 <= t0:
+            return np.empty(0)
+        p = self.period_s
+        k_lo = max(0, math.floor((t0 - self.width_s - self.jitter_s - self.phase_s) / p))
+        k_hi = math.ceil((t1 + self.jitter_s - self.phase_s) / p)
+        if k_hi < k_lo:
+            return np.empty(0)
+        b_lo, b_hi = k_lo // self.block, k_hi // self.block
+        if b_lo == b_hi:
+            starts = self._block(b_lo)[k_lo - b_lo * self.block: k_hi - b_lo * self.block + 1]
+        else:
+            starts = np.concatenate([self._block(b) for b in range(b_lo, b_hi + 1)])
+            starts = starts[k_lo - b_lo * self.block: k_hi - b_lo * self.block + 1]
+        return starts[(starts < t1) & (starts + self.width_s > t0)]
+
+    def count(self, t0: float, t1: float) -> int:
+        """Number of pulses overlapping ``[t0, t1)``."""
+        return int(self.pulse_times(t0, t1).size)
+
+
+def unique_frequencies(n: int, rng: np.random.Generator, band_mhz: tuple[float, float] = BAND_MHZ,
+                       spacing_khz: float = 10.0) -> np.ndarray:
+    """``n`` distinct tag frequencies (MHz) on a ``spacing_khz`` raster in ``band_mhz``,
+    drawn without replacement (thesis: each tag has its own frequency, 48-50 MHz)."""
+    lo, hi = band_mhz
+    slots = int(math.floor((hi - lo) * 1000.0 / spacing_khz)) + 1
+    if n > slots:
+        raise ValueError(f"{n} tags do not fit in {slots} channels of {spacing_khz:g} kHz")
+    idx = np.sort(rng.choice(slots, size=n, replace=False))
+    return np.round(lo + idx * spacing_khz / 1000.0, 6)
