@@ -19,6 +19,7 @@ SUBCOMMANDS = [
     "twin.cli.replay",
     "twin.cli.validate",
     "twin.cli.hil",
+    "twin.cli.calibrate",
 ]
 
 
