@@ -4,7 +4,7 @@ Prints wall time, runs per second and the scaling efficiency (rate on n workers 
 times the rate on one), and checks that every worker count gave the same result table.
 A figure, not a pass/fail test.
 
-    python benchmarks/bench_sweep.py [--runs 1000] [--workers 1,2] [--dask]
+    python benchmarks/bench_sweep.py [--runs 1000] [--workers 1,2] [--repeat R] [--dask]
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ def main() -> int:
     ap.add_argument("--workers", default="1,2", help="comma-separated worker counts (1,2)")
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "default.yaml"))
     ap.add_argument("--dask", action="store_true", help="a Dask LocalCluster instead of the process pool")
+    ap.add_argument("--repeat", type=int, default=1, help="best of R timings per worker count (1)")
     ap.add_argument("--progress", action="store_true")
     args = ap.parse_args()
     counts = [int(w) for w in args.workers.split(",")]
@@ -45,20 +46,27 @@ def main() -> int:
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in counts:
-            backend = DaskBackend(workers=n) if args.dask else LocalPool(n)
-            t0 = time.perf_counter()
-            outcome = run_sweep(plan, Path(tmp) / f"w{n}", backend, progress=args.progress)
-            wall = time.perf_counter() - t0
-            table = ResultStore(Path(tmp) / f"w{n}").read()
-            run_wall = table.column("summary.wall_time_s").to_pylist() if "summary.wall_time_s" in table.column_names else []
-            per_run = sum(x for x in run_wall if x) / max(1, len(run_wall))
-            results[n] = (wall, outcome, _rows(table))
-            print(f"  {n} worker(s): {wall:7.1f} s wall, {outcome.ran / wall:6.2f} runs/s, "
-                  f"{outcome.failed} failed, {per_run:.3f} s per run inside the worker")
+            best = None
+            for rep in range(args.repeat):
+                out = Path(tmp) / f"w{n}-{rep}"
+                backend = DaskBackend(workers=n) if args.dask else LocalPool(n)
+                load0 = os.getloadavg()[0]
+                t0 = time.perf_counter()
+                outcome = run_sweep(plan, out, backend, progress=args.progress)
+                wall = time.perf_counter() - t0
+                table = ResultStore(out).read()
+                inside = sum(x or 0.0 for x in table.column("summary.wall_time_s").to_pylist())
+                print(f"  {n} worker(s): {wall:7.1f} s wall, {outcome.ran / wall:6.2f} runs/s, {outcome.failed} failed; "
+                      f"{inside / outcome.ran:.3f} s per run in world.run; load average {load0:.1f} -> "
+                      f"{os.getloadavg()[0]:.1f}")
+                if best is None or wall < best[0]:
+                    best = (wall, outcome, _rows(table))
+            results[n] = best
     base_wall = results[counts[0]][0] * counts[0]
     for n in counts[1:]:
         eff = base_wall / (results[n][0] * n)
-        print(f"  scaling efficiency {counts[0]} -> {n} workers: {100 * eff:.1f}%")
+        print(f"  scaling efficiency {counts[0]} -> {n} workers: {100 * eff:.1f}% (best wall times)")
+    print("  (the load average shows other processes competing for the cores during a timing)")
     same = all(results[n][2] == results[counts[0]][2] for n in counts)
     print(f"  result tables identical across worker counts: {'yes' if same else 'NO'}")
     return 0 if same else 1

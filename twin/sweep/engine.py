@@ -93,6 +93,9 @@ def make_plan(scenarios: list[str], sets: list[str], runs: int, *, sample: int |
     seeds = [_scenario_seed(t, f) for t, f in zip(texts, scenarios)]
     try:
         axes = [parse_set(s) for s in sets]
+        if any(a.path == "seed" for a in axes):
+            raise SweepError("--set seed=...: run seeds come from the scenario seed and --runs; "
+                             "change the seed in the file (or sweep several files) instead")
         base = sample_points(axes, sample, seeds[0]) if sample else grid_points(axes)
     except ValueError as exc:
         raise SweepError(str(exc)) from None
@@ -101,14 +104,17 @@ def make_plan(scenarios: list[str], sets: list[str], runs: int, *, sample: int |
     return Plan(list(scenarios), texts, seeds, axes, points, point_file, runs, seeding, sample)
 
 
-def check_points(plan: Plan, loader: Callable | None = None) -> None:
-    """Load every point once (base seed), so a typo in a path fails before any run."""
+def check_points(plan: Plan, loader: Callable | None = None, limit: int = 200) -> None:
+    """Load every point once (up to ``limit``, evenly spread), so a typo in a path or a
+    value out of range fails before any run."""
     if loader is None:
         from twin.scenario import load_scenario_text as loader
     from twin.scenario import ScenarioError
 
+    n = len(plan.points)
+    picks = range(n) if n <= limit else sorted({round(i * (n - 1) / (limit - 1)) for i in range(limit)})
     checked: set[tuple[int, str]] = set()
-    for over, fi in zip(plan.points, plan.point_file):
+    for over, fi in ((plan.points[i], plan.point_file[i]) for i in picks):
         key = (fi, json.dumps(over, default=str))
         if key in checked:
             continue

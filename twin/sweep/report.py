@@ -1,5 +1,8 @@
 """The per-point table: rates with Wilson intervals, means with Student-t intervals.
 
+Columns: success rate, tags localized, time to localize all tags (runs that did),
+mean time to localize a tag (over localized tags), energy used, return-home failures.
+
 Rates and means are over the runs that finished (``status == ok``); runs that raised are
 counted in ``errors``. A mean over fewer than two values has no interval (NaN).
 """
@@ -46,6 +49,7 @@ def t_interval(values: list[float], confidence: float = 0.95) -> tuple[float, fl
 
 RATES = {"success": "metric.success", "home_failure": "metric.return_home_failure"}
 MEANS = {"tags_localized": "metric.tags_localized", "time_to_localize_s": "metric.time_to_localize_s",
+         "tag_time_s": "metric.mean_time_to_localize_s",
          "energy_wh": "metric.energy_wh", "battery_left_soc": "metric.battery_left_soc"}
 
 
@@ -92,8 +96,8 @@ def _value(v: Any) -> str:
 def format_table(points: list[dict[str, Any]], swept: list[str], confidence: float = 0.95) -> str:
     """A fixed-width text table, one line per point."""
     pct = f"{round(confidence * 100)}%"
-    head = [*swept, "runs", "err", f"success [{pct}]", "tags localized", "time to localize (min)",
-            "energy (Wh)", "home failures"]
+    head = [*swept, "runs", "err", f"success [{pct}]", "tags localized", "time to all (min)",
+            "time per tag (min)", "energy (Wh)", "home failures"]
     lines = []
     for r in points:
         cells = [_value(r["scenario"] if s == "scenario" else r.get(s)) for s in swept]
@@ -102,6 +106,7 @@ def format_table(points: list[dict[str, Any]], swept: list[str], confidence: flo
                   _fmt(r["tags_localized"], r["tags_localized_lo"], r["tags_localized_hi"], digits=1)
                   + (f" /{r['tags_total']}" if r["tags_total"] else ""),
                   _fmt(r["time_to_localize_s"], r["time_to_localize_s_lo"], r["time_to_localize_s_hi"], 1 / 60, 0),
+                  _fmt(r["tag_time_s"], r["tag_time_s_lo"], r["tag_time_s_hi"], 1 / 60, 0),
                   _fmt(r["energy_wh"], r["energy_wh_lo"], r["energy_wh_hi"], digits=0),
                   _fmt(r["home_failure"], r["home_failure_lo"], r["home_failure_hi"])]
         lines.append(cells)
