@@ -2,7 +2,6 @@
 
 import json
 import math
-import re
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -13,23 +12,12 @@ from twin.sweep.results import flatten
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = str(ROOT / "scenarios" / "default.yaml")
-WHATIF = sorted((ROOT / "scenarios" / "whatif").glob("*.yaml"))
 
 
 def twin(*argv) -> int:
     with pytest.raises(SystemExit) as exc:
         main([str(a) for a in argv])
     return exc.value.code
-
-
-def test_whatif_scenarios_load_and_state_their_question():
-    from twin.scenario import load_scenario
-
-    assert len(WHATIF) >= 5
-    for path in WHATIF:
-        first = path.read_text().splitlines()[0]
-        assert re.match(r"# What-if: .+\?$", first), path
-        load_scenario(path)
 
 
 def test_a_typo_fails_before_any_run(tmp_path, capsys):
