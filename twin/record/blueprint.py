@@ -10,9 +10,14 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
+import numpy as np
 import rerun.blueprint as rrb
 
 from .rerun_recorder import SIM_TIME, history_entities
+
+
+_WHOLE_RUN_AXIS = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.infinite(),
+                                                       end=rrb.TimeRangeBoundary.infinite()))
 
 
 def _history(paths: Iterable[str]) -> dict[str, rrb.VisibleTimeRanges]:
@@ -28,9 +33,11 @@ def default_blueprint(
     *,
     has_map: bool = True,
     bounds_xy_m: tuple[float, float, float, float] | None = None,
+    origin_lat_deg: float | None = None,
 ) -> rrb.Blueprint:
     """The layout for a run with these robots and tags; ``bounds_xy_m`` = (xmin, ymin,
-    xmax, ymax) of the lake frames the local view (north up)."""
+    xmax, ymax) of the lake frames the local view (north up) and, with the origin's
+    latitude, sets the map's zoom."""
     history = history_entities(robots)
     local_kwargs = {}
     if bounds_xy_m is not None:
@@ -38,31 +45,42 @@ def default_blueprint(
         pad = 0.05 * max(x1 - x0, y1 - y0, 1.0)
         # the local view shows y flipped (north up): its bounds are in flipped coordinates
         local_kwargs["visual_bounds"] = rrb.VisualBounds2D(x_range=[x0 - pad, x1 + pad], y_range=[-y1 - pad, -y0 + pad])
+    # origin "/" so that the static y-flip logged on "local" applies (a view ignores the
+    # transform of its own origin)
     local = rrb.Spatial2DView(
         name="Local (m, north up)",
-        origin="local",
+        origin="/",
+        contents=["+ /local/**"],
         overrides=_history(p for p in history if p.startswith("local/")),
         **local_kwargs,
     )
     spatial = [local]
     if has_map:
+        zoom = {}
+        if bounds_xy_m is not None and origin_lat_deg is not None:
+            extent_m = max(bounds_xy_m[2] - bounds_xy_m[0], bounds_xy_m[3] - bounds_xy_m[1], 50.0)
+            # web-mercator metres per pixel at zoom z: 156543 cos(lat) / 2^z; fit ~600 px
+            zoom["zoom"] = float(np.clip(np.floor(np.log2(156543.0 * np.cos(np.radians(origin_lat_deg)) * 600 / extent_m)), 1, 19))
         spatial.append(
-            rrb.MapView(name="Map", origin="map", overrides=_history(p for p in history if p.startswith("map/")))
+            rrb.MapView(name="Map", origin="map", overrides=_history(p for p in history if p.startswith("map/")), **zoom)
         )
+    def series(name: str, origin: str, **kw) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(name=name, origin=origin, axis_x=_WHOLE_RUN_AXIS, **kw)
+
     plots = rrb.Tabs(
         rrb.Vertical(
-            rrb.TimeSeriesView(name="State of charge", origin="plots/battery/soc",
-                               axis_y=rrb.ScalarAxis(range=(0.0, 1.0))),
-            rrb.TimeSeriesView(name="Voltage (V)", origin="plots/battery/voltage_v"),
-            rrb.TimeSeriesView(name="Power (W)", origin="plots/battery/power_w"),
+            series("State of charge", "plots/battery/soc", axis_y=rrb.ScalarAxis(range=(0.0, 1.0))),
+            series("Voltage (V)", "plots/battery/voltage_v"),
+            series("Power (W)", "plots/battery/power_w"),
             name="Battery",
         ),
-        rrb.TimeSeriesView(name="Uncertainty (m, 1-sigma major axis)", origin="plots/uncertainty"),
-        rrb.TimeSeriesView(name="RSSI (dBm)", origin="plots/rssi"),
-        rrb.TimeSeriesView(name="Messages", origin="plots/comms"),
+        series("Uncertainty (m, 1-sigma major axis)", "plots/uncertainty"),
+        series("RSSI (dBm)", "plots/rssi"),
+        series("Messages", "plots/comms"),
         name="Plots",
     )
-    sweep = rrb.Spatial2DView(name="Last sweep: RSSI (dBm) vs servo angle (deg)", origin="sweep")
+    sweep = rrb.Spatial2DView(name="Last sweep: RSSI (dBm, up) vs servo angle (deg)", origin="/",
+                              contents=["+ /sweep/**"])
     text = rrb.Tabs(
         rrb.TextLogView(name="Log", origin="log"),
         rrb.TextDocumentView(name="Summary", origin="summary"),
@@ -73,6 +91,7 @@ def default_blueprint(
             rrb.Vertical(plots, sweep, text, row_shares=[3, 2, 2]),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline=SIM_TIME),
-        collapse_panels=False,
+        rrb.TimePanel(timeline=SIM_TIME, play_state="following"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
     )

@@ -244,6 +244,8 @@ class RerunRecorder:
             handler = getattr(self, "_on_" + rec["kind"], None)
             if not self._opened and rec["kind"] != "run_start":
                 self._open({"scenario": "unknown", "seed": None})
+            if rec["t_s"] > self._last_t:
+                self._last_t = float(rec["t_s"])
             wall = rec.get("wall_time")
             if wall is not None:
                 self._last_wall = wall
@@ -283,7 +285,8 @@ class RerunRecorder:
                 bounds = (*xy.min(0), *xy.max(0))
             bp = default_blueprint([r["name"] for r in start.get("robots", [])],
                                    [t["name"] for t in start.get("tags", [])],
-                                   has_map=start.get("origin_lat_lon") is not None, bounds_xy_m=bounds)
+                                   has_map=start.get("origin_lat_lon") is not None, bounds_xy_m=bounds,
+                                   origin_lat_deg=(start.get("origin_lat_lon") or [None])[0])
         if self.recording is None:
             self.recording = rr.RecordingStream(APPLICATION_ID, recording_id=rid, send_properties=False)
             sinks = []
@@ -423,7 +426,8 @@ class RerunRecorder:
             self._static(f"local/robots/{p}/measurements", rr.Points2D.from_fields(radii=[rr.Radius.ui_points(3.5)]))
             self._static(f"local/robots/{p}/plan", rr.LineStrips2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(0.75)]))
             self._static(f"local/robots/{p}/plan/next", rr.Points2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(4.0)]))
-            self._static(f"local/detections/{p}", rr.Points2D.from_fields(colors=[(255, 200, 0)], radii=[rr.Radius.ui_points(2.5)]))
+            self._static(f"local/detections/{p}", rr.Points2D.from_fields(colors=[(255, 200, 0)], radii=[rr.Radius.ui_points(2.5)],
+                                                                                   show_labels=[False]))
             self._static(f"sweep/{p}", rr.LineStrips2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.5)], labels=[name]))
             self._static(f"sweep/{p}/samples", rr.Points2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(3.0)]))
             self._static(f"sweep/{p}/peak", rr.LineStrips2D.from_fields(radii=[rr.Radius.ui_points(1.0)]))
@@ -446,14 +450,13 @@ class RerunRecorder:
         if self._precision_m is None or self._target_logged:
             return
         self._target_logged = True
-        end = max(self._last_t, float(self._duration_s or 0.0)) if self._duration_s else self._last_t
+        end = self._last_t  # the run's end (run_end), not the mission's duration limit
         self._col("plots/uncertainty/target", rr.Scalars).row(end, self._last_wall, scalars=[float(self._precision_m)])
 
     def _log(self, t: float, wall, robot: str | None, level: str, text: str) -> None:
         self._col(f"log/{_part(robot) if robot else 'run'}", rr.TextLog).row(t, wall, text=[text], level=[level])
 
     def _on_pose(self, r: dict, t: float, wall) -> None:
-        self._last_t = max(self._last_t, t)
         name = r["robot"]
         p = _part(name)
         est = (float(r["est_xy_m"][0]), float(r["est_xy_m"][1]))
@@ -528,7 +531,6 @@ class RerunRecorder:
         self._col(f"sweep/{p}/peak", rr.LineStrips2D).row(t, wall, strips=strips, colors=colors)
 
     def _on_bearing(self, r: dict, t: float, wall) -> None:
-        self._last_t = max(self._last_t, t)
         name = r["robot"]
         p = _part(name)
         self._emit_sweep((name, r.get("sweep_id")), r, t, wall)
@@ -553,7 +555,6 @@ class RerunRecorder:
         self._log(t, wall, name, "DEBUG", f"{name}: bearing on {tag}: z = {math.degrees(float(r['z_rad'])):.1f} deg, used {which}")
 
     def _on_estimate(self, r: dict, t: float, wall) -> None:
-        self._last_t = max(self._last_t, t)
         tag = r["tag"]
         p = _part(tag)
         mean = [float(v) for v in r["mean_xy_m"]]
@@ -651,7 +652,6 @@ class RerunRecorder:
         self._log(t, wall, r.get("robot"), level, str(r.get("text", "")))
 
     def _on_run_end(self, r: dict, t: float, wall) -> None:
-        self._last_t = max(self._last_t, t)
         summary = r.get("summary") or {}
         try:
             from .summary import format_summary
