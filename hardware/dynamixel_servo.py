@@ -154,9 +154,9 @@ class DxlBus:
     def close(self) -> None:
         try:
             self.write(ADDR_TORQUE_ENABLE, 1, 0)
-        except DeviceError:
+            self.port.closePort()
+        except Exception:  # noqa: BLE001 - the port may be gone already
             pass
-        self.port.closePort()
 
 
 class DynamixelServo:

@@ -10,7 +10,7 @@ system Python, not the project's venv; the protocol is plain JSON lines.
 NMEA (no gpsd): pynmea2 parses GGA (``gps_qual`` 0 = no fix, ``horizontal_dil``) and RMC
 (status ``A``/``V``) lines read with pyserial.
 
-A fix older than ``stale_s`` (env seconds), a TPV with mode < 2, GGA quality 0 or RMC
+A fix older than ``stale_s`` (env seconds, at least 0.5 s of wall time), a TPV with mode < 2, GGA quality 0 or RMC
 status V all mean "no fix": ``fix()`` returns None.
 """
 
@@ -52,7 +52,7 @@ class _FixState:
 
     def fix(self) -> GpsFix | None:
         f = self._fix
-        if not self.has_fix or f is None or self.env.now - f.t_s > self.stale_s:
+        if not self.has_fix or f is None or self.env.now - f.t_s > self.bridge.timeout_s(self.stale_s, 0.5):
             return None
         return f
 
