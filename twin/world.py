@@ -51,10 +51,13 @@ class CountingEnvironment(simpy.Environment):
 class World:
     """Everything true about one run, and the simulated devices over it."""
 
-    def __init__(self, scenario: Scenario, telemetry: Telemetry | None = None) -> None:
+    def __init__(self, scenario: Scenario, telemetry: Telemetry | None = None,
+                 env: simpy.Environment | None = None) -> None:
+        """``env``: the SimPy environment to build in (default: a fresh counting one;
+        the hardware-in-the-loop emulators pass a ``simpy.rt.RealtimeEnvironment``)."""
         self.scenario = s = scenario
         self.telemetry = telemetry or Telemetry()
-        self.env = env = CountingEnvironment()
+        self.env = env = CountingEnvironment() if env is None else env
         self.water_polygon = lake_polygon(s)
         self.water = WaterMap(self.water_polygon)
         seed = s.seed
@@ -192,7 +195,7 @@ class World:
             "controller": s.mission.controller,
             "sim_time_s": float(env.now),
             "wall_time_s": wall_s,
-            "events": env.events_processed,
+            "events": getattr(env, "events_processed", None),
             "tags_detected": sum(t["detected"] for t in tags.values()),
             "tags_localized": sum(t["localized"] for t in tags.values()),
             "robots": robots,
