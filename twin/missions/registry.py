@@ -13,6 +13,7 @@ from typing import Any
 
 CONTROLLERS: dict[str, tuple[str, str]] = {
     "scripted": ("twin.missions.scripted", "ScriptedParams"),
+    "executive": ("twin.missions.executive", "ExecutiveParams"),
 }
 
 

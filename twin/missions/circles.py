@@ -1,0 +1,153 @@
+"""Sensing circles (thesis 8.2): fit a circle through loss points, and the prior it gives.
+
+The local search assumes tag X sits at the centre of a sensing circle C_X of unknown
+radius r; the points where the robot stops hearing X lie on C_X. ``fit_circle`` solves
+for the centre and r:
+
+* three or more points not on a line: algebraic least squares (Kasa: x^2 + y^2 + D x +
+  E y + F = 0, linear in D, E, F), refined by Gauss-Newton on the geometric residuals
+  ||p_i - c|| - r (the least-squares fit the thesis uses when four points are found,
+  8.2.2 case 3; exact through three points, case 2);
+* two points, or points on one line: the circle with the farthest pair as diameter
+  (case 1: the path ran through the centre, so Y is halfway along X A').
+
+``prior_from_circle`` turns a fit into the Gaussian prior of 8.4: mean = centre, the
+circle as the ``n_sigma`` (3) uncertainty bound, i.e. covariance (r / 3)^2 I.
+
+Units: metres.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CircleFit:
+    """A fitted sensing circle: centre (m), radius (m), RMS geometric residual (m)."""
+
+    center_xy_m: tuple[float, float]
+    radius_m: float
+    rms_m: float
+    n_points: int
+    method: str  # "least-squares", "diameter"
+
+
+def _dedupe(p: np.ndarray, tol_m: float) -> np.ndarray:
+    keep: list[np.ndarray] = []
+    for q in p:
+        if all(np.hypot(*(q - k)) > tol_m for k in keep):
+            keep.append(q)
+    return np.array(keep).reshape(-1, 2)
+
+
+def _diameter(p: np.ndarray, n: int) -> CircleFit:
+    d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
+    i, j = np.unravel_index(int(np.argmax(d)), d.shape)
+    c = 0.5 * (p[i] + p[j])
+    r = 0.5 * float(d[i, j])
+    res = np.hypot(*(p - c).T) - r
+    return CircleFit((float(c[0]), float(c[1])), r, float(np.sqrt(np.mean(res**2))), n, "diameter")
+
+
+def fit_circle(points: Sequence[Sequence[float]], dedupe_m: float = 0.5,
+               collinear_ratio: float = 0.02, refine_iter: int = 10) -> CircleFit:
+    """Circle through loss points (n, 2) m; see the module docstring.
+
+    Points closer than ``dedupe_m`` count once. The points are "on a line" when the
+    smaller singular value of the centred points is below ``collinear_ratio`` times the
+    larger. Raises ValueError with fewer than two distinct points."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    n = len(p)
+    q = _dedupe(p, dedupe_m)
+    if len(q) < 2:
+        raise ValueError(f"a circle needs two distinct points, got {len(q)}")
+    if len(q) == 2:
+        return _diameter(q, n)
+    m = q.mean(axis=0)
+    sv = np.linalg.svd(q - m, compute_uv=False)
+    if sv[1] < collinear_ratio * sv[0]:
+        return _diameter(q, n)
+    # Kasa on all points (duplicates weigh as measured), centred for conditioning
+    z = p - m
+    A = np.column_stack([z[:, 0], z[:, 1], np.ones(n)])
+    b = -(z[:, 0] ** 2 + z[:, 1] ** 2)
+    (D, E, F), *_ = np.linalg.lstsq(A, b, rcond=None)
+    c = np.array([-D / 2.0, -E / 2.0])
+    r = math.sqrt(max(c @ c - F, 1e-12))
+    for _ in range(refine_iter):  # Gauss-Newton on ||z_i - c|| - r
+        diff = z - c
+        dist = np.hypot(diff[:, 0], diff[:, 1])
+        if np.any(dist < 1e-9):
+            break
+        J = np.column_stack([-diff[:, 0] / dist, -diff[:, 1] / dist, -np.ones(n)])
+        res = dist - r
+        step, *_ = np.linalg.lstsq(J, -res, rcond=None)
+        c = c + step[:2]
+        r = r + step[2]
+        if np.hypot(*step[:2]) < 1e-6 and abs(step[2]) < 1e-6:
+            break
+    r = abs(r)
+    res = np.hypot(*(z - c).T) - r
+    cc = c + m
+    return CircleFit((float(cc[0]), float(cc[1])), float(r), float(np.sqrt(np.mean(res**2))), n, "least-squares")
+
+
+def prior_from_circle(fit: CircleFit, n_sigma: float = 3.0, min_sigma_m: float = 0.0,
+                      inflate_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Gaussian prior (mean (2,) m, covariance (2, 2) m^2) from a sensing circle (8.4):
+    the circle, grown by ``inflate_m``, is the ``n_sigma`` bound, so sigma =
+    max((r + inflate) / n_sigma, min_sigma_m) in every direction."""
+    if n_sigma <= 0:
+        raise ValueError("n_sigma must be positive")
+    sigma = max((fit.radius_m + inflate_m) / n_sigma, min_sigma_m)
+    return np.array(fit.center_xy_m, dtype=float), sigma * sigma * np.eye(2)
+
+
+def fit_disc_detections(hits_xy, misses_xy, init: CircleFit | None = None, width_m: float = 8.0,
+                        p_in: float = 0.97, p_out: float = 0.01, min_radius_m: float = 1.0) -> CircleFit | None:
+    """Sensing disc from every dwell of the search paths, not only the loss points.
+
+    Maximum likelihood of heard / not heard at each dwell position under a soft disc:
+    P(heard at distance d from the centre c) = p_out + (p_in - p_out) / (1 + exp((d - R) /
+    width_m)), over (c, R). A fuzzy range edge (fading, shadowing, a pulse lost now and
+    then) moves a loss point by tens of metres but the fit only a little: every sample
+    counts. Starts from ``init`` (the loss-point circle) or from the hits' centroid.
+    Returns None without hits."""
+    from scipy.optimize import minimize
+
+    H = np.asarray(hits_xy, dtype=float).reshape(-1, 2)
+    M = np.asarray(misses_xy, dtype=float).reshape(-1, 2)
+    if len(H) == 0:
+        return None
+    P = np.vstack([H, M])
+    y = np.concatenate([np.ones(len(H)), np.zeros(len(M))])
+    if init is not None:
+        x0 = np.array([init.center_xy_m[0], init.center_xy_m[1], max(init.radius_m, min_radius_m)])
+    else:
+        c = H.mean(axis=0)
+        x0 = np.array([c[0], c[1], max(float(np.max(np.hypot(*(H - c).T))), min_radius_m)])
+    scale = max(float(x0[2]), 10.0)
+    lo, hi = math.log(p_out), math.log(1.0 - p_out)
+
+    def nll(v):
+        cx, cy, r = v[0] * scale, v[1] * scale, v[2] * scale
+        d = np.hypot(P[:, 0] - cx, P[:, 1] - cy)
+        s = 1.0 / (1.0 + np.exp(np.clip((d - r) / width_m, -50.0, 50.0)))
+        p = p_out + (p_in - p_out) * s
+        return -float(np.sum(y * np.log(p) + (1.0 - y) * np.log1p(-p)))
+
+    del lo, hi
+    best = None
+    for start in (x0,):
+        res = minimize(nll, start / scale, method="Nelder-Mead",
+                       options={"xatol": 1e-3, "fatol": 1e-3, "maxiter": 400})
+        if best is None or res.fun < best.fun:
+            best = res
+    cx, cy, r = best.x * scale
+    r = max(abs(float(r)), min_radius_m)
+    return CircleFit((float(cx), float(cy)), r, float(best.fun), len(P), "detections")

@@ -1,0 +1,389 @@
+"""The executive: search, initialize and localize every tag, and come home (thesis ch 8, 5).
+
+One robot (the scenario's first) drives a boustrophedon coverage tour of the lake or
+of ``regions`` (``twin.missions.coverage``, the search of [16] in 8.1) while the
+receiver scans the frequencies of the tags not yet localized. A detection (a pulse,
+confirmed at rest with both antenna orientations) hands control to the local search
+(``twin.missions.local_search``: Four-Path, or Twelve-Path for comparison, 8.2), whose
+sensing circles give each tag of the aggregation a consistent prior (the circle as a
+3-sigma bound, 8.4) and a sensing radius; beta-cautious (Algorithm 5.1,
+``twin.missions.beta_cautious``) then localizes each of them, nearest first, and the
+tour resumes where it was left. Before every leg, local search and measurement, and
+once a minute while driving, ``twin.missions.energy.EnergyBudget`` checks that the robot
+can still get home above its battery reserve (``robots[i].battery.reserve_soc``) and
+before the duration limit; when it cannot, the robot goes home. Every tag's outcome
+says why it was or was not localized; every beta-cautious run reports its time next
+to its Theorem 5.1 bound.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from twin.missions.beta_cautious import BetaCautiousParams
+from twin.missions.local_search import LocalSearchParams
+from twin.scenario.errors import FieldError
+
+Point = tuple[float, float]
+
+
+@dataclass
+class ExecutiveParams:
+    detection_range_m: float = 80.0  # for the lane spacing (8.1: 100-200 m, less when deep)
+    lane_overlap: float = 0.1  # lanes 2 r (1 - overlap) apart
+    lane_angle_deg: float | None = None  # None: along the area's long side
+    regions: list[list[Point]] = field(default_factory=list)  # empty: the whole lake
+    scan_dwell_s: float | None = None  # per frequency while searching; None: the receiver's, else 2 s
+    scan_servo_deg: float = 90.0  # loop across the heading: most sensitive abeam of the lane
+    confirm_dwell_s: float = 3.0  # listen again at rest before starting a local search
+    local_search: LocalSearchParams = field(default_factory=LocalSearchParams)
+    localization: BetaCautiousParams = field(default_factory=BetaCautiousParams)
+    localize: bool = True  # False: search and initialize only
+    max_attempts_per_tag: int = 2  # local searches (that found a circle) a tag may trigger
+    max_edge_retries: int = 3  # local searches that found no circle around O (O at the edge of the range)
+    shore_margin_m: float = 10.0  # planned points keep this much more than the vehicle's clearance from land
+    reserve_margin: float = 1.25  # safety factor on the energy and time to get home
+    check_period_s: float = 60.0  # battery check interval while driving
+    return_home: bool = True
+
+    def validate(self) -> None:
+        if self.detection_range_m <= 0:
+            raise FieldError("detection_range_m", "must be positive")
+        if not 0.0 <= self.lane_overlap < 1.0:
+            raise FieldError("lane_overlap", "must be in [0, 1)")
+        if self.scan_dwell_s is not None and self.scan_dwell_s <= 0:
+            raise FieldError("scan_dwell_s", "must be positive")
+        if self.confirm_dwell_s <= 0:
+            raise FieldError("confirm_dwell_s", "must be positive")
+        if self.max_attempts_per_tag < 1:
+            raise FieldError("max_attempts_per_tag", "must be >= 1")
+        if self.reserve_margin < 1.0:
+            raise FieldError("reserve_margin", "must be >= 1")
+        for i, reg in enumerate(self.regions):
+            if len(reg) < 3:
+                raise FieldError(f"regions.{i}", "a region needs at least 3 points")
+
+    def check_scenario(self, scenario, builder) -> None:
+        import shapely
+        from shapely.geometry import Polygon
+
+        from twin.scenario import lake_polygon
+
+        water = lake_polygon(scenario)
+        for i, reg in enumerate(self.regions):
+            poly = Polygon(reg)
+            if not poly.is_valid or poly.intersection(water).area <= 0:
+                raise builder.error(("mission", "params", "regions", i), "region does not overlap the lake")
+        del shapely
+
+
+class _Executive:
+    """State of one robot's deployment (see the module docstring)."""
+
+    def __init__(self, env, robot, ctx) -> None:
+        from twin.missions.energy import EnergyBudget, OdometerVehicle
+        from twin.physics.navigation import WaterMap
+
+        self.env, self.ctx = env, ctx
+        self.p: ExecutiveParams = ctx.settings
+        self.rc = ctx.scenario.robot(robot.name)
+        self.odo = OdometerVehicle(robot.vehicle)
+        self.robot = dataclasses.replace(robot, vehicle=self.odo)
+        self.name = robot.name
+        self.water = WaterMap(ctx.water)  # routes and distances, as the vehicle drives them
+        # goals keep a margin over the vehicle's clearance: a goal on the navigable edge can land
+        # on the wrong side of it once the GPS error is added
+        self.plan_water = WaterMap(ctx.water, clearance_m=self.water.clearance_m + self.p.shore_margin_m)
+        self.speed = float(self.rc.speed_mps)
+        self.budget = EnergyBudget(self.water, robot.home_xy_m, self.rc.battery.reserve_soc, self.speed,
+                                   ctx.duration_s, margin=self.p.reserve_margin)
+        self.scan_dwell = self.p.scan_dwell_s or self.rc.receiver.scan_dwell_s or 2.0
+        self.attempts = {t.name: 0 for t in ctx.tags}
+        self.edge_tries = {t.name: 0 for t in ctx.tags}
+        self.done: set[str] = set()  # localized or given up
+        self.stop_reason: str | None = None
+        self.last_check = -math.inf
+        self.runs: list = []  # LocalizeResult
+        self.searches: list = []  # local search results
+
+    # ---------------------------------------------------------------- helpers
+    def here(self) -> Point:
+        p = self.robot.vehicle.pose()
+        return (p.x_m, p.y_m)
+
+    def soc(self) -> float:
+        return float(self.robot.battery.state().soc)
+
+    def learn(self) -> None:
+        self.budget.observe_since_mark(self.soc(), self.odo.odometer_m, self.env.now)
+
+    def check(self, end_xy=None, d_m: float = 0.0, dt_s: float = 0.0) -> str | None:
+        self.learn()
+        return self.budget.check(self.soc(), self.env.now, end_xy or self.here(), d_m, dt_s)
+
+    def searchable(self) -> list:
+        return [t for t in self.ctx.tags if t.name not in self.done and not self.ctx.outcomes[t.name].localized
+                and self.attempts[t.name] < self.p.max_attempts_per_tag
+                and self.edge_tries[t.name] < self.p.max_edge_retries]
+
+    def watchdog(self) -> str | None:
+        """Mid-drive check (rates are learnt only between actions: the odometer counts a
+        drive when it ends)."""
+        if self.env.now - self.last_check < self.p.check_period_s:
+            return None
+        self.last_check = self.env.now
+        return self.budget.check(self.soc(), self.env.now, self.here())
+
+    # ---------------------------------------------------------------- phases
+    def coverage_tour(self):
+        from twin.missions import coverage as C
+
+        p = self.p
+        spacing = C.lane_spacing_m(p.detection_range_m, p.lane_overlap)
+        angle = None if p.lane_angle_deg is None else math.radians(p.lane_angle_deg)
+        lanes = C.region_lanes(self.plan_water.water, p.regions, spacing, angle)
+        tour = C.plan_tour(lanes, self.robot.home_xy_m, self.water.route_length, 2.0 * spacing)
+        on, off = C.tour_length_m(tour, self.robot.home_xy_m, self.water.route_length)
+        pts = [list(self.robot.home_xy_m)]
+        for s in tour:
+            pts += [list(s.start_xy), list(s.end_xy)]
+        self.ctx.telemetry.emit("path", self.env.now, robot=self.name, name="lanes", points_xy_m=pts)
+        self.ctx.log(f"{self.name}: coverage: {len(tour)} lanes {spacing:.0f} m apart, {on / 1000:.1f} km of lanes "
+                     f"+ {off / 1000:.1f} km transit", robot=self.name)
+        return tour
+
+    def drive(self, goal: Point):
+        """Drive to ``goal`` scanning; handle detections on the way. Value: True when the
+        goal was reached (or cannot be), False when the mission must stop."""
+        from twin.missions.scanning import drive_and_scan
+
+        while True:
+            why = self.check()  # from here on the watchdog checks once a minute
+            if why:
+                self.stop_reason = why
+                return False
+            hit: dict = {}
+
+            def on_listen(d):
+                if d.n_pulses > 0:
+                    tag = self.ctx.tag_by_frequency(d.frequency_mhz)
+                    if tag.name not in self.done and not self.ctx.outcomes[tag.name].localized:
+                        hit["tag"], hit["xy"], hit["rssi"] = tag, d.xy_m, d.rssi_dbm
+                        return "detection"
+                w = self.watchdog()
+                if w:
+                    hit["why"] = w
+                    return "reserve"
+                return None
+
+            out = yield self.env.process(drive_and_scan(
+                self.env, self.robot, goal, lambda: [t.frequency_mhz for t in self.searchable()],
+                self.scan_dwell, on_listen, (math.radians(self.p.scan_servo_deg),)))
+            self.learn()
+            if out.stopped_by == "reserve":
+                self.stop_reason = hit["why"]
+                return False
+            if out.stopped_by == "detection":
+                origin = self.here()
+                ok = yield from self.on_detection(hit["tag"], origin, hit["rssi"], goal)
+                if not ok:
+                    return False
+                continue  # resume: drive on to the goal from wherever we are
+            if out.goto.reached:
+                return True
+            if out.goto.reason == "battery empty":
+                self.stop_reason = "battery empty"
+                return False
+            self.ctx.log(f"{self.name}: leg to ({goal[0]:.0f}, {goal[1]:.0f}) not completed: {out.goto.reason}",
+                         level="warn", robot=self.name)
+            return True
+
+    def on_detection(self, tag, origin: Point, rssi, goal: Point):
+        """Confirm, local search, localize each tag found. Value: False to stop the mission."""
+        from twin.missions.local_search import enter_circle, four_path, twelve_path
+        from twin.missions.scanning import scan_here
+
+        env, ctx, robot, p = self.env, self.ctx, self.robot, self.p
+        ctx.telemetry.emit("detection", env.now, robot=self.name, tag=tag.name, frequency_mhz=tag.frequency_mhz,
+                           rssi_dbm=rssi, xy_m=list(origin))
+        heard = yield env.process(scan_here(env, robot, [tag.frequency_mhz], p.confirm_dwell_s,
+                                            [math.radians(a) for a in p.local_search.servo_angles_deg],
+                                            p.local_search.center_min_pulses))
+        if not heard:
+            ctx.log(f"{self.name}: {tag.name}: detection not confirmed at rest (false alarm or edge of range)",
+                    robot=self.name)
+            return True
+        out = ctx.outcomes[tag.name]
+        if not out.detected:
+            out.detected, out.reason = True, "detected, no fix yet"
+        ls = p.local_search
+        r = p.detection_range_m
+        # expected cost of one tag (8.2.1: 16/pi r/v for the four paths, r to O') and its
+        # localization (~N = 4 bearings and a few r_1); the watchdog guards the rest
+        need_m = (16.0 / math.pi + 1.0) * r + 2.0 * r if ls.strategy == "four-path" else (48.0 / math.pi + 2.0) * r
+        why = self.check(origin, d_m=need_m, dt_s=4 * 100.0)
+        if why:
+            self.stop_reason = why
+            return False
+        cands = [t for t in ctx.tags if not ctx.outcomes[t.name].localized and t.name not in self.done]
+        fn = four_path if ls.strategy == "four-path" else twelve_path
+
+        def should_stop():
+            return self.watchdog()
+
+        entry = yield from enter_circle(env, robot, ctx, tag, goal, ls, should_stop)
+        origin = entry.origin_xy_m
+        if not entry.entered:
+            ctx.log(f"{self.name}: {tag.name}: never heard {ls.enter_hits} times in a row; local search from the "
+                    f"strongest pulse at ({origin[0]:.0f}, {origin[1]:.0f})", robot=self.name)
+
+        res = yield from fn(env, robot, ctx, self.plan_water, tag, origin, cands, ls, should_stop)
+        self.searches.append(res)
+        self.learn()
+        if res.edge:
+            self.edge_tries[tag.name] += 1
+        else:
+            self.attempts[tag.name] += 1
+        ctx.log(f"{self.name}: {res.strategy} from {tag.name}: {res.time_s:.0f} s, {len(res.inits)} tag(s) heard, "
+                f"{sum(i.ok for i in res.inits.values())} initialized", robot=self.name)
+        for name, ti in res.inits.items():
+            o = ctx.outcomes[name]
+            if not ti.ok and not o.localized:
+                o.reason = f"{ti.reason} (attempt {self.attempts[name] + self.edge_tries[name]})"
+                if name != tag.name:
+                    self.attempts[name] += 1
+                    if not o.detected or len(ti.points_xy_m) == 0:
+                        o.reason = "heard once at O', no loss points: discarded (interference?)"
+        if res.aborted:
+            self.stop_reason = res.aborted
+            return False
+        if not p.localize:
+            for name, ti in res.inits.items():
+                if ti.ok:
+                    ctx.outcomes[name].reason = (f"initialized: circle r = {ti.circle.radius_m:.0f} m "
+                                                 f"(localization off)")
+                    self.done.add(name)
+            return True
+        todo = [ti for ti in res.inits.values() if ti.ok and not ctx.outcomes[ti.tag].localized]
+        while todo:
+            here = self.here()
+            todo.sort(key=lambda ti: math.dist(here, ti.prior_mean))
+            ti = todo.pop(0)
+            ok = yield from self.localize(ti)
+            if not ok:
+                return False
+        return True
+
+    def localize(self, ti):
+        from twin.missions.beta_cautious import localize
+
+        env, ctx = self.env, self.ctx
+        tag = next(t for t in ctx.tags if t.name == ti.tag)
+        ctx.phase(self.name, "localize", f"{tag.name}: beta-cautious from the circle of r = {ti.circle.radius_m:.0f} m")
+        t_m = 120.0
+
+        def can_continue(next_xy):
+            return self.check(next_xy, d_m=self.budget.route_m(self.here(), next_xy), dt_s=t_m)
+
+        res = yield env.process(localize(env, self.robot, ctx, tag, ti.prior_mean, ti.prior_cov, self.p.localization,
+                                         self.plan_water, ti.sensing_radius_m, can_continue, speed_mps=self.speed))
+        self.learn()
+        self.runs.append(res)
+        out = ctx.outcomes[tag.name]
+        bound = "" if res.bound_s is None else (f"; {res.time_s:.0f} s, Theorem 5.1 bound {res.bound_s:.0f} s"
+                                                f" ({'within' if res.bound_ok else 'over'})")
+        moved = f"; {len(res.moved)} location(s) moved onto the water" if res.moved else ""
+        if out.localized:
+            out.reason = f"localized: {res.n_bearings} bearings{bound}{moved}"
+            self.done.add(tag.name)
+        elif res.status == "discarded":
+            out.reason = f"discarded: no valid bearing in {res.n_failed} tries (interference or lost signal, 8.4)"
+            self.done.add(tag.name)
+        elif res.status.startswith("aborted"):
+            out.reason = f"localization {res.status} after {res.n_bearings} bearings"
+        else:
+            out.reason = (f"not localized: {res.status} after {res.n_bearings} bearings "
+                          f"(1-sigma {res.final_sigma_m:.1f} m){bound}")
+        ctx.log(f"{self.name}: {tag.name}: beta-cautious {res.describe()}", robot=self.name)
+        if res.status.startswith("aborted"):
+            self.stop_reason = res.status[len("aborted: "):]
+            return False
+        return True
+
+    def go_home(self):
+        ctx, env = self.ctx, self.env
+        home = self.robot.home_xy_m
+        ctx.phase(self.name, "return home", self.stop_reason or "search complete")
+        ctx.telemetry.emit("plan", env.now, robot=self.name, next_xy_m=list(home),
+                           why=f"return home: {self.stop_reason or 'search complete'}")
+        L = self.budget.route_m(self.here())
+        if not math.isfinite(L):
+            ctx.log(f"{self.name}: home is unreachable by water from here", level="error", robot=self.name)
+            ctx.returned_home[self.name] = False
+            return
+        res = yield self.robot.vehicle.goto(*home)
+        ctx.returned_home[self.name] = bool(res.reached)
+        soc = self.soc()
+        if not res.reached:
+            ctx.log(f"{self.name}: did not get home: {res.reason}", level="error", robot=self.name)
+        elif soc < self.budget.reserve_soc:
+            ctx.log(f"{self.name}: home with {100 * soc:.0f}%, below the {100 * self.budget.reserve_soc:.0f}% reserve",
+                    level="error", robot=self.name)
+        else:
+            ctx.log(f"{self.name}: home with {100 * soc:.0f}% battery (reserve {100 * self.budget.reserve_soc:.0f}%)",
+                    robot=self.name)
+
+    def finish_reasons(self, complete: bool) -> None:
+        for t in self.ctx.tags:
+            o = self.ctx.outcomes[t.name]
+            if not o.detected:
+                o.reason = ("never detected (coverage complete)" if complete
+                            else f"never detected: search stopped early ({self.stop_reason})")
+            elif not o.localized and o.reason == "detected, no fix yet" and self.stop_reason:
+                o.reason = f"detected, not localized: {self.stop_reason}"
+
+    # ---------------------------------------------------------------- main
+    def run(self):
+        ctx, env = self.ctx, self.env
+        self.budget.mark(self.soc(), 0.0, env.now)
+        soc0 = self.soc()
+        home_ok = math.isfinite(self.budget.route_m(self.here()))
+        if not home_ok:
+            ctx.log(f"{self.name}: home {self.robot.home_xy_m} is not reachable by water: the robot will not be able "
+                    f"to return", level="error", robot=self.name)
+        if soc0 <= self.budget.reserve_soc:
+            self.stop_reason = (f"battery {100 * soc0:.0f}% at the start, at or below the "
+                                f"{100 * self.budget.reserve_soc:.0f}% reserve")
+            ctx.log(f"{self.name}: {self.stop_reason}: not starting", level="error", robot=self.name)
+            tour = []
+        else:
+            ctx.phase(self.name, "search", "coverage lanes")
+            tour = self.coverage_tour()
+        complete = True
+        for i, lane in enumerate(tour):
+            if not self.searchable():
+                ctx.log(f"{self.name}: every tag localized or given up: search ends", robot=self.name)
+                break
+            ctx.telemetry.emit("plan", env.now, robot=self.name, next_xy_m=list(lane.end_xy),
+                               why=f"coverage lane {i + 1}/{len(tour)}")
+            ok = yield from self.drive(lane.start_xy)
+            if ok:
+                ok = yield from self.drive(lane.end_xy)
+            if not ok:
+                complete = False
+                break
+        if self.stop_reason:
+            ctx.log(f"{self.name}: stopping: {self.stop_reason}", level="warn", robot=self.name)
+        self.finish_reasons(complete and not self.stop_reason)
+        if self.p.return_home:
+            yield from self.go_home()
+
+
+def run(env, robots, ctx):
+    """SimPy process: the executive on the first robot (the others stay at home)."""
+    ex = _Executive(env, robots[0], ctx)
+    for r in robots[1:]:
+        ctx.log(f"{r.name}: idle (the executive drives one robot)", robot=r.name)
+    yield from ex.run()
