@@ -1,7 +1,10 @@
 """Sweep throughput: N six-hour single-boat runs of the default scenario on 1 and 2 workers.
 
 Prints wall time, runs per second and the scaling efficiency (rate on n workers over n
-times the rate on one), and checks that every worker count gave the same result table.
+times the rate on one, best of --repeat interleaved timings), and checks that every
+worker count gave the same result table. Also printed: the time per run inside
+``world.run`` and the share of worker time spent there; a per-run time that grows with
+the worker count means other processes are taking the cores (see the load average).
 A figure, not a pass/fail test.
 
     python benchmarks/bench_sweep.py [--runs 1000] [--workers 1,2] [--repeat R] [--dask]
@@ -43,11 +46,10 @@ def main() -> int:
     plan = make_plan([args.scenario], sets, args.runs)
     print(f"{args.runs} runs of {Path(args.scenario).name} (6 h simulated, one boat) on "
           f"{'Dask LocalCluster' if args.dask else 'local process pool'}; {os.cpu_count()} CPUs")
-    results = {}
+    results: dict[int, tuple] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for n in counts:
-            best = None
-            for rep in range(args.repeat):
+        for rep in range(args.repeat):  # interleaved, so a busy spell on the machine hits both counts
+            for n in counts:
                 out = Path(tmp) / f"w{n}-{rep}"
                 backend = DaskBackend(workers=n) if args.dask else LocalPool(n)
                 load0 = os.getloadavg()[0]
@@ -56,12 +58,12 @@ def main() -> int:
                 wall = time.perf_counter() - t0
                 table = ResultStore(out).read()
                 inside = sum(x or 0.0 for x in table.column("summary.wall_time_s").to_pylist())
+                busy = inside / (n * wall)
                 print(f"  {n} worker(s): {wall:7.1f} s wall, {outcome.ran / wall:6.2f} runs/s, {outcome.failed} failed; "
-                      f"{inside / outcome.ran:.3f} s per run in world.run; load average {load0:.1f} -> "
-                      f"{os.getloadavg()[0]:.1f}")
-                if best is None or wall < best[0]:
-                    best = (wall, outcome, _rows(table))
-            results[n] = best
+                      f"{inside / outcome.ran:.3f} s per run in world.run, workers {100 * busy:.0f}% in world.run; "
+                      f"load average {load0:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
+                if n not in results or wall < results[n][0]:
+                    results[n] = (wall, outcome, _rows(table))
     base_wall = results[counts[0]][0] * counts[0]
     for n in counts[1:]:
         eff = base_wall / (results[n][0] * n)

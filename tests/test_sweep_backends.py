@@ -102,3 +102,16 @@ def test_slurm_job_script_follows_the_options():
     assert "export OMP_NUM_THREADS=1" in lines
     worker = next(l for l in lines if "dask_worker" in l)
     assert "--nworkers 8" in worker and "--nthreads 1" in worker and "tcp://127.0.0.1:" in worker
+
+
+def test_a_cached_point_loads_as_a_full_load():
+    from twin.scenario import load_scenario
+    from twin.sweep.runner import load_point
+
+    text = Path(DEFAULT).read_text()
+    over = [["battery.capacity_wh", 300], ["robots[0].speed_mps", 1.5]]
+    for seed in (1, 2, 2**62):
+        got = load_point(text, DEFAULT, over, seed)
+        assert got == load_scenario(DEFAULT, over, seed=seed) and got.seed == seed
+        assert got.mission.settings == load_scenario(DEFAULT, over, seed=seed).mission.settings
+    assert load_point(text, DEFAULT, over, 1) is not load_point(text, DEFAULT, over, 1)  # a copy per run

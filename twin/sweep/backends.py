@@ -31,7 +31,7 @@ def _mp_context():
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
     if "forkserver" in methods:
-        ctx.set_forkserver_preload(["numpy", "scipy.stats", "simpy", "shapely", "twin.scenario", "twin.sweep.runner"])
+        ctx.set_forkserver_preload(["twin.sweep.runner", "twin.sweep.warm"])
     return ctx
 
 

@@ -8,6 +8,7 @@ message and traceback, and the chunk goes on.
 
 from __future__ import annotations
 
+import copy
 import json
 import shlex
 import traceback
@@ -39,12 +40,41 @@ class Task:
     run_fn: RunFn | None = None  # None: ``simulate``
 
 
+_LOADED: dict[tuple[str, str, str], Any] = {}  # per worker: a point's scenario, loaded once
+
+
+def load_point(text: str, file: str, overrides: list, seed: int):
+    """``load_scenario_text(text, file, overrides, seed)``, parsing each point once.
+
+    A point's scenario is loaded once per worker and copied with the run's seed; the
+    first time, it is checked against a full load with that seed, and a point whose
+    loading depends on the seed beyond ``Scenario.seed`` is always loaded in full.
+    """
+    from twin.scenario import load_scenario_text
+
+    key = (file, text, json.dumps(overrides, default=str))
+    cached = _LOADED.get(key)
+    if cached is None:
+        full = load_scenario_text(text, file, overrides, seed)
+        base = load_scenario_text(text, file, overrides)
+        same = copy.deepcopy(base)
+        same.seed = seed
+        if len(_LOADED) > 64:
+            _LOADED.clear()
+        _LOADED[key] = base if same == full else False
+        return full
+    if cached is False:
+        return load_scenario_text(text, file, overrides, seed)
+    scenario = copy.deepcopy(cached)
+    scenario.seed = seed
+    return scenario
+
+
 def simulate(text: str, file: str, overrides: list, seed: int) -> dict:
     """Load the scenario with the overrides and seed, and run the world."""
-    from twin.scenario import load_scenario_text
     from twin.world import run
 
-    return run(load_scenario_text(text, file, overrides, seed))
+    return run(load_point(text, file, overrides, seed))
 
 
 def yaml_value(value: Any) -> str:
