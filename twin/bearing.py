@@ -10,7 +10,9 @@ antenna is symmetric, so z + pi is an equally valid bearing (5.1).
 The sweep: from the servo limit nearest the antenna to the other (cable wrap), every
 ``step_deg``; at each angle a ``dwell_s`` listen on the tag's frequency (3 s: about 3.3
 pulses at 1.1 Hz). Each angle's sample is the mean (dB) of its pulses, at world angle
-heading + servo angle (the heading read before and after the dwell, averaged).
+heading + servo angle (the heading read before and after the dwell, averaged); an angle
+with fewer than ``min_pulses`` (2) pulses counts as unheard, so that the receiver's
+spurious pulses (interference) cannot make a bearing on their own.
 
 The fit (``fit="poly"``, default): the loop's pattern has period pi, so the samples are
 folded onto [0, pi) (z and z + pi measure the same axis); a quadratic in angle is fitted
@@ -54,7 +56,7 @@ def _wrap(a: float, period: float = TWO_PI) -> float:
 class BearingParams:
     step_deg: float = 15.0  # thesis ch 2
     dwell_s: float = 3.0  # per angle; 24 x (3.03 s + 0.75 s servo) ~ 91 s a bearing
-    min_pulses: int = 1  # pulses an angle needs to count as heard
+    min_pulses: int = 2  # pulses an angle needs to count as heard (a lone one may be interference)
     min_angles: int = 6  # heard angles a sweep needs
     min_contrast_db: float = 4.0  # strongest minus weakest angle
     min_snr_db: float = 12.0  # fitted peak above the noise floor
@@ -115,25 +117,33 @@ class FitResult:
     reason: str = ""
 
 
-def _poly_peak(d: np.ndarray, r: np.ndarray, degree: int, half_width: float):
-    """Vertex (offset, value) of a least-squares polynomial on ``d`` (rad), or a reason."""
-    if np.unique(np.round(d, 6)).size < degree + 1:
-        return None, None, f"{np.unique(np.round(d, 6)).size} orientations in the fit window, need {degree + 1}"
-    c = np.polyfit(d, r, degree)
+def _poly_peak(d: np.ndarray, r: np.ndarray, lobe: np.ndarray, degree: int, half_width: float):
+    """Least-squares polynomial in ``d`` (rad) with one intercept per lobe (``lobe`` 0 or 1:
+    the two ends of the loop's axis may differ by the front/back ratio). Returns the
+    vertex offset, the polynomial's rise there, the intercept of each lobe, and a reason
+    when there is no maximum."""
+    n_orient = np.unique(np.round(d, 6)).size
+    if n_orient < degree + 1:
+        return None, None, None, f"{n_orient} orientations in the fit window, need {degree + 1}"
+    lobes = [k for k in (0, 1) if np.any(lobe == k)]
+    cols = [d**k for k in range(degree, 0, -1)] + [(lobe == k).astype(float) for k in lobes]
+    coef = np.linalg.lstsq(np.stack(cols, axis=1), r, rcond=None)[0]
+    c = np.append(coef[:degree], 0.0)  # highest power first, no constant
+    intercepts = dict(zip(lobes, coef[degree:].tolist()))
     if degree == 2:
-        if c[0] >= 0:
-            return None, None, "fitted polynomial has no maximum (flat or convex peak)"
+        if c[0] > -1e-9:
+            return None, None, None, "fitted polynomial has no maximum (flat or convex peak)"
         v = -c[1] / (2.0 * c[0])
         if abs(v) > half_width:
-            return None, None, "fitted maximum outside the fit window"
+            return None, None, None, "fitted maximum outside the fit window"
     else:
         roots = np.roots(np.polyder(c))
         cand = [x.real for x in roots if abs(x.imag) < 1e-9 and abs(x.real) <= half_width
                 and np.polyval(np.polyder(c, 2), x.real) < 0]
         if not cand:
-            return None, None, "fitted polynomial has no maximum inside the fit window"
+            return None, None, None, "fitted polynomial has no maximum inside the fit window"
         v = max(cand, key=lambda x: np.polyval(c, x))
-    return float(v), float(np.polyval(c, v)), ""
+    return float(v), float(np.polyval(c, v)), intercepts, ""
 
 
 def fit_bearing(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) -> FitResult:
@@ -172,25 +182,24 @@ def fit_bearing(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) -
         anchor = fit_bearing(a, r, replace(params, fit="trig")).z_rad
         if anchor is None:
             return FitResult(None, None, "fitted pattern is flat")
-    else:  # "smooth": mean over +-1.5 steps (folded); "max": each sample alone
+    else:  # "smooth": mean over +-1.5 steps of the same lobe; "max": the strongest sample
         reach = 1.5 * step if params.anchor == "smooth" else 1e-9
-        near = np.abs(((a[:, None] - a[None, :]) + period / 2) % period - period / 2) <= reach + 1e-9
+        near = np.abs(((a[:, None] - a[None, :]) + math.pi) % TWO_PI - math.pi) <= reach + 1e-9
         anchor = float(a[int(np.argmax((near * r[None, :]).sum(axis=1) / near.sum(axis=1)))])
-    v = peak = None
+    rise = intercepts = None
     for _ in range(2):
         d = (a - anchor + period / 2) % period - period / 2
         sel = np.abs(d) <= half + 1e-9
-        v, peak, why = _poly_peak(d[sel], r[sel], params.poly_degree, half)
+        back = (np.abs((a - anchor + math.pi) % TWO_PI - math.pi) > math.pi / 2).astype(int)
+        v, rise, intercepts, why = _poly_peak(d[sel], r[sel], back[sel], params.poly_degree, half)
         if v is None:
             return FitResult(None, None, why)
         anchor += v
     axis = anchor
-    if params.fold:  # which end of the axis: the stronger lobe
-        d0 = np.abs(np.array([_wrap(x - axis) for x in a]))
-        front = r[d0 <= half].mean() if np.any(d0 <= half) else -np.inf
-        back = r[d0 >= math.pi - half].mean() if np.any(d0 >= math.pi - half) else -np.inf
-        if back > front:
-            axis += math.pi
+    front, back_level = intercepts.get(0, -math.inf), intercepts.get(1, -math.inf)
+    if back_level > front:  # the stronger end of the axis (meaningful with a front/back ratio)
+        axis += math.pi
+    peak = max(front, back_level) + rise
     return FitResult(_wrap(axis), peak)
 
 

@@ -214,48 +214,64 @@ def _setup_dict(s: CalibrationSetup) -> dict:
     return d
 
 
-def run_calibration(setup: CalibrationSetup = None, trials: int = 200) -> CalibrationResult:
-    """``trials`` bearings from random stations around the setup's tags (round robin)."""
-    setup = setup or CalibrationSetup()
-    env = simpy.Environment()
-    place_rng = stream(setup.seed, "calibration", "stations")
-    compass = None
-    if setup.compass_sigma_deg > 0 or setup.compass_bias_sigma_deg > 0:
-        from twin.physics.gps import GpsErrorModel
+class Harness:
+    """One robot standing at stations near the setup's tags: a SimPy env, the harness
+    devices and the tags' radios. ``bearing(x, y, heading, tag_index)`` runs one
+    ``measure_bearing`` from there and returns its result."""
 
-        compass = GpsErrorModel(stream(setup.seed, "calibration", "compass"), dropout_rate_per_h=0.0,
-                                heading_sigma_rad=math.radians(setup.compass_sigma_deg),
-                                heading_bias_sigma_rad=math.radians(setup.compass_bias_sigma_deg)).heading_error
-    vehicle = StationVehicle(env, heading_error=compass)
-    servo = HarnessServo(env, setup.servo, 0.0)
-    sources = []
-    for i, t in enumerate(setup.tags):
-        radio = TagRadio.build(t.frequency_mhz, stream_seed(setup.seed, "tag", i), setup.propagation,
-                               period_s=t.period_s, jitter_s=t.jitter_s, width_s=t.width_s,
-                               tx_power_dbm=t.tx_power_dbm)
-        sources.append((radio, np.array(t.xy_m, dtype=float), t.depth_m))
-    receiver = HarnessReceiver(env, setup.receiver, sources, vehicle, servo, setup.antenna,
-                               setup.propagation, stream(setup.seed, "calibration", "receiver"))
-    robot = Robot("calibration", "boat", vehicle, servo, receiver, gps=None, radio=None, battery=None)  # type: ignore[arg-type]
+    def __init__(self, setup: CalibrationSetup, servo_angle_rad: float = 0.0) -> None:
+        self.setup = setup
+        self.env = env = simpy.Environment()
+        compass = None
+        if setup.compass_sigma_deg > 0 or setup.compass_bias_sigma_deg > 0:
+            from twin.physics.gps import GpsErrorModel
+
+            compass = GpsErrorModel(stream(setup.seed, "calibration", "compass"), dropout_rate_per_h=0.0,
+                                    heading_sigma_rad=math.radians(setup.compass_sigma_deg),
+                                    heading_bias_sigma_rad=math.radians(setup.compass_bias_sigma_deg)).heading_error
+        self.vehicle = StationVehicle(env, heading_error=compass)
+        self.servo = HarnessServo(env, setup.servo, servo_angle_rad)
+        self.sources = []
+        for i, t in enumerate(setup.tags):
+            radio = TagRadio.build(t.frequency_mhz, stream_seed(setup.seed, "tag", i), setup.propagation,
+                                   period_s=t.period_s, jitter_s=t.jitter_s, width_s=t.width_s,
+                                   tx_power_dbm=t.tx_power_dbm)
+            self.sources.append((radio, np.array(t.xy_m, dtype=float), t.depth_m))
+        self.receiver = HarnessReceiver(env, setup.receiver, self.sources, self.vehicle, self.servo, setup.antenna,
+                                        setup.propagation, stream(setup.seed, "calibration", "receiver"))
+        self.robot = Robot("calibration", "boat", self.vehicle, self.servo, self.receiver,
+                           gps=None, radio=None, battery=None)  # type: ignore[arg-type]
+
+    def bearing(self, x_m: float, y_m: float, heading_rad: float, tag_index: int = 0,
+                params: BearingParams | None = None) -> BearingResult:
+        self.vehicle.place(x_m, y_m, heading_rad)
+        f = self.setup.tags[tag_index].frequency_mhz
+        proc = self.env.process(measure_bearing(self.env, self.robot, f, params or self.setup.bearing))
+        self.env.run(until=proc)
+        return proc.value
+
+
+def run_calibration(setup: CalibrationSetup = None, trials: int = 200) -> CalibrationResult:
+    """``trials`` bearings from random stations around the setup's tags (round robin):
+    range uniform in [min_range_m, max_range_m], bearing and heading uniform on the circle,
+    ``repeats`` bearings per station."""
+    setup = setup or CalibrationSetup()
+    h = Harness(setup)
+    place_rng = stream(setup.seed, "calibration", "stations")
     results: list[BearingResult] = []
     truths: list[float] = []
     ranges: list[float] = []
-
-    def driver():
-        for i in range(trials):
-            tag = setup.tags[(i // setup.repeats) % len(setup.tags)]
-            if i % setup.repeats == 0:
-                r = place_rng.uniform(setup.min_range_m, setup.max_range_m)
-                phi = place_rng.uniform(-math.pi, math.pi)  # bearing robot -> tag
-                heading = place_rng.uniform(-math.pi, math.pi)
-                vehicle.place(tag.xy_m[0] - r * math.cos(phi), tag.xy_m[1] - r * math.sin(phi), heading)
-            res = yield env.process(measure_bearing(env, robot, tag.frequency_mhz, setup.bearing))
-            results.append(res)
-            truths.append(phi)
-            ranges.append(r)
-
-    env.process(driver())
-    env.run()
+    r = phi = heading = 0.0
+    for i in range(trials):
+        k = (i // setup.repeats) % len(setup.tags)
+        tag = setup.tags[k]
+        if i % setup.repeats == 0:
+            r = place_rng.uniform(setup.min_range_m, setup.max_range_m)
+            phi = place_rng.uniform(-math.pi, math.pi)  # bearing robot -> tag
+            heading = place_rng.uniform(-math.pi, math.pi)
+        results.append(h.bearing(tag.xy_m[0] - r * math.cos(phi), tag.xy_m[1] - r * math.sin(phi), heading, k))
+        truths.append(phi)
+        ranges.append(r)
     return CalibrationResult(setup, results, truths, ranges)
 
 

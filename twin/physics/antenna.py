@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fields import GaussianFieldBank
+from .fields import FieldStack, GaussianFieldBank
 
 FRONT_BACK_DB = 0.0
 NULL_DEPTH_DB = 25.0
@@ -74,27 +74,25 @@ class LoopAntenna:
             raise ValueError("beamwidth_deg must be within (0, 180)")
         if self.front_back_db < 0 or self.null_depth_db <= 0:
             raise ValueError("front_back_db must be >= 0 and null_depth_db > 0")
+        if self.front_back_db >= self.null_depth_db:
+            raise ValueError("front_back_db must be below null_depth_db")
         if self.multipath is not None and self.multipath < 0:
             raise ValueError("multipath must be >= 0")
-
-    @property
-    def _q(self) -> float:
-        return math.log(0.5) / math.log(math.cos(math.radians(self.beamwidth_deg) / 2.0))
-
-    @property
-    def _b(self) -> float:
-        f = 10.0 ** (self.front_back_db / 20.0)
-        return (f - 1.0) / (f + 1.0)
-
-    @property
-    def _floor(self) -> float:
-        return 10.0 ** (-self.null_depth_db / 10.0)
+        q = math.log(0.5) / math.log(math.cos(math.radians(self.beamwidth_deg) / 2.0))
+        fl = 10.0 ** (-self.null_depth_db / 10.0)
+        b = 0.0
+        if self.front_back_db > 0:  # omni term making gain(0) - gain(pi) = front_back_db, floor included
+            vb = math.sqrt((10.0 ** (-self.front_back_db / 10.0) - fl) / (1.0 - fl))
+            b = (1.0 - vb) / (1.0 + vb)
+        object.__setattr__(self, "_q", q)
+        object.__setattr__(self, "_cos_law", abs(q - 2.0) < 1e-12)
+        object.__setattr__(self, "_floor", fl)
+        object.__setattr__(self, "_b", b)
 
     def voltage(self, phi_rad) -> np.ndarray:
         """Relative voltage (real, 1 on the loop plane) for a wave at ``phi_rad`` from the plane."""
         c = np.cos(phi_rad)
-        q = self._q
-        s = c if abs(q - 2.0) < 1e-12 else np.sign(c) * np.abs(c) ** (q / 2.0)
+        s = c if self._cos_law else np.sign(c) * np.abs(c) ** (self._q / 2.0)
         b = self._b
         return (s + b) / (1.0 + b) if b else s
 
@@ -122,6 +120,26 @@ class LoopAntenna:
         return 10.0 * np.log10(p) + self.peak_gain_dbi
 
 
+    def gain_at_db(self, alpha_rad: float, theta_direct_rad: float, amps=(), thetas_rad=()) -> float:
+        """``gain_multipath_db`` for one loop angle, in plain floats (a dwell at rest: every
+        pulse sees the same pattern point)."""
+        b, fl = self._b, self._floor
+        cos_law, half_q = self._cos_law, self._q / 2.0
+
+        def volt(phi: float) -> float:
+            c = math.cos(phi)
+            sv = c if cos_law else math.copysign(abs(c) ** half_q, c)
+            return (sv + b) / (1.0 + b)
+
+        v = complex(volt(alpha_rad - theta_direct_rad))
+        total = 1.0
+        for a, th in zip(amps, thetas_rad):
+            v += a * volt(alpha_rad - th)
+            total += a.real * a.real + a.imag * a.imag
+        p = (1.0 - fl) * (v.real * v.real + v.imag * v.imag) + fl * total
+        return 10.0 * math.log10(p) + self.peak_gain_dbi
+
+
 class SiteMultipath:
     """Scattered waves seen at each receiver position, for one tag (see module docstring).
 
@@ -137,7 +155,15 @@ class SiteMultipath:
         seed = list(seed) if isinstance(seed, (list, tuple)) else [int(seed)]
         self._amp = GaussianFieldBank(2 * self.n_paths, corr_length_m, seed + [1])
         self._dir = GaussianFieldBank(2 * self.n_paths, direction_corr_length_m, seed + [2])
+        self._both = FieldStack([self._amp, self._dir])
         self._rho = math.sqrt(10.0 ** (self.power_ratio_db / 10.0) / max(self.n_paths, 1))
+        self._last_key = self._last_list_key = None
+        self._last = self._last_list = None
+
+    @property
+    def max_amplitude_sum(self) -> float:
+        """Upper bound of sum_k |a_k| (every path the same amplitude)."""
+        return self.n_paths * self._rho
 
     @property
     def rms_amplitude(self) -> float:
@@ -145,22 +171,33 @@ class SiteMultipath:
         return math.sqrt(10.0 ** (self.power_ratio_db / 10.0)) if self.n_paths else 0.0
 
     def at(self, x_m: float, y_m: float) -> tuple[np.ndarray, np.ndarray]:
+        key = (float(x_m), float(y_m))
+        if key == self._last_key:
+            return self._last
         if self.n_paths == 0:
-            return np.empty(0, complex), np.empty(0)
-        g = self._amp.at(x_m, y_m)
-        phase = np.arctan2(g[self.n_paths:], g[: self.n_paths])
-        d = self._dir.at(x_m, y_m)
-        thetas = np.arctan2(d[self.n_paths:], d[: self.n_paths])
-        return self._rho * np.exp(1j * phase), thetas
+            out = (np.empty(0, complex), np.empty(0))
+        else:
+            g, d = self._both.at(x_m, y_m)
+            phase = np.arctan2(g[self.n_paths:], g[: self.n_paths])
+            out = (self._rho * np.exp(1j * phase), np.arctan2(d[self.n_paths:], d[: self.n_paths]))
+        self._last_key, self._last = key, out
+        return out
+
+    def at_list(self, x_m: float, y_m: float) -> tuple[list, list]:
+        """``at`` as Python lists (complex, float), cached: for ``LoopAntenna.gain_at_db``."""
+        key = (float(x_m), float(y_m))
+        if key != self._last_list_key:
+            amps, th = self.at(x_m, y_m)
+            self._last_list_key, self._last_list = key, (amps.tolist(), th.tolist())
+        return self._last_list
 
     def at_many(self, xy_m) -> tuple[np.ndarray, np.ndarray]:
         """``at`` for N points (N, 2): amplitudes and directions of shape (N, K)."""
         xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
         if self.n_paths == 0:
             return np.empty((len(xy), 0), complex), np.empty((len(xy), 0))
-        g = self._amp.at_many(xy)
+        g, d = self._both.at_many(xy)
         phase = np.arctan2(g[:, self.n_paths:], g[:, : self.n_paths])
-        d = self._dir.at_many(xy)
         return self._rho * np.exp(1j * phase), np.arctan2(d[:, self.n_paths:], d[:, : self.n_paths])
 
     @classmethod

@@ -54,3 +54,36 @@ class GaussianFieldBank:
         xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
         arg = xy @ self._w.T + self._phi
         return np.cos(arg).reshape(len(xy), self.n_fields, self.n_features).sum(axis=2) * self._scale
+
+
+class FieldStack:
+    """Several ``GaussianFieldBank``s evaluated in one product (same values as each alone)."""
+
+    def __init__(self, banks: list[GaussianFieldBank]) -> None:
+        self._banks = banks
+        self._w = np.concatenate([b._w for b in banks])
+        self._phi = np.concatenate([b._phi for b in banks])
+        self._scale = np.concatenate([np.full(b.n_fields, b._scale) for b in banks])
+        self._shape = [(b.n_fields, b.n_features) for b in banks]
+        self._last_xy: tuple[float, float] | None = None
+        self._last_value: list[np.ndarray] | None = None
+
+    def _split(self, c: np.ndarray) -> list[np.ndarray]:
+        out, i = [], 0
+        for nf, nfeat in self._shape:
+            m = nf * nfeat
+            out.append(c[..., i:i + m].reshape(c.shape[:-1] + (nf, nfeat)).sum(axis=-1) * (2.0 / nfeat) ** 0.5)
+            i += m
+        return out
+
+    def at(self, x_m: float, y_m: float) -> list[np.ndarray]:
+        """Each bank's values at one point (cached for the last point)."""
+        key = (float(x_m), float(y_m))
+        if key != self._last_xy:
+            c = np.cos(self._w[:, 0] * key[0] + self._w[:, 1] * key[1] + self._phi)
+            self._last_xy, self._last_value = key, self._split(c)
+        return self._last_value  # type: ignore[return-value]
+
+    def at_many(self, xy_m) -> list[np.ndarray]:
+        xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
+        return self._split(np.cos(xy @ self._w.T + self._phi))

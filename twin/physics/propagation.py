@@ -137,13 +137,32 @@ class Propagation:
     shadowing_corr_m: float = SHADOWING_CORR_M
     fading_sigma_db: float = FADING_SIGMA_DB
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_cover", {})
+        bp = max(self.breakpoint_m, 1.0)
+        object.__setattr__(self, "_fspl_bp", 20.0 * math.log10(4.0 * math.pi * bp / wavelength_m(self.frequency_mhz)))
+
     def cover_db(self, depth_m: float) -> float:
         """Distance-independent loss (dB): water column, interface, ice and snow."""
-        return (water_attenuation_db(depth_m, self.conductivity_us_cm, self.frequency_mhz)
-                + ice_snow_attenuation_db(self.ice_m, self.snow_m, self.ice_db_per_m, self.snow_db_per_m))
+        c = self._cover.get(depth_m)
+        if c is None:
+            c = (water_attenuation_db(depth_m, self.conductivity_us_cm, self.frequency_mhz)
+                 + ice_snow_attenuation_db(self.ice_m, self.snow_m, self.ice_db_per_m, self.snow_db_per_m))
+            if len(self._cover) < 4096:
+                self._cover[depth_m] = c
+        return c
 
     def loss_db(self, d_m, depth_m: float):
-        """Median loss (dB) at horizontal distance ``d_m`` from a tag ``depth_m`` deep."""
+        """Median loss (dB) at horizontal distance ``d_m`` (m, scalar or array) from a tag
+        ``depth_m`` deep."""
+        if isinstance(d_m, float):  # the common case, in plain floats
+            bp = max(self.breakpoint_m, 1.0)
+            d = max(d_m, 1.0)
+            if d >= bp:
+                pl = self._fspl_bp + 10.0 * self.exponent * math.log10(d / bp)
+            else:
+                pl = self._fspl_bp + 20.0 * math.log10(d / bp)
+            return pl + self.cover_db(depth_m)
         return path_loss_db(d_m, self.frequency_mhz, self.exponent, self.breakpoint_m) + self.cover_db(depth_m)
 
     def range_for_loss_m(self, max_loss_db: float, depth_m: float) -> float:

@@ -70,30 +70,54 @@ def _scale(tag: TagRadio, antenna: LoopAntenna) -> float:
     return antenna.multipath / tag.multipath.rms_amplitude
 
 
+def _max_gain_db(tag: TagRadio, antenna: LoopAntenna) -> float:
+    """Upper bound of the loop's gain with the site's scattered waves (coherent sum)."""
+    amp = tag.multipath.max_amplitude_sum * _scale(tag, antenna) if _scattered(tag, antenna) else 0.0
+    return antenna.peak_gain_dbi + 20.0 * math.log10(1.0 + amp)
+
+
 def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_rad,
-                    antenna: LoopAntenna, propagation: Propagation, rng: np.random.Generator) -> np.ndarray:
+                    antenna: LoopAntenna, propagation: Propagation, rng: np.random.Generator,
+                    audible_dbm: float | None = None) -> np.ndarray | None:
     """True received power (dBm at the antenna port) of pulses, before the receiver.
 
     ``rx_xy``: (2,) for a robot standing still, or (N, 2) per pulse; ``antenna_world_rad``:
     (N,) loop-plane world angles per pulse (or a scalar with (N, 2) positions). ``tag_xy``
     (2,): tag position. Includes shadowing, multipath and per-pulse fading (``rng``).
+    With ``audible_dbm`` (``ReceiverModel.audible_above_dbm``), returns None instead when
+    even the best loop angle and scattering could not lift any pulse to it (a far tag:
+    the antenna and multipath are not evaluated).
     """
     rx = np.asarray(rx_xy, dtype=float)
     alpha = np.atleast_1d(np.asarray(antenna_world_rad, dtype=float))
     tx, ty = float(tag_xy[0]), float(tag_xy[1])
     if rx.ndim == 1:
-        dx, dy = tx - rx[0], ty - rx[1]
+        rx0, rx1 = float(rx[0]), float(rx[1])
+        dx, dy = tx - rx0, ty - rx1
         d = math.hypot(dx, dy)
         theta = math.atan2(dy, dx)
         base = tag.tx_power_dbm - propagation.loss_db(d, depth_m)
         if tag.shadowing is not None:
-            base += tag.shadowing.at(rx[0], rx[1])
-        if _scattered(tag, antenna):
-            amps, thetas = tag.multipath.at(rx[0], rx[1])
+            base += tag.shadowing.at(rx0, rx1)
+        n = alpha.size
+        fading = fading_db(rng, n, propagation.fading_sigma_db)
+        if audible_dbm is not None and base + float(fading.max(initial=-math.inf)) + _max_gain_db(tag, antenna) < audible_dbm:
+            return None
+        a0 = float(alpha[0]) if n else 0.0
+        if n and (n == 1 or float(alpha.min()) == float(alpha.max())):  # at rest, loop still
+            if _scattered(tag, antenna):
+                amps, thetas = tag.multipath.at_list(rx0, rx1)
+                k = _scale(tag, antenna)
+                if k != 1.0:
+                    amps = [a * k for a in amps]
+                gain = antenna.gain_at_db(a0, theta, amps, thetas)
+            else:
+                gain = antenna.gain_at_db(a0, theta)
+        elif _scattered(tag, antenna):
+            amps, thetas = tag.multipath.at(rx0, rx1)
             gain = antenna.gain_multipath_db(alpha, theta, amps * _scale(tag, antenna), thetas)
         else:
             gain = antenna.gain_multipath_db(alpha, theta)
-        n = alpha.size
     else:
         n = len(rx)
         alpha = np.broadcast_to(alpha, (n,))
@@ -103,12 +127,15 @@ def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_
         base = tag.tx_power_dbm - propagation.loss_db(d, depth_m)
         if tag.shadowing is not None:
             base = base + tag.shadowing.at_many(rx)
+        fading = fading_db(rng, n, propagation.fading_sigma_db)
+        if audible_dbm is not None and float(np.max(base + fading, initial=-math.inf)) + _max_gain_db(tag, antenna) < audible_dbm:
+            return None
         if _scattered(tag, antenna):
             amps, thetas = tag.multipath.at_many(rx)
             gain = antenna.gain_multipath_db(alpha, theta, amps * _scale(tag, antenna), thetas)
         else:
             gain = antenna.gain_multipath_db(alpha, theta)
-    return base + gain + fading_db(rng, n, propagation.fading_sigma_db)
+    return base + gain + fading
 
 
 Source = tuple[TagRadio, "np.ndarray | tuple[float, float]", float]  # (tag, tag_xy, depth_m)
@@ -126,6 +153,7 @@ def listen(frequency_mhz: float, t0: float, t1: float, sources: Iterable[Source]
     ``(t_s, rssi_dbm)`` sorted by time, false alarms included.
     """
     ts, rs = [], []
+    audible = receiver.audible_above_dbm()
     for tag, tag_xy, depth in sources:
         if not receiver.hears(frequency_mhz, tag.frequency_mhz):
             continue
@@ -134,7 +162,9 @@ def listen(frequency_mhz: float, t0: float, t1: float, sources: Iterable[Source]
             continue
         xy = rx_xy(t) if callable(rx_xy) else rx_xy
         a = antenna_world_rad(t) if callable(antenna_world_rad) else np.full(t.size, float(antenna_world_rad))
-        p = pulse_power_dbm(tag, tag_xy, depth, xy, a, antenna, propagation, rng)
+        p = pulse_power_dbm(tag, tag_xy, depth, xy, a, antenna, propagation, rng, audible)
+        if p is None:
+            continue
         r, kept = receiver.measure(p, rng)
         if r.size:
             ts.append(t[kept])

@@ -11,7 +11,7 @@ to sample a frequency. Defaults (engineering assumptions, BB60A-class):
   1 kHz) lands at the same -125 dBm.
 * ``threshold_db`` 6 dB: a pulse counts when its measured power exceeds the floor by this.
 * ``rssi_noise_db`` 1.5 dB: std of the measured level of a short pulse (analyser sweep
-  timing, bin straddling), applied in dB to signal plus noise power.
+  timing, bin straddling), applied in dB to the pulse's power before the floor is added.
 * ``miss_prob`` 0.05: pulses lost to interference, the analyser's own gaps, drive noise.
 * ``quantization_db`` 0.1 dB: RSSI resolution reported.
 * ``tune_s`` 0.03 s: retune and settle before each dwell (thesis 8.3).
@@ -45,16 +45,19 @@ def receive(rssi_true_dbm, rng: np.random.Generator, noise_floor_dbm: float = NO
 
     Returns ``(rssi_dbm, kept)``: the measured RSSI of the detected pulses only (misses
     removed), and the boolean mask over the input saying which were detected.
-    measured = 10 log10(S + N) + N(0, rssi_noise_db), quantised; detected when measured
-    >= noise floor + threshold and the pulse is not lost (probability ``miss_prob``).
+    measured = 10 log10(S 10^(e/10) + N), e ~ N(0, rssi_noise_db), quantised: the level
+    error scales the pulse's power (sweep timing, bin straddling), the floor stays put, so
+    noise alone never crosses the threshold (spurious pulses are ``false_alarms``'s job).
+    Detected when measured >= noise floor + threshold and the pulse is not lost
+    (probability ``miss_prob``).
     """
     s = np.asarray(rssi_true_dbm, dtype=float)
     n = s.size
     if n == 0:
         return np.empty(0), np.zeros(0, dtype=bool)
-    meas = 10.0 * np.log10(10.0 ** (s * 0.1) + 10.0 ** (noise_floor_dbm * 0.1))
     if rssi_noise_db > 0:
-        meas = meas + rng.normal(0.0, rssi_noise_db, n)
+        s = s + rng.normal(0.0, rssi_noise_db, n)
+    meas = 10.0 * np.log10(10.0 ** (s * 0.1) + 10.0 ** (noise_floor_dbm * 0.1))
     kept = meas >= noise_floor_dbm + threshold_db
     if miss_prob > 0:
         kept &= rng.random(n) >= miss_prob
@@ -116,13 +119,19 @@ class ReceiverModel:
             rssi = np.round(rssi / self.quantization_db) * self.quantization_db
         return t, rssi
 
+    def audible_above_dbm(self, sigmas: float = 7.0) -> float:
+        """True pulse power (dBm) below which a pulse is never detected, but for a level
+        error beyond ``sigmas`` standard deviations (probability < 1e-11 at 7): the
+        shortcut that lets a dwell skip tags far out of range."""
+        excess = 10.0 * math.log10(10.0 ** (self.threshold_db / 10.0) - 1.0) if self.threshold_db > 0 else -math.inf
+        return self.noise_floor_dbm + excess - sigmas * self.rssi_noise_db
+
     def detection_probability(self, rssi_true_dbm, other_sigma_db: float = 0.0):
         """Probability a pulse of median true power ``rssi_true_dbm`` is detected, with
-        extra Gaussian dB spread ``other_sigma_db`` (shadowing, fading) on the signal.
-        Approximation: the spread is applied to 10 log10(S + N) (exact when S >> N)."""
+        extra Gaussian dB spread ``other_sigma_db`` (shadowing, fading) on the signal."""
         s = np.asarray(rssi_true_dbm, dtype=float)
-        meas = 10.0 * np.log10(10.0 ** (s * 0.1) + 10.0 ** (self.noise_floor_dbm * 0.1))
+        need = self.audible_above_dbm(0.0)
         sd = math.hypot(self.rssi_noise_db, other_sigma_db)
-        x = (meas - self.noise_floor_dbm - self.threshold_db) / max(sd, 1e-9)
+        x = (s - need) / max(sd, 1e-9)
         phi = 0.5 * (1.0 + np.vectorize(math.erf)(x / math.sqrt(2.0)))
         return (1.0 - self.miss_prob) * phi

@@ -1,0 +1,201 @@
+"""Unit tests of the radio physics: tag schedule, propagation formulas, loop antenna,
+site multipath, receiver, servo."""
+
+import math
+
+import numpy as np
+import pytest
+
+from twin.physics import propagation as prop
+from twin.physics.antenna import LoopAntenna, SiteMultipath
+from twin.physics.receiver import ReceiverModel, receive
+from twin.physics.servo import ServoModel, sweep_angles
+from twin.physics.tag import TagSchedule, unique_frequencies
+
+# ---------------------------------------------------------------- tag schedule
+
+
+def test_pulse_rate_and_jitter_bounds():
+    s = TagSchedule(period_s=1 / 1.1, jitter_s=0.02, width_s=0.02, phase_s=0.3, seed=7)
+    t = s.pulse_times(0.0, 3600.0)
+    assert abs(t.size / 3600.0 - 1.1) < 0.002
+    k = np.round((t - 0.3) / s.period_s)
+    jitter = t - (0.3 + k * s.period_s)
+    assert np.all(np.abs(jitter) <= 0.02 + 1e-12)
+    assert jitter.std() > 0.008  # uniform on +-20 ms: std 11.5 ms
+    assert np.all(np.diff(t) > 0)
+
+
+def test_schedule_is_the_same_whatever_windows_are_asked():
+    a = TagSchedule(seed=3, phase_s=0.1)
+    b = TagSchedule(seed=3, phase_s=0.1)
+    whole = a.pulse_times(0.0, 2000.0)
+    # b asked backwards in odd windows, crossing jitter-block boundaries
+    edges = np.linspace(0.0, 2000.0, 53)
+    parts = [b.pulse_times(t0, t1) for t0, t1 in zip(edges[:-1], edges[1:])][::-1]
+    merged = np.unique(np.concatenate(parts[::-1]))
+    np.testing.assert_array_equal(merged, whole)
+    assert TagSchedule(seed=4, phase_s=0.1).pulse_times(0, 50).tolist() != whole[:55].tolist()
+
+
+def test_window_overlap_by_width():
+    s = TagSchedule(period_s=1.0, jitter_s=0.0, width_s=0.02, phase_s=0.5, seed=1)
+    assert s.pulse_times(0.51, 0.6).tolist() == [0.5]  # started 10 ms before, still on
+    assert s.pulse_times(0.53, 1.4).size == 0  # over before the window
+    assert s.pulse_times(0.0, 0.5).size == 0  # starts exactly at t1: next window
+    assert s.count(0.0, 10.0) == 10
+    dwell = s.pulse_times(2.0, 5.0)
+    assert dwell.tolist() == [2.5, 3.5, 4.5]
+
+
+def test_unique_frequencies():
+    f = unique_frequencies(20, np.random.default_rng(0))
+    assert len(set(f.tolist())) == 20 and f.min() >= 48.0 and f.max() <= 50.0
+    assert np.min(np.diff(np.sort(f))) >= 0.01 - 1e-9
+
+
+# ---------------------------------------------------------------- propagation
+
+
+def test_water_absorption_general_form_and_good_conductor_limit():
+    # fresh water at 49 MHz is a low-loss dielectric: alpha ~ (sigma/2) eta0 / sqrt(eps_r)
+    a = prop.water_alpha_np_per_m(300.0, 49.0)
+    assert a == pytest.approx(0.03 / 2 * 376.73 / math.sqrt(80.0), rel=0.01)
+    assert prop.NP_TO_DB * a == pytest.approx(5.5, abs=0.1)
+    # sea water (50 000 uS/cm = 5 S/m): sigma >> omega eps, the skin-depth formula
+    sea = prop.water_alpha_np_per_m(50_000.0, 49.0)
+    assert sea == pytest.approx(math.sqrt(math.pi * 49e6 * prop.MU0 * 5.0), rel=0.05)
+    # more conductive water and deeper tags lose more
+    assert prop.water_attenuation_db(2.0, 600.0) > prop.water_attenuation_db(2.0, 300.0)
+    assert prop.water_attenuation_db(4.5) - prop.water_attenuation_db(0.5) == pytest.approx(4.0 * 5.47, abs=0.3)
+    assert 3.0 < prop.interface_loss_db() < 6.0
+
+
+def test_path_loss_slopes():
+    f = 49.0
+    assert prop.wavelength_m(f) == pytest.approx(6.12, abs=0.01)
+    assert prop.path_loss_db(10.0) == pytest.approx(float(prop.free_space_loss_db(10.0, f)), abs=1e-9)
+    assert prop.path_loss_db(100.0) - prop.path_loss_db(10.0) == pytest.approx(40.0)
+    assert prop.path_loss_db(0.1) == prop.path_loss_db(1.0)  # near field held
+    p = prop.Propagation()
+    for d in (3.0, 30.0, 150.0):
+        assert p.range_for_loss_m(p.loss_db(d, 1.0), 1.0) == pytest.approx(d, rel=1e-9)
+
+
+def test_ice_and_snow_cost():
+    assert prop.ice_snow_attenuation_db(0.0, 0.0) == 0.0
+    winter = prop.Propagation(ice_m=0.4, snow_m=0.1)
+    assert winter.loss_db(50.0, 1.0) - prop.Propagation().loss_db(50.0, 1.0) == pytest.approx(3.0)
+    assert prop.ice_snow_attenuation_db(0.8, 0.3) > prop.ice_snow_attenuation_db(0.4, 0.1)
+
+
+def test_shadowing_is_smooth_and_has_its_sigma():
+    f = prop.ShadowingField(4.0, 30.0, seed=5)
+    xy = np.random.default_rng(1).uniform(-3000, 3000, (4000, 2))
+    v = f.at_many(xy)
+    assert abs(v.mean()) < 0.5 and v.std() == pytest.approx(4.0, rel=0.15)
+    assert abs(f.at(10.0, 10.0) - f.at(10.5, 10.0)) < 0.5  # correlated at half a metre
+    far = np.array([f.at(x, 0.0) for x in np.arange(0, 3000, 150)])
+    near = np.array([f.at(x + 1.0, 0.0) for x in np.arange(0, 3000, 150)])
+    assert np.corrcoef(far, near)[0, 1] > 0.95
+    assert f.at(12.0, 34.0) == prop.ShadowingField(4.0, 30.0, seed=5).at(12.0, 34.0)
+
+
+# ---------------------------------------------------------------- antenna
+
+
+def test_loop_pattern_symmetric_max_on_plane_nulls_on_axis():
+    ant = LoopAntenna()
+    phi = np.radians(np.arange(-180, 180, 5.0))
+    g = ant.gain_db(phi)
+    np.testing.assert_allclose(g, ant.gain_db(phi + math.pi), atol=1e-9)  # z and z+pi equal
+    assert g.max() == pytest.approx(0.0) and ant.gain_db(0.0) == pytest.approx(0.0)
+    assert ant.gain_db(math.pi / 2) == pytest.approx(-25.0, abs=0.01)  # null depth
+    assert ant.gain_db(math.radians(45)) == pytest.approx(-3.0, abs=0.05)  # 90 deg beamwidth
+
+
+def test_front_back_beamwidth_null_depth_configurable():
+    ant = LoopAntenna(front_back_db=6.0, null_depth_db=20.0, beamwidth_deg=70.0)
+    assert ant.gain_db(0.0) - ant.gain_db(math.pi) == pytest.approx(6.0, abs=0.05)
+    sym = LoopAntenna(null_depth_db=20.0, beamwidth_deg=70.0)
+    assert sym.gain_db(math.radians(35)) == pytest.approx(-3.0, abs=0.05)
+    assert sym.gain_db(math.pi / 2) == pytest.approx(-20.0, abs=0.01)
+
+
+def test_multipath_keeps_the_pi_symmetry_but_moves_the_peak():
+    ant = LoopAntenna()
+    mp = SiteMultipath(seed=11)
+    alpha = np.radians(np.arange(-180, 180, 0.5))
+    shifts = []
+    for x in np.arange(0.0, 400.0, 20.0):
+        amps, th = mp.at(x, 0.0)
+        assert amps.shape == (6,) and np.allclose(np.abs(amps), math.sqrt(10 ** -0.75 / 6))
+        g = ant.gain_multipath_db(alpha, 0.3, amps, th)
+        np.testing.assert_allclose(g, ant.gain_multipath_db(alpha + math.pi, 0.3, amps, th), atol=1e-9)
+        peak = alpha[np.argmax(g)]
+        shifts.append(math.degrees((peak - 0.3 + math.pi / 2) % math.pi - math.pi / 2))
+    shifts = np.array(shifts)
+    assert 4.0 < shifts.std() < 25.0  # a site error of the order of the thesis' 15 deg
+    assert np.abs(shifts).max() > 2.0
+    # same place, same paths; a few metres away, other phases
+    a1, _ = mp.at(50.0, 50.0)
+    np.testing.assert_array_equal(a1, SiteMultipath(seed=11).at(50.0, 50.0)[0])
+    a2, _ = mp.at(56.0, 50.0)
+    assert np.abs(np.angle(a1 / a2)).mean() > 0.3
+    many, _ = mp.at_many(np.array([[50.0, 50.0], [56.0, 50.0]]))
+    np.testing.assert_allclose(many[0], a1)
+
+
+# ---------------------------------------------------------------- receiver
+
+
+def test_receive_threshold_misses_noise_quantization():
+    rng = np.random.default_rng(0)
+    strong = np.full(20000, -90.0)
+    r, kept = receive(strong, rng, noise_floor_dbm=-125, threshold_db=6, miss_prob=0.1,
+                      rssi_noise_db=1.5, quantization_db=0.5)
+    assert kept.mean() == pytest.approx(0.9, abs=0.01)
+    assert r.size == kept.sum() and r.mean() == pytest.approx(-90.0, abs=0.05)
+    assert r.std() == pytest.approx(1.5, abs=0.1)
+    assert np.allclose(r / 0.5, np.round(r / 0.5))
+    weak = np.full(5000, -140.0)  # 15 dB under the floor: only noise
+    r, kept = receive(weak, rng, miss_prob=0.0)
+    assert kept.mean() < 0.001
+    edge = receive(np.full(20000, -125.0 + 4.74), rng, miss_prob=0.0, quantization_db=0.0)[1]
+    assert edge.mean() == pytest.approx(0.5, abs=0.03)  # S + N at floor + 6 dB: half the pulses
+    assert receive(np.empty(0), rng)[0].size == 0
+
+
+def test_receiver_windows_and_passband():
+    m = ReceiverModel()
+    assert m.window(10.0, 3.0) == (10.0 + m.tune_s, 13.0 + m.tune_s)
+    scan = m.scan_windows([48.1, 48.2, 48.3], 0.5, 0.0)
+    assert [round(s[2] - s[1], 9) for s in scan] == [0.5] * 3
+    assert scan[-1][2] == pytest.approx(3 * (m.tune_s + 0.5))
+    assert m.hears(48.100, 48.1015) and not m.hears(48.100, 48.110)
+    t, r = ReceiverModel(false_alarm_rate_hz=1.0).false_alarms(0.0, 1000.0, np.random.default_rng(1))
+    assert 900 < t.size < 1100 and np.all(r >= m.noise_floor_dbm + m.threshold_db)
+
+
+# ---------------------------------------------------------------- servo
+
+
+def test_sweep_back_and_forth_within_cable_limits():
+    s = ServoModel()
+    a = s.sweep_angles(0.1)  # nearer the max? 0.1 rad: min is 3.24 rad away, max 2.78
+    assert len(a) == 24 and a[0] == pytest.approx(s.max_angle_rad) and a[-1] == pytest.approx(-math.pi)
+    back = s.sweep_angles(a[-1])
+    assert back == a[::-1]  # the next sweep comes back
+    assert np.allclose(np.diff(back), math.radians(15))
+    assert len({round(math.degrees(x) % 360) for x in a}) == 24  # 24 distinct orientations
+    assert len(sweep_angles(0.0, -math.pi, math.pi - math.radians(30), math.radians(30))) == 12
+
+
+def test_servo_timing_and_clamp():
+    s = ServoModel(speed_rad_s=math.radians(60), settle_s=0.5)
+    assert s.move_time(0.0, math.radians(15)) == pytest.approx(0.25 + 0.5)
+    assert s.move_time(1.0, 1.0) == 0.0
+    assert s.clamp(4.0) == s.max_angle_rad and s.clamp(-4.0) == s.min_angle_rad
+    # no wrap: from +165 to -180 deg the long way round, 345 deg
+    assert s.travel_time(s.max_angle_rad, s.min_angle_rad) == pytest.approx(345 / 60)
+    assert s.angle_at(0.125, 0.0, 0.0, math.radians(15)) == pytest.approx(math.radians(7.5))
