@@ -2,7 +2,7 @@
 
 ``RerunRecorder`` keeps the records it is given in a list (cheap during the run) and
 converts them in batches: at ``close()``, every ``max_pending`` records, and every
-``flush_interval_s`` of wall time when streaming to a viewer. Each batch goes out with
+``flush_interval_s`` of wall time (1 s when streaming to a viewer). Each batch goes out with
 ``send_columns``, one call per entity, so a 6-hour deployment costs seconds. Static
 content (lake, tags, homes, series styles) is logged once at ``run_start``, which also
 creates the run's own ``RecordingStream``: application ``twin``, recording id derived
@@ -59,9 +59,11 @@ Coordinates are local ENU metres; the local view flips y (a static ``Transform3D
 from __future__ import annotations
 
 import math
+import sys
 import time
 import uuid
 from collections import defaultdict
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -166,9 +168,10 @@ class RerunRecorder:
 
     Give at least one destination: ``path`` (an ``.rrd`` file), ``spawn`` (start a viewer)
     or ``connect`` (URL of a running viewer, e.g. ``rerun+http://127.0.0.1:9876/proxy``);
-    or an existing ``recording`` stream (tests). Streaming destinations get a batch every
-    ``flush_interval_s`` of wall time; a file alone is written in batches of
-    ``max_pending`` records and at ``close()``.
+    or an existing ``recording`` stream (tests). Pending records are converted and sent
+    every ``flush_interval_s`` of wall time (default 1 s when streaming, 10 s for a file
+    alone), every ``max_pending`` records and at ``close()``; batching changes chunking,
+    never content.
     """
 
     def __init__(
@@ -186,6 +189,7 @@ class RerunRecorder:
         ray_length_m: float = 150.0,
         track_step_m: float = 1.0,
         spawn_port: int = 9876,
+        flush_timeout_s: float = 20.0,
     ) -> None:
         if not (path or spawn or connect or recording):
             raise ValueError("RerunRecorder needs a path, spawn, connect or a recording")
@@ -195,11 +199,12 @@ class RerunRecorder:
         self.id_suffix = id_suffix
         self.blueprint = blueprint
         self.streaming = bool(spawn or connect)
-        self.flush_interval_s = flush_interval_s if flush_interval_s is not None else (1.0 if self.streaming else None)
+        self.flush_interval_s = flush_interval_s if flush_interval_s is not None else (1.0 if self.streaming else 10.0)
         self.max_pending = max_pending
         self.ray_length_m = ray_length_m
         self.track_step_m = track_step_m
         self.spawn_port = spawn_port
+        self.flush_timeout_s = flush_timeout_s
         self.closed = False
         self._opened = False
         self._pending: list[dict[str, Any]] = []
@@ -263,7 +268,11 @@ class RerunRecorder:
         self._send()
         self.closed = True
         if self.recording is not None:
-            self.recording.flush()
+            try:  # a viewer that is gone must not hang the end of a run
+                self.recording.flush(timeout_sec=self.flush_timeout_s if self.streaming else 1e38)
+            except Exception as exc:  # noqa: BLE001 - the SDK raises a bare error on timeout
+                print(f"rerun: the viewer did not take the whole recording ({exc}); "
+                      "--rerun FILE or --journal FILE keep all of it", file=sys.stderr)
             if self.path or self.streaming:
                 self.recording.disconnect()
 
@@ -292,8 +301,10 @@ class RerunRecorder:
             sinks = []
             if self.path:
                 sinks.append(rr.FileSink(str(self.path)))
-            if self.spawn:
-                rr.spawn(port=self.spawn_port, connect=False)
+            if self.spawn:  # the viewer installed beside this Python, else the one on PATH
+                exe = Path(sys.executable).with_name("rerun")
+                rr.spawn(port=self.spawn_port, connect=False, executable_path=str(exe) if exe.exists() else None,
+                         recording=self.recording)
                 sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{self.spawn_port}/proxy"))
             if self.connect:
                 sinks.append(rr.GrpcSink(self.connect))
