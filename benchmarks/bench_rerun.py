@@ -41,16 +41,19 @@ def _process_s(extra: list[str], overrides: list[str]) -> float:
 
 def bench(label: str, overrides: list[str], repeat: int, tmp: Path) -> None:
     from twin.record.rerun_recorder import RerunRecorder
-    from twin.record.telemetry import Telemetry
+    from twin.record.telemetry import CallbackSink, Telemetry
     from twin.scenario import load_scenario, parse_override
     from twin.world import run
 
     scenario = load_scenario(DEFAULT, overrides=[parse_override(o) for o in overrides])
-    plain, recorded, closing = [], [], []
+    plain, emitting, recorded, closing = [], [], [], []
     for i in range(repeat):
         t0 = time.perf_counter()
         summary = run(scenario)
         plain.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        run(scenario, telemetry=Telemetry([CallbackSink(lambda r: None)]))  # the world's share: records built, dropped
+        emitting.append(time.perf_counter() - t0)
         path = tmp / f"{label}-{i}.rrd"
         t0 = time.perf_counter()
         recorder = RerunRecorder(str(path))
@@ -67,6 +70,7 @@ def bench(label: str, overrides: list[str], repeat: int, tmp: Path) -> None:
     print(f"{label}: {summary['sim_time_s'] / 3600:.2f} simulated h, {n:,} records, "
           f"{sum(r['bearings'] for r in summary['robots'].values())} bearings")
     print(f"  run without --rerun     {best_plain:8.3f} s (best of {repeat})")
+    print(f"  run emitting telemetry  {min(emitting):8.3f} s (to a sink that drops it: the world's share)")
     print(f"  run with --rerun        {best_rec:8.3f} s  (recorder close {min(closing):.3f} s)")
     print(f"  slowdown                {best_rec / best_plain:8.2f}x (target <= 2x)")
     print(f"  .rrd size               {size / 1e6:8.2f} MB (target < 50 MB)")

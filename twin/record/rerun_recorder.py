@@ -157,6 +157,46 @@ class _Columns:
         return len(self.t)
 
 
+class _Series:
+    """One scalar time series: three appends a row."""
+
+    __slots__ = ("t", "wall", "v")
+
+    def __init__(self) -> None:
+        self.t: list[float] = []
+        self.wall: list[float | None] = []
+        self.v: list[float] = []
+
+    def add(self, t: float, wall, v: float) -> None:
+        self.t.append(t)
+        self.wall.append(wall)
+        self.v.append(v)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+class _Poses:
+    """A robot's poses and track steps, kept as flat lists and sent vectorized."""
+
+    __slots__ = ("t", "wall", "est", "true", "heading", "labels", "step_t", "step_wall", "step_est", "step_true")
+
+    def __init__(self) -> None:
+        self.t: list[float] = []
+        self.wall: list[float | None] = []
+        self.est: list[tuple[float, float]] = []
+        self.true: list[tuple[float, float]] = []  # (nan, nan) on hardware
+        self.heading: list[float] = []
+        self.labels: list[str] = []
+        self.step_t: list[float] = []
+        self.step_wall: list[float | None] = []
+        self.step_est: list[tuple] = []  # (x0, y0, x1, y1)
+        self.step_true: list[tuple] = []  # idem, nan without truth
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
 _XY = {"positions", "vectors", "origins"}
 _STRIP_TYPE = rr.components.LineStrip2DBatch._ARROW_DATATYPE
 _GEO_STRIP_TYPE = rr.components.GeoLineStringBatch._ARROW_DATATYPE
@@ -210,6 +250,9 @@ class RerunRecorder:
         self._pending: list[dict[str, Any]] = []
         self._last_flush = time.monotonic()
         self._cols: dict[str, _Columns] = {}
+        self._styles: dict[str, object] = {}
+        self._series: dict[str, _Series] = {}
+        self._poses: dict[str, _Poses] = {}
         self._origin: tuple[float, float] | None = None
         self._robot_color: dict[str, tuple[int, int, int]] = {}
         self._tag_color: dict[str, tuple[int, int, int]] = {}
@@ -316,21 +359,102 @@ class RerunRecorder:
     def _static(self, path: str, archetype) -> None:
         self.recording.log(path, archetype, static=True)
 
+    def _style(self, path: str, archetype) -> None:
+        """A static style (colours, radii, series name) logged once the entity gets data."""
+        self._styles[path] = archetype
+
     def _col(self, path: str, archetype) -> _Columns:
         c = self._cols.get(path)
         if c is None:
             c = self._cols[path] = _Columns(archetype)
+            self._styled(path)
         return c
+
+    def _styled(self, path: str) -> str:
+        """Log the entity's pending static style, if any (first data of the entity)."""
+        style = self._styles.pop(path, None)
+        if style is not None:
+            self._static(path, style)
+        return path
+
+    def _scalar(self, path: str) -> _Series:
+        c = self._series.get(path)
+        if c is None:
+            c = self._series[path] = _Series()
+            self._styled(path)
+        return c
+
+    def _indexes(self, t: list, wall: list) -> list:
+        indexes = [rr.TimeColumn(SIM_TIME, duration=np.asarray(t, dtype=np.float64))]
+        if wall and wall[0] is not None and all(w is not None for w in wall):
+            indexes.append(rr.TimeColumn(WALL_TIME, timestamp=np.asarray(wall, dtype=np.float64)))
+        return indexes
+
+    def _send_poses(self, name: str, b: _Poses) -> None:
+        n = len(b)
+        p = _part(name)
+        send = self.recording.send_columns
+        ones = np.ones(n, dtype=np.int64)
+        idx = self._indexes(b.t, b.wall)
+        est = np.asarray(b.est, dtype=np.float64).reshape(-1, 2)
+        for k in ("estimated", "heading", "true", "gps_error"):
+            self._styled(f"local/robots/{p}/{k}")
+        send(f"local/robots/{p}/estimated", indexes=idx,
+             columns=[*rr.Points2D.columns(positions=est.astype(np.float32)).partition(ones),
+                      *rr.Points2D.columns(labels=b.labels).partition(ones)])
+        h = np.asarray(b.heading, dtype=np.float64)
+        send(f"local/robots/{p}/heading", indexes=idx,
+             columns=[*rr.Arrows2D.columns(origins=est.astype(np.float32)).partition(ones),
+                      *rr.Arrows2D.columns(vectors=(10.0 * np.column_stack([np.cos(h), np.sin(h)])).astype(np.float32)).partition(ones)])
+        true = np.asarray(b.true, dtype=np.float64).reshape(-1, 2)
+        has = ~np.isnan(true[:, 0])
+        if has.any():
+            k = int(has.sum())
+            tidx = self._indexes(list(np.asarray(b.t)[has]), [w for w, ok in zip(b.wall, has) if ok])
+            send(f"local/robots/{p}/true", indexes=tidx,
+                 columns=rr.Points2D.columns(positions=true[has].astype(np.float32)).partition(np.ones(k, dtype=np.int64)))
+            seg = np.stack([true[has], est[has]], axis=1)
+            send(f"local/robots/{p}/gps_error", indexes=tidx,
+                 columns=rr.LineStrips2D.columns(strips=self._strips(seg, False)).partition(np.ones(k, dtype=np.int64)))
+        if self._origin is not None:
+            path = self._styled(f"map/robots/{p}")
+            send(path, indexes=idx, columns=rr.GeoPoints.columns(positions=self._latlon(est)).partition(ones))
+        m = len(b.step_t)
+        if m:
+            sidx = self._indexes(b.step_t, b.step_wall)
+            sones = np.ones(m, dtype=np.int64)
+            seg_est = np.asarray(b.step_est, dtype=np.float64).reshape(-1, 2, 2)
+            seg_true = np.asarray(b.step_true, dtype=np.float64).reshape(-1, 2, 2)
+            targets = [(f"local/robots/{p}/track/estimated", rr.LineStrips2D, seg_est, False, np.ones(m, bool))]
+            targets.append((f"local/robots/{p}/track/true", rr.LineStrips2D, seg_true, False, ~np.isnan(seg_true[:, :, 0]).any(1)))
+            if self._origin is not None:
+                targets.append((f"map/robots/{p}/track", rr.GeoLineStrings, seg_est, True, np.ones(m, bool)))
+            for path, arch, seg, geo, ok in targets:
+                if not ok.any():
+                    continue
+                self._styled(path)
+                k = int(ok.sum())
+                comp = {"line_strings" if geo else "strips": self._strips(seg[ok], geo)}
+                send(path, indexes=sidx if k == m else self._indexes(list(np.asarray(b.step_t)[ok]),
+                                                                     [w for w, o in zip(b.step_wall, ok) if o]),
+                     columns=arch.columns(**comp).partition(np.ones(k, dtype=np.int64)))
 
     def _send(self) -> None:
         if not self._opened:
             return
+        for name, b in self._poses.items():
+            if len(b):
+                self._send_poses(name, b)
+                self._poses[name] = _Poses()
+        for path, c in self._series.items():
+            if len(c):
+                self.recording.send_columns(path, indexes=self._indexes(c.t, c.wall),
+                                            columns=rr.Scalars.columns(scalars=np.asarray(c.v, dtype=np.float64)))
+                c.t, c.wall, c.v = [], [], []
         for path, c in self._cols.items():
             if not len(c):
                 continue
-            indexes = [rr.TimeColumn(SIM_TIME, duration=np.asarray(c.t, dtype=np.float64))]
-            if c.wall[0] is not None and all(w is not None for w in c.wall):
-                indexes.append(rr.TimeColumn(WALL_TIME, timestamp=np.asarray(c.wall, dtype=np.float64)))
+            indexes = self._indexes(c.t, c.wall)
             geo = c.archetype in (rr.GeoPoints, rr.GeoLineStrings)
             columns = []
             for name, values in c.data.items():
@@ -412,14 +536,14 @@ class RerunRecorder:
                 if self._origin is not None:
                     self._static(f"map/tags/{p}/truth", rr.GeoPoints(lat_lon=self._latlon(np.array([tag["true_xy_m"]])),
                                                                      colors=[color], radii=[rr.Radius.ui_points(4.0)]))
-            self._static(f"local/tags/{p}/estimate", rr.Points2D.from_fields(
+            self._style(f"local/tags/{p}/estimate", rr.Points2D.from_fields(
                 colors=[color], radii=[rr.Radius.ui_points(4.0)], labels=[f"{name} estimate"]))
-            self._static(f"local/tags/{p}/estimate/ellipse", rr.LineStrips2D.from_fields(
+            self._style(f"local/tags/{p}/estimate/ellipse", rr.LineStrips2D.from_fields(
                 colors=[color], radii=[rr.Radius.ui_points(1.0)]))
-            self._static(f"plots/uncertainty/{p}", rr.SeriesLines(colors=[color], names=[name]))
+            self._style(f"plots/uncertainty/{p}", rr.SeriesLines(colors=[color], names=[name]))
             if self._origin is not None:
-                self._static(f"map/tags/{p}/estimate", rr.GeoPoints.from_fields(colors=[color], radii=[rr.Radius.ui_points(5.0)]))
-                self._static(f"map/tags/{p}/estimate/ellipse", rr.GeoLineStrings.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.0)]))
+                self._style(f"map/tags/{p}/estimate", rr.GeoPoints.from_fields(colors=[color], radii=[rr.Radius.ui_points(5.0)]))
+                self._style(f"map/tags/{p}/estimate/ellipse", rr.GeoLineStrings.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.0)]))
         for i, robot in enumerate(r.get("robots", [])):
             name, color = robot["name"], _PALETTE[(i + 3) % len(_PALETTE)]
             self._robot_color[name] = color
@@ -428,32 +552,32 @@ class RerunRecorder:
                 self._homes[name] = [float(v) for v in robot["home_xy_m"]]
                 self._static(f"local/robots/{p}/home", rr.Points2D([self._homes[name]], colors=[color],
                                                                    labels=[f"{name} home"], radii=[rr.Radius.ui_points(4.0)]))
-            self._static(f"local/robots/{p}/true", rr.Points2D.from_fields(colors=[(0, 0, 0)], radii=[rr.Radius.ui_points(3.0)]))
-            self._static(f"local/robots/{p}/estimated", rr.Points2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(5.0)]))
-            self._static(f"local/robots/{p}/heading", rr.Arrows2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.5)]))
-            self._static(f"local/robots/{p}/gps_error", rr.LineStrips2D.from_fields(colors=[(220, 0, 0)], radii=[rr.Radius.ui_points(1.0)]))
-            self._static(f"local/robots/{p}/track/true", rr.LineStrips2D.from_fields(colors=[(60, 60, 60)], radii=[rr.Radius.ui_points(0.75)]))
-            self._static(f"local/robots/{p}/track/estimated", rr.LineStrips2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.0)]))
-            self._static(f"local/robots/{p}/measurements", rr.Points2D.from_fields(radii=[rr.Radius.ui_points(3.5)]))
-            self._static(f"local/robots/{p}/plan", rr.LineStrips2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(0.75)]))
-            self._static(f"local/robots/{p}/plan/next", rr.Points2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(4.0)]))
-            self._static(f"local/detections/{p}", rr.Points2D.from_fields(colors=[(255, 200, 0)], radii=[rr.Radius.ui_points(2.5)],
+            self._style(f"local/robots/{p}/true", rr.Points2D.from_fields(colors=[(0, 0, 0)], radii=[rr.Radius.ui_points(3.0)]))
+            self._style(f"local/robots/{p}/estimated", rr.Points2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(5.0)]))
+            self._style(f"local/robots/{p}/heading", rr.Arrows2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.5)]))
+            self._style(f"local/robots/{p}/gps_error", rr.LineStrips2D.from_fields(colors=[(220, 0, 0)], radii=[rr.Radius.ui_points(1.0)]))
+            self._style(f"local/robots/{p}/track/true", rr.LineStrips2D.from_fields(colors=[(60, 60, 60)], radii=[rr.Radius.ui_points(0.75)]))
+            self._style(f"local/robots/{p}/track/estimated", rr.LineStrips2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.0)]))
+            self._style(f"local/robots/{p}/measurements", rr.Points2D.from_fields(radii=[rr.Radius.ui_points(3.5)]))
+            self._style(f"local/robots/{p}/plan", rr.LineStrips2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(0.75)]))
+            self._style(f"local/robots/{p}/plan/next", rr.Points2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(4.0)]))
+            self._style(f"local/detections/{p}", rr.Points2D.from_fields(colors=[(255, 200, 0)], radii=[rr.Radius.ui_points(2.5)],
                                                                                    show_labels=[False]))
-            self._static(f"sweep/{p}", rr.LineStrips2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.5)], labels=[name]))
-            self._static(f"sweep/{p}/samples", rr.Points2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(3.0)]))
-            self._static(f"sweep/{p}/peak", rr.LineStrips2D.from_fields(radii=[rr.Radius.ui_points(1.0)]))
+            self._style(f"sweep/{p}", rr.LineStrips2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.5)], labels=[name]))
+            self._style(f"sweep/{p}/samples", rr.Points2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(3.0)]))
+            self._style(f"sweep/{p}/peak", rr.LineStrips2D.from_fields(radii=[rr.Radius.ui_points(1.0)]))
             for series in ("soc", "voltage_v", "power_w"):
-                self._static(f"plots/battery/{series}/{p}", rr.SeriesLines(colors=[color], names=[name]))
-            self._static(f"plots/rssi/{p}", rr.SeriesPoints(colors=[color], names=[name], marker_sizes=[1.5]))
+                self._style(f"plots/battery/{series}/{p}", rr.SeriesLines(colors=[color], names=[name]))
+            self._style(f"plots/rssi/{p}", rr.SeriesPoints(colors=[color], names=[name], marker_sizes=[1.5]))
             if self._origin is not None:
-                self._static(f"map/robots/{p}", rr.GeoPoints.from_fields(colors=[color], radii=[rr.Radius.ui_points(6.0)]))
-                self._static(f"map/robots/{p}/track", rr.GeoLineStrings.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.5)]))
-        self._static("plots/uncertainty/target", rr.SeriesLines(colors=[(0, 0, 0)], names=["target"], widths=[1.0]))
-        self._static("plots/comms/delivered", rr.SeriesLines(colors=[(44, 160, 44)], names=["delivered"]))
-        self._static("plots/comms/lost", rr.SeriesLines(colors=[(214, 39, 40)], names=["lost"]))
-        self._static("plots/comms/latency_s", rr.SeriesPoints(colors=[(31, 119, 180)], names=["latency s"], marker_sizes=[1.5]))
+                self._style(f"map/robots/{p}", rr.GeoPoints.from_fields(colors=[color], radii=[rr.Radius.ui_points(6.0)]))
+                self._style(f"map/robots/{p}/track", rr.GeoLineStrings.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.5)]))
+        self._style("plots/uncertainty/target", rr.SeriesLines(colors=[(0, 0, 0)], names=["target"], widths=[1.0]))
+        self._style("plots/comms/delivered", rr.SeriesLines(colors=[(44, 160, 44)], names=["delivered"]))
+        self._style("plots/comms/lost", rr.SeriesLines(colors=[(214, 39, 40)], names=["lost"]))
+        self._style("plots/comms/latency_s", rr.SeriesPoints(colors=[(31, 119, 180)], names=["latency s"], marker_sizes=[1.5]))
         if self._precision_m is not None:
-            self._col("plots/uncertainty/target", rr.Scalars).row(t, wall, scalars=[float(self._precision_m)])
+            self._scalar("plots/uncertainty/target").add(t, wall, float(self._precision_m))
         text = f"run start: scenario {r.get('scenario')} seed {r.get('seed')}, {len(r.get('robots', []))} robots, {len(r.get('tags', []))} tags"
         self._log(t, wall, None, "INFO", text)
 
@@ -462,50 +586,47 @@ class RerunRecorder:
             return
         self._target_logged = True
         end = self._last_t  # the run's end (run_end), not the mission's duration limit
-        self._col("plots/uncertainty/target", rr.Scalars).row(end, self._last_wall, scalars=[float(self._precision_m)])
+        self._scalar("plots/uncertainty/target").add(end, self._last_wall, float(self._precision_m))
 
     def _log(self, t: float, wall, robot: str | None, level: str, text: str) -> None:
         self._col(f"log/{_part(robot) if robot else 'run'}", rr.TextLog).row(t, wall, text=[text], level=[level])
 
     def _on_pose(self, r: dict, t: float, wall) -> None:
         name = r["robot"]
-        p = _part(name)
-        est = (float(r["est_xy_m"][0]), float(r["est_xy_m"][1]))
-        true = r.get("true_xy_m")
-        true = (float(true[0]), float(true[1])) if true is not None else None
+        b = self._poses.get(name)
+        if b is None:
+            b = self._poses[name] = _Poses()
+        e = r["est_xy_m"]
+        est = (float(e[0]), float(e[1]))
+        tr = r.get("true_xy_m")
+        true = (float(tr[0]), float(tr[1])) if tr is not None else (math.nan, math.nan)
         self._est[name] = est
         label = f"{name}: {self._phase[name]}" if name in self._phase else name
         if not r.get("fix", True):
             label += " (no fix)"
-        self._col(f"local/robots/{p}/estimated", rr.Points2D).row(t, wall, positions=[est], labels=[label])
-        h = float(r.get("heading_rad") or 0.0)
-        self._col(f"local/robots/{p}/heading", rr.Arrows2D).row(
-            t, wall, origins=[est], vectors=[(10.0 * math.cos(h), 10.0 * math.sin(h))])
-        if true is not None:
-            self._col(f"local/robots/{p}/true", rr.Points2D).row(t, wall, positions=[true])
-            self._col(f"local/robots/{p}/gps_error", rr.LineStrips2D).row(t, wall, strips=[(true, est)])
-        if self._origin is not None:
-            self._col(f"map/robots/{p}", rr.GeoPoints).row(t, wall, positions=[est])
+        b.t.append(t)
+        b.wall.append(wall)
+        b.est.append(est)
+        b.true.append(true)
+        b.heading.append(float(r.get("heading_rad") or 0.0))
+        b.labels.append(label)
         last = self._track.get(name)
         if last is None or math.dist(last[1], est) >= self.track_step_m:
             if last is not None:
-                self._col(f"local/robots/{p}/track/estimated", rr.LineStrips2D).row(
-                    t, wall, strips=[(last[1], est)])
-                if true is not None and last[0] is not None:
-                    self._col(f"local/robots/{p}/track/true", rr.LineStrips2D).row(
-                        t, wall, strips=[(last[0], true)])
-                if self._origin is not None:
-                    self._col(f"map/robots/{p}/track", rr.GeoLineStrings).row(t, wall, line_strings=[(last[1], est)])
+                b.step_t.append(t)
+                b.step_wall.append(wall)
+                b.step_est.append((*last[1], *est))
+                b.step_true.append((*last[0], *true))
             self._track[name] = (true, est)
-            for (a, b), up in self._links.items():
-                if up and name in (a, b):
-                    self._draw_link(t, wall, a, b)
+            for (a, c), up in self._links.items():
+                if up and name in (a, c):
+                    self._draw_link(t, wall, a, c)
 
     def _on_battery(self, r: dict, t: float, wall) -> None:
         p = _part(r["robot"])
         for series in ("soc", "voltage_v", "power_w"):
             if r.get(series) is not None:
-                self._col(f"plots/battery/{series}/{p}", rr.Scalars).row(t, wall, scalars=[float(r[series])])
+                self._scalar(f"plots/battery/{series}/{p}").add(t, wall, float(r[series]))
 
     def _on_sample(self, r: dict, t: float, wall) -> None:
         rssi = r.get("rssi_dbm")
@@ -513,7 +634,7 @@ class RerunRecorder:
         offset = float(r.get("bearing_world_rad", r["servo_rad"])) - float(r["servo_rad"])
         self._sweeps[(r["robot"], r.get("sweep_id"))].append((servo_deg, rssi, offset))
         if rssi is not None:
-            self._col(f"plots/rssi/{_part(r['robot'])}", rr.Scalars).row(t, wall, scalars=[float(rssi)])
+            self._scalar(f"plots/rssi/{_part(r['robot'])}").add(t, wall, float(rssi))
 
     def _emit_sweep(self, key, bearing: dict | None, t: float | None = None, wall=None) -> None:
         samples = self._sweeps.pop(key, [])
@@ -574,7 +695,7 @@ class RerunRecorder:
         sigma = uncertainty_m(cov)
         self._col(f"local/tags/{p}/estimate", rr.Points2D).row(t, wall, positions=[mean])
         self._col(f"local/tags/{p}/estimate/ellipse", rr.LineStrips2D).row(t, wall, strips=[outline])
-        self._col(f"plots/uncertainty/{p}", rr.Scalars).row(t, wall, scalars=[sigma])
+        self._scalar(f"plots/uncertainty/{p}").add(t, wall, sigma)
         if self._origin is not None:
             self._col(f"map/tags/{p}/estimate", rr.GeoPoints).row(t, wall, positions=[mean])
             self._col(f"map/tags/{p}/estimate/ellipse", rr.GeoLineStrings).row(t, wall, line_strings=[outline])
@@ -594,12 +715,12 @@ class RerunRecorder:
     def _on_message(self, r: dict, t: float, wall) -> None:
         if r.get("delivered"):
             self._delivered += 1
-            self._col("plots/comms/delivered", rr.Scalars).row(t, wall, scalars=[float(self._delivered)])
+            self._scalar("plots/comms/delivered").add(t, wall, float(self._delivered))
             if r.get("latency_s") is not None:
-                self._col("plots/comms/latency_s", rr.Scalars).row(t, wall, scalars=[float(r["latency_s"])])
+                self._scalar("plots/comms/latency_s").add(t, wall, float(r["latency_s"]))
         else:
             self._lost += 1
-            self._col("plots/comms/lost", rr.Scalars).row(t, wall, scalars=[float(self._lost)])
+            self._scalar("plots/comms/lost").add(t, wall, float(self._lost))
 
     def _where(self, name: str):
         if name in self._est:
@@ -679,7 +800,7 @@ class RerunRecorder:
         self._static("summary", rr.TextDocument(text, media_type=rr.MediaType.TEXT))
         for name, robot in (summary.get("robots") or {}).items():  # the final state of charge
             if isinstance(robot, dict) and robot.get("battery_soc_end") is not None:
-                self._col(f"plots/battery/soc/{_part(name)}", rr.Scalars).row(t, wall, scalars=[float(robot["battery_soc_end"])])
+                self._scalar(f"plots/battery/soc/{_part(name)}").add(t, wall, float(robot["battery_soc_end"]))
         self._log(t, wall, None, "INFO", "run end")
 
 
