@@ -75,6 +75,7 @@ def _runs(table: pa.Table, swept: list[str]) -> tuple[dict[str, list[Any]], dict
         "tags": [float("nan") if v is None else float(v) for v in get("metric.tags_localized")],
         "time_min": [float("nan") if v is None else v / 60 for v in get("metric.time_to_localize_s")],
         "battery_pct": [float("nan") if v is None else 100 * v for v in get("metric.battery_left_soc")],
+        "tags_total": max((v or 0 for v in get("metric.tags_total")), default=0),
     }
     levels = {}
     for s in swept:
@@ -123,6 +124,7 @@ def _effect(data, levels: dict[str, Levels], name: str, out: Path, confidence: f
     a1.set_ylim(-0.02, 1.02)
     a1.set_title(f"success probability ({pct} Wilson band)")
     a2.set_ylabel("tags localized per run")
+    a2.set_ylim(-0.02 * max(1, data["tags_total"]), 1.02 * max(1, data["tags_total"]))
     a2.set_title(f"tags localized (mean, {pct} t band)")
     for ax in (a1, a2):
         _axis_ticks(ax, lv)
