@@ -289,3 +289,18 @@ def test_connect_streams_the_same_content_to_a_viewer_server(tmp_path):
         server.terminate()
         server.wait(timeout=10)
     assert content(saved) == direct
+
+
+def test_a_journal_of_two_runs_replays_as_two_recordings(tmp_path):
+    one, two = synthetic_run(300.0, seed=1), synthetic_run(200.0, seed=2, two_robots=True)
+    journal = tmp_path / "two.jsonl"
+    for run in (one, two):  # two `twin run --journal` into the same file append
+        sink = JournalWriter(journal, fsync=False)
+        for r in run:
+            sink.write(r)
+        sink.close()
+    assert replay_journal(journal, rerun=tmp_path / "out.rrd") == len(one) + len(two)
+    assert content(tmp_path / "out.rrd") == content(record(one, tmp_path / "one.rrd"))
+    assert content(tmp_path / "out-2.rrd") == content(record(two, tmp_path / "two.rrd"))
+    ids = {RrdReader(tmp_path / f).recordings()[0].recording_id for f in ("out.rrd", "out-2.rrd")}
+    assert len(ids) == 2

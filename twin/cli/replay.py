@@ -33,5 +33,7 @@ def run(args) -> int:
         raise CliError(str(exc)) from None
     except OSError as exc:
         raise CliError(f"cannot write the recording: {exc}") from None
+    if n == 0:
+        raise CliError(f"{journal}: no records to replay")
     print(f"replayed {n} records" + (f" into {out}" if out else ""))
     return 0

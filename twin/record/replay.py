@@ -2,31 +2,53 @@
 
 The journal holds the same telemetry records a live run emits, so replay is feeding them
 to a ``RerunRecorder`` in order. A torn last line (crash mid-write) is skipped by
-``read_journal``; the recording then shows everything up to the crash. The recording id
+``iter_journal``; the recording then shows everything up to the crash. The recording id
 is the run's with a ``/replay`` suffix, so a replay never merges into the live recording
-of the same run in an open viewer.
+of the same run in an open viewer. A journal appended to by several runs (the journal
+opens in append mode) gives one recording per run: ``OUT.rrd``, ``OUT-2.rrd``, ...
 """
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 from .journal import iter_journal
 
 
+def output_path(rerun: str | os.PathLike, index: int) -> str:
+    """The file of the ``index``-th run (1-based) of a journal: OUT.rrd, OUT-2.rrd, ..."""
+    p = Path(rerun)
+    return str(p if index == 1 else p.with_name(f"{p.stem}-{index}{p.suffix}"))
+
+
 def replay_journal(journal: str | os.PathLike, *, rerun: str | os.PathLike | None = None, spawn: bool = False,
                    connect: str | None = None, recorder=None) -> int:
-    """Record every record of ``journal``; returns the number of records replayed."""
-    if recorder is None:
-        from .rerun_recorder import RerunRecorder
+    """Record every record of ``journal``; returns the number of records replayed.
+    ``recorder`` (a sink) replaces the recorders built from the other arguments."""
+    from .rerun_recorder import RerunRecorder
 
-        recorder = RerunRecorder(None if rerun is None else str(rerun), spawn=spawn, connect=connect,
-                                 id_suffix="/replay", flush_interval_s=float("inf"))
-    n = 0
+    def new(index: int):
+        if recorder is not None:
+            return recorder
+        url = connect
+        if spawn and index > 1:  # later runs go to the viewer the first one spawned
+            url = connect or f"rerun+http://127.0.0.1:{RerunRecorder.DEFAULT_PORT}/proxy"
+        return RerunRecorder(None if rerun is None else output_path(rerun, index), spawn=spawn and index == 1,
+                             connect=url, id_suffix="/replay" + ("" if index == 1 else f"/{index}"),
+                             flush_interval_s=float("inf"))
+
+    n, runs, current = 0, 0, None
     try:
         for record in iter_journal(journal):
-            recorder.write(record)
+            if current is None or (record["kind"] == "run_start" and n > 0 and recorder is None):
+                if current is not None:
+                    current.close()
+                runs += 1
+                current = new(runs)
+            current.write(record)
             n += 1
     finally:
-        recorder.close()
+        if current is not None:
+            current.close()
     return n

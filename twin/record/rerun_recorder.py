@@ -214,6 +214,8 @@ class RerunRecorder:
     never content.
     """
 
+    DEFAULT_PORT = 9876
+
     def __init__(
         self,
         path: str | None = None,
@@ -228,7 +230,7 @@ class RerunRecorder:
         max_pending: int = 50_000,
         ray_length_m: float = 150.0,
         track_step_m: float = 1.0,
-        spawn_port: int = 9876,
+        spawn_port: int = DEFAULT_PORT,
         flush_timeout_s: float = 20.0,
     ) -> None:
         if not (path or spawn or connect or recording):
