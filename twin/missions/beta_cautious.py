@@ -124,9 +124,10 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     sigma_pos^2 I to the covariance the range constraint sees (so S <= sigma_beta^2 still
     holds, Lemma 5.1) and sigma_pos^2 / r^2 to each bearing's variance. With
     ``final_fix="batch"`` the reported fix is the MAP over the prior and all bearings
-    (``twin.estimation.solve_batch``, re-linearized, started at the EKF's estimate); the
-    EKF plans and disambiguates (section 5.1), and the loop also continues until that
-    fix meets the target."""
+    (``twin.estimation.solve_batch``, re-linearized, started at the EKF's estimate), and
+    each step's EKF update starts from that fix: an iterated EKF, so an early
+    linearization far from the target does not steer the later measurement locations;
+    the stop rule applies to the fix."""
     from twin.estimation import make_estimator, solve_batch
 
     if bearing_fn is None:
@@ -144,7 +145,12 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     precision = None if params.gamma is not None else ctx.precision_m
     target = target_sigma_m(P0, params.gamma if params.gamma is not None else 0.5, precision)
     est_kw = {} if ctx.estimator == "batch" else {"gate_nis": params.gate_nis}
-    est = make_estimator(ctx.estimator, prior_mean=m0, prior_cov=P0, sigma_rad=params.sigma_rad, **est_kw)
+
+    def new_filter(mean, cov):
+        return make_estimator(ctx.estimator, prior_mean=mean, prior_cov=cov, sigma_rad=params.sigma_rad, **est_kw)
+
+    est = new_filter(m0, P0)
+    relinearize = params.final_fix == "batch"
     pos_var = params.position_sigma_m**2 * np.eye(2)
     zs, sensors, sigmas = [], [], []
     fix_mean, fix_cov, fix_method = m0, P0, "prior"
@@ -156,14 +162,14 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     shrink = 1.0
     status = "localized"
     name = robot.name
-    while not (stop_reached(est.covariance(), target) and stop_reached(fix_cov, target)):
+    while not stop_reached(fix_cov, target):
         if n_ok + n_gated >= params.max_measurements:
             status = "max_measurements"
             break
         pose = robot.vehicle.pose()
         here = (pose.x_m, pose.y_m)
-        mean = est.estimate()
-        xy, info = next_measurement_location(mean, est.covariance() + pos_var, here, params.beta, params.sigma_rad)
+        mean = np.asarray(fix_mean, dtype=float)
+        xy, info = next_measurement_location(mean, np.asarray(fix_cov) + pos_var, here, params.beta, params.sigma_rad)
         why = f"beta-cautious {tag.name}: r = {info.range_m:.0f} m (Eq 5.7), closer candidate"
         r = info.range_m
         r_new = max(r * shrink, params.min_range_m)
@@ -199,6 +205,8 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
         used = None
         if result.ok:
             sxy = (result.sensor_pose.x_m, result.sensor_pose.y_m)
+            if relinearize:  # the filter step starts from the re-linearized fix
+                est = new_filter(np.asarray(fix_mean, dtype=float), np.asarray(fix_cov, dtype=float))
             sig = _sigma_eff(params, sxy, est.estimate())
             upd = est.update(result.z_rad, sxy, sigma_rad=sig, ambiguous=True)
             used = upd.z_used_rad
@@ -216,13 +224,13 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
             streak += 1
             shrink *= 0.5
         ctx.record_bearing(robot, tag, result, used_rad=used)
-        if result.ok and est.ready:
+        if result.ok and est.ready and upd.accepted:
             fix_mean, fix_cov, fix_method = est.estimate(), est.covariance(), f"{est.name} beta-cautious"
-            if params.final_fix == "batch" and len(zs) >= 2:
+            if relinearize:
                 b = solve_batch(zs, np.array(sensors), np.array(sigmas), ambiguous=True, x0=est.estimate(),
                                 prior_mean=m0, prior_cov=P0)
                 if b.ok:
-                    fix_mean, fix_cov, fix_method = b.estimate_xy_m, b.cov_m2, f"{est.name} beta-cautious + batch MAP"
+                    fix_mean, fix_cov, fix_method = b.estimate_xy_m, b.cov_m2, f"{est.name} beta-cautious, batch MAP"
             ctx.record_estimate(tag, fix_mean, fix_cov, len(zs), fix_method)
         if streak >= params.max_failed:
             status = "discarded" if n_ok == 0 else "failed_bearings"

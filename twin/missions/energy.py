@@ -34,8 +34,9 @@ class EnergyBudget:
     def __init__(self, water, home_xy, reserve_soc: float, speed_mps: float, duration_s: float,
                  prior_soc_per_m: float = 1.0 / 20000.0, prior_soc_per_s: float = 1.0 / 40000.0,
                  prior_weight: tuple[float, float] = (300.0, 600.0), margin: float = 1.25,
-                 time_margin_s: float = 120.0) -> None:
+                 time_margin_s: float = 120.0, inner_water=None) -> None:
         self.water = water
+        self.inner_water = inner_water  # a WaterMap with more clearance, to step off the shore from
         self.home_xy = (float(home_xy[0]), float(home_xy[1]))
         self.reserve_soc = float(reserve_soc)
         self.speed_mps = float(speed_mps)
@@ -77,8 +78,18 @@ class EnergyBudget:
 
     # ----------------------------------------------------------------- costs
     def route_m(self, from_xy, to_xy=None) -> float:
+        """Water route length (m); inf if there is none. A position estimate on the shore
+        side of the navigable edge (GPS error) is first joined to the nearest point of
+        ``inner_water`` (a route from the edge itself may find no way out)."""
+        goal = to_xy or self.home_xy
         try:
-            return float(self.water.route_length(from_xy, to_xy or self.home_xy))
+            return float(self.water.route_length(from_xy, goal))
+        except Unreachable:
+            if self.inner_water is None:
+                return math.inf
+        q = self.inner_water.nearest_water_point(from_xy)
+        try:
+            return math.dist(from_xy, q) + float(self.water.route_length(q, goal))
         except Unreachable:
             return math.inf
 
@@ -93,19 +104,22 @@ class EnergyBudget:
         t = L / self.speed_mps
         return HomeCost(L, self.action_soc(L, t), self.margin * t + 30.0)
 
-    def check(self, soc: float, now_s: float, end_xy, d_m: float = 0.0, dt_s: float = 0.0) -> str | None:
+    def check(self, soc: float, now_s: float, end_xy, d_m: float = 0.0, dt_s: float = 0.0,
+              slack_s: float = 0.0) -> str | None:
         """None if an action of ``d_m`` metres and ``dt_s`` seconds (besides the driving)
         ending at ``end_xy`` still leaves the way home within the reserve and the
-        duration limit; otherwise the reason."""
+        duration limit; otherwise the reason. ``slack_s``: seconds of driving to keep in
+        hand on top (the stretch until the next check)."""
         home = self.home_cost(end_xy)
         if not math.isfinite(home.distance_m):
             return "home unreachable from there"
         t_drive = d_m / self.speed_mps
-        left = soc - self.action_soc(d_m, dt_s + t_drive) - home.soc
+        slack = self.action_soc(self.speed_mps * slack_s, slack_s)
+        left = soc - self.action_soc(d_m, dt_s + t_drive) - home.soc - slack
         if left < self.reserve_soc:
             return (f"battery reserve: {100 * soc:.0f}% now, {100 * left:.0f}% left after it and the "
                     f"{home.distance_m:.0f} m home, reserve {100 * self.reserve_soc:.0f}%")
-        if now_s + dt_s + t_drive + home.time_s > self.duration_s - self.time_margin_s:
+        if now_s + dt_s + t_drive + home.time_s + slack_s > self.duration_s - self.time_margin_s:
             return (f"duration limit: home by {self.duration_s:.0f} s needs "
                     f"{home.time_s:.0f} s from there")
         return None

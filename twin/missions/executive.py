@@ -31,9 +31,10 @@ Point = tuple[float, float]
 
 @dataclass
 class ExecutiveParams:
-    detection_range_m: float = 80.0  # for the lane spacing (8.1: 100-200 m, less when deep)
-    lane_overlap: float = 0.1  # lanes 2 r (1 - overlap) apart
+    detection_range_m: float = 100.0  # for the lane spacing (8.1: 100-200 m, less when deep)
+    lane_overlap: float = 0.0  # lanes 2 r (1 - overlap) apart
     lane_angle_deg: float | None = None  # None: along the area's long side
+    sweep: str = "toward-home"  # start at the far end and sweep back ("away-from-home": start near home)
     regions: list[list[Point]] = field(default_factory=list)  # empty: the whole lake
     scan_dwell_s: float | None = None  # per frequency while searching; None: the receiver's, else 2 s
     scan_servo_deg: float = 90.0  # loop across the heading: most sensitive abeam of the lane
@@ -41,11 +42,14 @@ class ExecutiveParams:
     local_search: LocalSearchParams = field(default_factory=LocalSearchParams)
     localization: BetaCautiousParams = field(default_factory=BetaCautiousParams)
     localize: bool = True  # False: search and initialize only
+    policy: str = "immediate"  # "immediate": every detection now; "budgeted": defer when the rest of the
+    #   coverage would not fit the battery after it, and come back after the coverage, aggregations first
     max_attempts_per_tag: int = 2  # local searches (that found a circle) a tag may trigger
     max_edge_retries: int = 3  # local searches that found no circle around O (O at the edge of the range)
     shore_margin_m: float = 10.0  # planned points keep this much more than the vehicle's clearance from land
-    reserve_margin: float = 1.25  # safety factor on the energy and time to get home
+    reserve_margin: float = 1.15  # safety factor on the energy and time to get home
     check_period_s: float = 60.0  # battery check interval while driving
+    slack_s: float = 300.0  # driving kept in hand beyond the way home (actions between two checks)
     return_home: bool = True
 
     def validate(self) -> None:
@@ -61,6 +65,10 @@ class ExecutiveParams:
             raise FieldError("max_attempts_per_tag", "must be >= 1")
         if self.reserve_margin < 1.0:
             raise FieldError("reserve_margin", "must be >= 1")
+        if self.sweep not in ("toward-home", "away-from-home"):
+            raise FieldError("sweep", "must be 'toward-home' or 'away-from-home'")
+        if self.policy not in ("immediate", "budgeted"):
+            raise FieldError("policy", "must be 'immediate' or 'budgeted'")
         for i, reg in enumerate(self.regions):
             if len(reg) < 3:
                 raise FieldError(f"regions.{i}", "a region needs at least 3 points")
@@ -98,7 +106,7 @@ class _Executive:
         self.plan_water = WaterMap(ctx.water, clearance_m=self.water.clearance_m + self.p.shore_margin_m)
         self.speed = float(self.rc.speed_mps)
         self.budget = EnergyBudget(self.water, robot.home_xy_m, self.rc.battery.reserve_soc, self.speed,
-                                   ctx.duration_s, margin=self.p.reserve_margin)
+                                   ctx.duration_s, margin=self.p.reserve_margin, inner_water=self.plan_water)
         self.scan_dwell = self.p.scan_dwell_s or self.rc.receiver.scan_dwell_s or 2.0
         self.attempts = {t.name: 0 for t in ctx.tags}
         self.edge_tries = {t.name: 0 for t in ctx.tags}
@@ -107,6 +115,11 @@ class _Executive:
         self.last_check = -math.inf
         self.runs: list = []  # LocalizeResult
         self.searches: list = []  # local search results
+        self.tour: list = []
+        self.leg = (0, 0)  # (lane index, 0 = to its start / 1 = along it) being driven
+        self.covering = True  # False once the coverage tour is over
+        self.deferred: dict[str, tuple] = {}  # tag -> (origin, rssi, goal)
+        self.heard_at: list[tuple[float, Point]] = []  # (frequency, where) of every detection
 
     # ---------------------------------------------------------------- helpers
     def here(self) -> Point:
@@ -121,10 +134,11 @@ class _Executive:
 
     def check(self, end_xy=None, d_m: float = 0.0, dt_s: float = 0.0) -> str | None:
         self.learn()
-        return self.budget.check(self.soc(), self.env.now, end_xy or self.here(), d_m, dt_s)
+        return self.budget.check(self.soc(), self.env.now, end_xy or self.here(), d_m, dt_s, self.p.slack_s)
 
     def searchable(self) -> list:
         return [t for t in self.ctx.tags if t.name not in self.done and not self.ctx.outcomes[t.name].localized
+                and not (self.covering and t.name in self.deferred)
                 and self.attempts[t.name] < self.p.max_attempts_per_tag
                 and self.edge_tries[t.name] < self.p.max_edge_retries]
 
@@ -134,7 +148,7 @@ class _Executive:
         if self.env.now - self.last_check < self.p.check_period_s:
             return None
         self.last_check = self.env.now
-        return self.budget.check(self.soc(), self.env.now, self.here())
+        return self.budget.check(self.soc(), self.env.now, self.here(), slack_s=self.p.slack_s)
 
     # ---------------------------------------------------------------- phases
     def coverage_tour(self):
@@ -145,6 +159,8 @@ class _Executive:
         angle = None if p.lane_angle_deg is None else math.radians(p.lane_angle_deg)
         lanes = C.region_lanes(self.plan_water.water, p.regions, spacing, angle)
         tour = C.plan_tour(lanes, self.robot.home_xy_m, self.water.route_length, 2.0 * spacing)
+        if p.sweep == "toward-home":  # the same tour backwards: it ends next to home, where a low battery is safe
+            tour = [s.reversed() for s in reversed(tour)]
         on, off = C.tour_length_m(tour, self.robot.home_xy_m, self.water.route_length)
         pts = [list(self.robot.home_xy_m)]
         for s in tour:
@@ -153,6 +169,37 @@ class _Executive:
         self.ctx.log(f"{self.name}: coverage: {len(tour)} lanes {spacing:.0f} m apart, {on / 1000:.1f} km of lanes "
                      f"+ {off / 1000:.1f} km transit", robot=self.name)
         return tour
+
+    def coverage_left(self) -> tuple[float, Point]:
+        """Metres of coverage still to drive from here (current leg, then the lanes left)
+        and where the tour ends."""
+        if not self.covering or not self.tour:
+            return 0.0, self.here()
+        i, part = self.leg
+        here = self.here()
+        lane = self.tour[i]
+        if part == 0:
+            m = math.dist(here, lane.start_xy) + lane.length_m
+        else:
+            m = math.dist(here, lane.end_xy)
+        prev = lane.end_xy
+        for nxt in self.tour[i + 1:]:
+            m += math.dist(prev, nxt.start_xy) + nxt.length_m
+            prev = nxt.end_xy
+        return m, prev
+
+    def defer(self, need_m: float, need_s: float) -> bool:
+        """Should an action of ``need_m`` metres and ``need_s`` seconds wait for the end of
+        the coverage? Yes when the rest of the coverage (and the way home from its end)
+        fits the battery without it but not with it; when the coverage does not fit
+        anyway there is nothing to protect."""
+        left_m, end = self.coverage_left()
+        home = self.budget.home_cost(end)
+        b = self.budget
+        rest = b.action_soc(left_m, left_m / self.speed) + home.soc
+        extra = b.action_soc(need_m, need_s + need_m / self.speed)
+        soc = self.soc()
+        return soc - rest >= b.reserve_soc and soc - rest - extra < b.reserve_soc
 
     def drive(self, goal: Point):
         """Drive to ``goal`` scanning; handle detections on the way. Value: True when the
@@ -187,9 +234,12 @@ class _Executive:
                 return False
             if out.stopped_by == "detection":
                 origin = self.here()
+                n = len(self.searches)
                 ok = yield from self.on_detection(hit["tag"], origin, hit["rssi"], goal)
                 if not ok:
                     return False
+                if self.covering and len(self.searches) > n:
+                    self.ctx.phase(self.name, "search", "coverage lanes")
                 continue  # resume: drive on to the goal from wherever we are
             if out.goto.reached:
                 return True
@@ -218,12 +268,22 @@ class _Executive:
         out = ctx.outcomes[tag.name]
         if not out.detected:
             out.detected, out.reason = True, "detected, no fix yet"
+        self.heard_at.append((tag.frequency_mhz, origin))
         ls = p.local_search
         r = p.detection_range_m
         # expected cost of one tag (8.2.1: 16/pi r/v for the four paths, r to O') and its
         # localization (~N = 4 bearings and a few r_1); the watchdog guards the rest
         need_m = (16.0 / math.pi + 1.0) * r + 2.0 * r if ls.strategy == "four-path" else (48.0 / math.pi + 2.0) * r
-        why = self.check(origin, d_m=need_m, dt_s=4 * 100.0)
+        if p.policy == "budgeted" and self.covering and self.defer(need_m, 4 * 100.0):
+            prev = self.deferred.get(tag.name)
+            best = max(heard.values())
+            if prev is None or best > prev[1]:
+                self.deferred[tag.name] = (origin, best, goal)
+            out.reason = "detected; deferred until the coverage is done (battery)"
+            ctx.log(f"{self.name}: {tag.name}: deferred: the rest of the coverage would not fit the battery "
+                    f"after a local search now", robot=self.name)
+            return True
+        why = self.check(origin, d_m=r)  # the watchdog guards the rest, once a minute
         if why:
             self.stop_reason = why
             return False
@@ -312,6 +372,43 @@ class _Executive:
             return False
         return True
 
+    def revisit(self):
+        """After the coverage: go back to deferred detections, the ones with most other
+        frequencies heard nearby first (an aggregation localizes several tags per local
+        search, Definition 1), then the nearest; skip what the battery cannot afford."""
+        ctx = self.ctx
+        ctx.phase(self.name, "revisit", f"{len(self.deferred)} deferred detection(s)")
+        r = self.p.detection_range_m
+        while True:
+            todo = {n: v for n, v in self.deferred.items()
+                    if n not in self.done and not ctx.outcomes[n].localized}
+            if not todo:
+                return
+
+            def score(item):
+                name, (xy, _, _) = item
+                near = {f for f, q in self.heard_at if math.dist(q, xy) <= 2.0 * r}
+                return (-len(near), self.budget.route_m(self.here(), xy))
+
+            name, (xy, rssi, goal) = min(todo.items(), key=score)
+            del self.deferred[name]
+            d = self.budget.route_m(self.here(), xy)
+            need = d + (16.0 / math.pi + 3.0) * r
+            why = self.check(xy, d_m=need, dt_s=400.0)
+            if why:
+                ctx.outcomes[name].reason = f"detected, deferred, then not localized: {why}"
+                continue
+            tag = next(t for t in ctx.tags if t.name == name)
+            ctx.telemetry.emit("plan", self.env.now, robot=self.name, next_xy_m=list(xy),
+                               why=f"revisit the detection of {name}")
+            ok = yield from self.drive(xy)
+            if not ok:
+                return
+            if name not in self.done and not ctx.outcomes[name].localized:
+                ok = yield from self.on_detection(tag, self.here(), rssi, goal)
+                if not ok:
+                    return
+
     def go_home(self):
         ctx, env = self.ctx, self.env
         home = self.robot.home_xy_m
@@ -324,6 +421,9 @@ class _Executive:
             ctx.returned_home[self.name] = False
             return
         res = yield self.robot.vehicle.goto(*home)
+        if not res.reached and res.reason.startswith("unreachable"):  # step off the shore, try again
+            yield self.robot.vehicle.goto(*self.plan_water.nearest_water_point(self.here()))
+            res = yield self.robot.vehicle.goto(*home)
         ctx.returned_home[self.name] = bool(res.reached)
         soc = self.soc()
         if not res.reached:
@@ -361,6 +461,7 @@ class _Executive:
         else:
             ctx.phase(self.name, "search", "coverage lanes")
             tour = self.coverage_tour()
+        self.tour = tour
         complete = True
         for i, lane in enumerate(tour):
             if not self.searchable():
@@ -368,12 +469,17 @@ class _Executive:
                 break
             ctx.telemetry.emit("plan", env.now, robot=self.name, next_xy_m=list(lane.end_xy),
                                why=f"coverage lane {i + 1}/{len(tour)}")
+            self.leg = (i, 0)
             ok = yield from self.drive(lane.start_xy)
             if ok:
+                self.leg = (i, 1)
                 ok = yield from self.drive(lane.end_xy)
             if not ok:
                 complete = False
                 break
+        self.covering = False
+        if complete and not self.stop_reason and self.deferred:
+            yield from self.revisit()
         if self.stop_reason:
             ctx.log(f"{self.name}: stopping: {self.stop_reason}", level="warn", robot=self.name)
         self.finish_reasons(complete and not self.stop_reason)
