@@ -2,9 +2,9 @@
 
     python benchmarks/bench_rerun.py [--repeat N] [--set PATH=VALUE ...]
 
-For the default scenario as it is, and the default scenario with the scripted mission
-going round its waypoints until the battery reserve (``mission.params.laps=20``, the
-longest deployment the default boat can do). In-process figures are the simulation
+For the default scenario as it is (the executive: search, local search, beta-cautious,
+home before the battery reserve), and with an 800 Wh battery so the deployment can use
+its whole 6-hour duration. In-process figures are the simulation
 (``twin.world.run``) plus, with recording, the recorder's conversion and file write at
 ``close()``; the one-off ``import rerun`` is reported apart, as is a whole ``twin run``
 process with and without ``--rerun``. Figures only (targets for reference: ratio <= 2,
@@ -93,7 +93,7 @@ def main() -> None:
             bench("custom", args.overrides, args.repeat, tmp)
         else:
             bench("default", [], args.repeat, tmp)
-            bench("default, laps=20", ["mission.params.laps=20"], args.repeat, tmp)
+            bench("default, 800 Wh battery", ["battery.capacity_wh=800"], args.repeat, tmp)
 
 
 if __name__ == "__main__":

@@ -82,6 +82,7 @@ _PALETTE = [
 ]
 _GREY = (150, 150, 150)
 _LAKE = (70, 130, 200)
+_PATH_COLORS = {"lanes": (110, 110, 110), "local_search": (255, 150, 30)}
 _LEVELS = {"info": "INFO", "warn": "WARN", "warning": "WARN", "error": "ERROR", "debug": "DEBUG"}
 
 
@@ -770,9 +771,12 @@ class RerunRecorder:
     def _on_path(self, r: dict, t: float, wall) -> None:
         name = r["robot"]
         pts = np.asarray(r.get("points_xy_m") or [], dtype=float).reshape(-1, 2)
-        path = f"local/paths/{_part(name)}/{_part(r.get('name', 'path'))}"
-        color = self._robot_color.get(name, _GREY)
-        self._col(path, rr.LineStrips2D).row(t, wall, strips=[pts] if len(pts) else [], colors=[color] if len(pts) else [])
+        kind = str(r.get("name", "path"))
+        path = f"local/paths/{_part(name)}/{_part(kind)}"
+        if path not in self._cols:  # search lanes dim, local-search paths orange, routes in the robot's colour
+            color = _PATH_COLORS.get(kind, self._robot_color.get(name, _GREY))
+            self._style(path, rr.LineStrips2D.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.0 if kind == "route" else 0.75)]))
+        self._col(path, rr.LineStrips2D).row(t, wall, strips=[pts] if len(pts) else [])
 
     def _on_circle(self, r: dict, t: float, wall) -> None:
         name = r["robot"]
