@@ -10,20 +10,22 @@ antenna is symmetric, so z + pi is an equally valid bearing (5.1).
 The sweep: from the servo limit nearest the antenna to the other (cable wrap), every
 ``step_deg``; at each angle a ``dwell_s`` listen on the tag's frequency (3 s: about 3.3
 pulses at 1.1 Hz). Each angle's sample is the mean (dB) of its pulses, at world angle
-heading + servo angle (the heading read before and after the dwell, averaged); an angle
+heading + servo angle (the heading read as each dwell starts); an angle
 with fewer than ``min_pulses`` (2) pulses counts as unheard, so that the receiver's
 spurious pulses (interference) cannot make a bearing on their own.
 
 The fit (``fit="poly"``, default): the loop's pattern has period pi, so the samples are
-folded onto [0, pi) (z and z + pi measure the same axis); a quadratic in angle is fitted
-by least squares to the folded samples within ``fit_half_width_deg`` (52.5 deg: three
-steps either side, from both lobes: 14 samples; at least 2.5 steps for coarse steps) of
-the strongest folded orientation
-(``anchor="smooth"``: the one whose samples within 1.5 steps, both lobes, have the
-highest mean, so one lucky pulse cannot pick a side lobe), re-centred once on the vertex; the vertex is the bearing axis. ``z_rad`` is
-the end of the axis whose lobe was stronger (meaningful only with a front/back ratio),
-``z_twin_rad = z + pi``. ``fit="trig"``: least squares of the first harmonics of 2 theta
+folded onto the axis (z and z + pi measure the same line). Starting from the strongest
+orientation (``anchor="smooth"``: the sample whose neighbours within 1.5 steps on the
+same lobe have the highest mean, so one lucky pulse cannot choose), a quadratic in angle
+is fitted by least squares to the folded samples within ``fit_half_width_deg`` of it
+(52.5 deg: three steps either side on both lobes, 14 samples; at least 2.5 steps for
+coarse steps), with one intercept per lobe (a front/back ratio offsets the lobes), and
+re-centred once on its vertex: the vertex is the bearing axis. ``z_rad`` is the end of
+the axis with the higher intercept (meaningful only with a front/back ratio), and
+``z_twin_rad = z + pi``. ``fit="trig"``: least squares of the first harmonic of 2 theta
 (the figure-eight) over all heard samples; ``fit="max"``: the strongest sample, no fit.
+The quadratic's own error on an exact loop pattern sampled every 15 deg is < 0.4 deg.
 
 Never a made-up bearing: a sweep that hears nothing, too few angles (``min_angles``), a
 flat pattern (peak less than ``min_contrast_db`` above the weakest angle, an unheard angle
@@ -55,7 +57,7 @@ def _wrap(a: float, period: float = TWO_PI) -> float:
 @dataclass(frozen=True)
 class BearingParams:
     step_deg: float = 15.0  # thesis ch 2
-    dwell_s: float = 3.0  # per angle; 24 x (3.03 s + 0.75 s servo) ~ 91 s a bearing
+    dwell_s: float = 3.0  # per angle; 24 x 3.03 s + 23 x 0.75 s servo = 90 s a bearing
     min_pulses: int = 2  # pulses an angle needs to count as heard (a lone one may be interference)
     min_angles: int = 6  # heard angles a sweep needs
     min_contrast_db: float = 4.0  # strongest minus weakest angle
@@ -133,6 +135,7 @@ def _poly_peak(d: np.ndarray, r: np.ndarray, lobe: np.ndarray, degree: int, half
     if degree == 2:
         if c[0] > -1e-9:
             return None, None, None, "fitted polynomial has no maximum (flat or convex peak)"
+
         v = -c[1] / (2.0 * c[0])
         if abs(v) > half_width:
             return None, None, None, "fitted maximum outside the fit window"
@@ -203,10 +206,6 @@ def fit_bearing(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) -
     return FitResult(_wrap(axis), peak)
 
 
-def _mean_angle(a: float, b: float) -> float:
-    return a + 0.5 * _wrap(b - a)
-
-
 def measure_bearing(env, robot: Robot, frequency_mhz: float, params: BearingParams = BearingParams()):
     """SimPy process: one bearing on ``frequency_mhz``. Use as
     ``result = yield env.process(measure_bearing(env, robot, f, params))``; value: BearingResult."""
@@ -219,17 +218,16 @@ def measure_bearing(env, robot: Robot, frequency_mhz: float, params: BearingPara
     for target in angles:
         reached = yield servo.rotate_to(target)
         servo_rad = float(reached) if reached is not None else servo.angle()
-        h0 = robot.vehicle.pose().heading_rad
+        heading = robot.vehicle.pose().heading_rad  # once per step: a boat yaws during a sweep
         t_dwell = env.now
         listening = yield robot.receiver.listen(frequency_mhz, params.dwell_s)
-        h1 = robot.vehicle.pose().heading_rad
         floor = listening.noise_floor_dbm
         vals = [p.rssi_dbm for p in listening.pulses]
-        if len(vals) >= params.min_pulses and vals:
-            rssi = float(np.mean(vals)) if params.aggregate == "mean" else float(max(vals))
+        if vals and len(vals) >= params.min_pulses:
+            rssi = sum(vals) / len(vals) if params.aggregate == "mean" else max(vals)
         else:
             rssi = math.nan
-        samples.append(BearingSample(_wrap(_mean_angle(h0, h1) + servo_rad), servo_rad, rssi, len(vals), t_dwell))
+        samples.append(BearingSample(_wrap(heading + servo_rad), servo_rad, float(rssi), len(vals), t_dwell))
     return _conclude(samples, pose0, t_start, env.now - t_start, frequency_mhz, floor, params)
 
 

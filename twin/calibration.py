@@ -8,6 +8,13 @@ directions, with random headings, and collects the bearing error (the angle betw
 fitted axis and the true bearing, in (-90, 90] deg: z and z + pi are the same
 measurement for a symmetric loop) and the time each bearing took.
 
+Where sigma ~ 15 deg comes from (defaults, measured over 10 seeds x 200 bearings at
+10-60 m: sigma 14.9 deg, mean +0.2 deg): the site's scattered waves bend the loop pattern
+(``twin.physics.antenna``, -7.5 dB, about 12 deg alone; sigma 7 deg without them), and the
+RSSI noise of 3-4 pulses per step (3.5 dB fading, 1.5 dB receiver) moves the fitted vertex
+(sigma grows to ~20 deg at 6 dB receiver noise, ~18 deg at 1.8 s dwell). Bearings
+refused (weak, flat, no maximum) are 5-10%; they are the ones that made the tails heavy.
+
 The harness devices (``HarnessServo``, ``HarnessReceiver``, ``StationVehicle``) follow
 ``twin.devices`` and keep the physics calls the world's simulated devices make: the
 receiver, at the end of each dwell, asks ``twin.physics.radio.listen`` for the window's
