@@ -31,7 +31,7 @@ def register(subparsers) -> None:
 
 
 def _world_available() -> bool:
-    return importlib.util.find_spec("twin.sim.world") is not None
+    return importlib.util.find_spec("twin.world") is not None
 
 
 def run(args) -> int:

@@ -38,11 +38,15 @@ class CircleFit:
 
 
 def _dedupe(p: np.ndarray, tol_m: float) -> np.ndarray:
-    keep: list[np.ndarray] = []
-    for q in p:
-        if all(np.hypot(*(q - k)) > tol_m for k in keep):
-            keep.append(q)
-    return np.array(keep).reshape(-1, 2)
+    """The points with every later one closer than ``tol_m`` to a kept one dropped."""
+    if len(p) < 2:
+        return p
+    d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
+    keep = np.ones(len(p), dtype=bool)
+    for i in range(len(p)):
+        if keep[i]:
+            keep[i + 1:] &= d[i, i + 1:] > tol_m
+    return p[keep]
 
 
 def _diameter(p: np.ndarray, n: int) -> CircleFit:
@@ -76,7 +80,7 @@ def fit_circle(points: Sequence[Sequence[float]], dedupe_m: float = 0.5,
     z = p - m
     A = np.column_stack([z[:, 0], z[:, 1], np.ones(n)])
     b = -(z[:, 0] ** 2 + z[:, 1] ** 2)
-    (D, E, F), *_ = np.linalg.lstsq(A, b, rcond=None)
+    D, E, F = np.linalg.solve(A.T @ A, A.T @ b)  # normal equations: 3 x 3, well posed here
     c = np.array([-D / 2.0, -E / 2.0])
     r = math.sqrt(max(c @ c - F, 1e-12))
     for _ in range(refine_iter):  # Gauss-Newton on ||z_i - c|| - r
@@ -86,10 +90,13 @@ def fit_circle(points: Sequence[Sequence[float]], dedupe_m: float = 0.5,
             break
         J = np.column_stack([-diff[:, 0] / dist, -diff[:, 1] / dist, -np.ones(n)])
         res = dist - r
-        step, *_ = np.linalg.lstsq(J, -res, rcond=None)
+        try:
+            step = np.linalg.solve(J.T @ J, -(J.T @ res))
+        except np.linalg.LinAlgError:
+            break
         c = c + step[:2]
         r = r + step[2]
-        if np.hypot(*step[:2]) < 1e-6 and abs(step[2]) < 1e-6:
+        if abs(step[0]) + abs(step[1]) + abs(step[2]) < 1e-6:
             break
     r = abs(r)
     res = np.hypot(*(z - c).T) - r

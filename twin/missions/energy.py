@@ -117,8 +117,10 @@ class EnergyBudget:
         slack = self.action_soc(self.speed_mps * slack_s, slack_s)
         left = soc - self.action_soc(d_m, dt_s + t_drive) - home.soc - slack
         if left < self.reserve_soc:
-            return (f"battery reserve: {100 * soc:.0f}% now, {100 * left:.0f}% left after it and the "
-                    f"{home.distance_m:.0f} m home, reserve {100 * self.reserve_soc:.0f}%")
+            what = "the next step, " if d_m > 0 or dt_s > 0 else ""
+            return (f"battery reserve: {100 * soc:.0f}% now, {100 * left:.0f}% would be left after {what}the "
+                    f"{home.distance_m:.0f} m home and {slack_s / 60:.0f} min in hand "
+                    f"(reserve {100 * self.reserve_soc:.0f}%)")
         if now_s + dt_s + t_drive + home.time_s + slack_s > self.duration_s - self.time_margin_s:
             return (f"duration limit: home by {self.duration_s:.0f} s needs "
                     f"{home.time_s:.0f} s from there")

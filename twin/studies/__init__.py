@@ -6,4 +6,5 @@
 
 STUDIES = {
     "beta-cautious": "twin.studies.beta_cautious",
+    "local-search": "twin.studies.local_search",
 }
