@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -259,8 +261,9 @@ def test_connect_streams_the_same_content_to_a_viewer_server(tmp_path):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     saved = tmp_path / "viewer.rrd"
+    # its own process group: `rerun` is a wrapper that starts the real server as a child
     server = subprocess.Popen([str(RERUN), "--save", str(saved), "--port", str(port)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.monotonic() + 20
         while True:  # wait for the server to listen
@@ -286,7 +289,7 @@ def test_connect_streams_the_same_content_to_a_viewer_server(tmp_path):
                     pass
             time.sleep(0.2)
     finally:
-        server.terminate()
+        os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)
     assert content(saved) == direct
 
