@@ -241,6 +241,7 @@ def run_hardware(scenario: Scenario, rig: Rig, *, telemetry: Telemetry | None = 
                  origin: tuple[float, float] | None = None) -> dict:
     """Bring the rig up, run the mission, close the devices; returns the run summary."""
     telemetry = telemetry or Telemetry()
+    telemetry.wall_clock = time.time  # hardware records carry wall_time for the wall-clock timeline
     hw = HardwareRun(scenario, rig, telemetry, factor, origin)
     try:
         hw.bring_up()

@@ -115,19 +115,31 @@ def test_robot_never_leaves_the_water():
 
 
 def test_messages_to_base_are_counted():
-    text = SMALL.read_text() + "comms:\n  base: [10, 10]\n  report_period_s: 30\n  links:\n    - {a: boat1, b: base, kind: low_power}\n"
+    text = SMALL.read_text() + (
+        "comms:\n  base: [10, 10]\n  report_period_s: 30\n  links:\n"
+        "    - {a: boat1, b: base, kind: wifi, range_m: 200, outage_rate_per_h: 0}\n"
+    )
     path = DATA / "_tmp_comms.yaml"
     path.write_text(text)
+    sink = ListSink()
     try:
-        s = run(load_scenario(path))
+        s = run(load_scenario(path), telemetry=Telemetry([sink]))
     finally:
         path.unlink()
     m = s["messages"]
     assert m["sent"] == int(s["sim_time_s"] // 30)
     assert m["delivered"] + m["dropped"] == m["sent"]
-    # a 20 m low-power link: out of range for most of a lap round a 400 x 300 m lake
-    assert m["by_reason"].get("out of range", 0) > m["sent"] / 2
-    assert m["delivered"] > 0
+    records = sink.of("message")
+    assert len(records) == m["sent"]
+    # every message beyond the 200 m range is dropped as out of range, and only those
+    for r in records:
+        assert (r["reason"] == "out of range") == (r["distance_m"] > 200)
+    near = [r for r in records if r["distance_m"] < 100]
+    far = [r for r in records if r["distance_m"] > 200]
+    assert near and far, "the lap should take the boat both near the base and out of range"
+    # wifi loses 2 % at half range: nearly every near message arrives, after its latency
+    assert sum(r["delivered"] for r in near) >= 0.9 * len(near)
+    assert all(r["latency_s"] > 0 for r in records if r["delivered"])
 
 
 def test_world_without_links_sends_nothing():

@@ -296,7 +296,7 @@ def setup_from_scenario(scenario, robot_name: str | None = None, **overrides) ->
     rc = scenario.robot(robot_name) if robot_name else scenario.robots[0]
     lake = scenario.lake
     prop = Propagation(ice_m=lake.ice_m, snow_m=lake.snow_m, conductivity_us_cm=lake.water_conductivity_us_cm)
-    antenna = replace(kinds.antenna(rc), multipath=getattr(rc.antenna, "multipath", None))
+    antenna = kinds.antenna(rc)
     compass = GpsErrorModel(np.random.default_rng(0))
     bearing = BearingParams(step_deg=rc.servo.step_deg,
                             dwell_s=rc.receiver.dwell_s if rc.receiver.dwell_s is not None else BearingParams().dwell_s)

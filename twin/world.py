@@ -111,8 +111,15 @@ class World:
     def _recorder(self, period_s: float):
         """Poses and battery for the recording (only with a telemetry sink attached)."""
         tel = self.telemetry
+        link_up: dict = {}
         while True:
             now = self.env.now
+            for (a, b), link in self.network.links.items():  # comm links, drawn while up
+                d = self.network.distance(a, b)
+                up = d <= link.model.range_m and link.up_at(now)
+                if link_up.get((a, b)) != up:
+                    link_up[(a, b)] = up
+                    tel.emit("link", now, a=a, b=b, up=up, distance_m=d)
             for robot in self.robots:
                 body = self.bodies[robot.name]
                 pose = robot.vehicle.pose()

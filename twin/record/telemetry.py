@@ -17,7 +17,8 @@ Record kinds and their fields (all positions local ENU metres, angles rad CCW fr
                (None when nothing heard), n_pulses
 ``bearing``    robot, sweep_id, tag, frequency_mhz, ok, reason, z_rad, z_twin_rad,
                used_rad (the half an estimator used, or None), sensor_xy_m (estimated),
-               true_sensor_xy_m (None on hardware), duration_s, n_samples
+               true_sensor_xy_m (None on hardware), duration_s, n_samples, step (the
+               controller's plan step, e.g. the scripted waypoint index, or None)
 ``estimate``   tag, mean_xy_m, cov_m2 ([[a, b], [b, c]]), n_bearings, method, target_m
 ``detection``  robot, tag, frequency_mhz, rssi_dbm, xy_m
 ``message``    src, dst, delivered (bool), reason, latency_s, distance_m, topic
@@ -27,7 +28,18 @@ Record kinds and their fields (all positions local ENU metres, angles rad CCW fr
 ``path``       robot, name ("route", "lanes", "local_search", ...), points_xy_m
 ``circle``     robot, tag, center_xy_m, radius_m, name
 ``log``        level ("info" | "warn" | "error"), text, robot (or None)
+``checkpoint`` robot, step, state (the controller's JSON state to resume from), truth
+               (the world's state to restore, ``twin.sim.snapshot``; None on hardware)
+``resume``     attempt (2 for the first resume), from_t_s (the checkpoint's time, or None
+               to restart from the beginning), step, bearings (completed ones in the
+               journal), last_t_s (the journal's last record); replaces ``run_start`` in a
+               resumed run appending to the same journal. Sim and HIL restore the world
+               at the checkpoint, so their times restart at from_t_s; hardware goes on
 ``run_end``    summary (the run summary dict)
+
+On hardware every record also carries ``wall_time`` (Unix seconds), from the clock given
+as ``Telemetry(wall_clock=time.time)``; simulated runs have none, so they stay
+deterministic.
 """
 
 from __future__ import annotations
@@ -35,7 +47,8 @@ from __future__ import annotations
 from typing import Any, Callable, Protocol
 
 KINDS = frozenset(
-    "run_start pose battery sample bearing estimate detection message link phase plan path circle log run_end".split()
+    "run_start pose battery sample bearing estimate detection message link phase plan path circle log checkpoint "
+    "resume run_end".split()
 )
 
 
@@ -48,8 +61,9 @@ class Sink(Protocol):
 class Telemetry:
     """Fans records out to sinks. Cheap when no sink is attached (check ``enabled``)."""
 
-    def __init__(self, sinks: list[Sink] | None = None) -> None:
+    def __init__(self, sinks: list[Sink] | None = None, wall_clock: Callable[[], float] | None = None) -> None:
         self.sinks: list[Sink] = list(sinks or [])
+        self.wall_clock = wall_clock
 
     @property
     def enabled(self) -> bool:
@@ -64,6 +78,8 @@ class Telemetry:
         if kind not in KINDS:
             raise ValueError(f"unknown telemetry kind {kind!r}")
         record = {"kind": kind, "t_s": float(t_s), **fields}
+        if self.wall_clock is not None:
+            record["wall_time"] = self.wall_clock()
         for sink in self.sinks:
             sink.write(record)
 

@@ -179,9 +179,10 @@ class PowerConfig:
 class AntennaConfig:
     front_back_db: float = 0.0  # 0: perfectly symmetric loop, z and z+pi indistinguishable
     null_depth_db: float | None = None
+    multipath: float | None = None  # rms amplitude of the scattered waves relative to the direct one (0.42 = -7.5 dB)
 
     def validate(self) -> None:
-        _non_negative(self, "front_back_db", "null_depth_db")
+        _non_negative(self, "front_back_db", "null_depth_db", "multipath")
 
 
 @dataclass

@@ -45,7 +45,8 @@ def servo(rc) -> ServoModel:
 
 def antenna(rc) -> LoopAntenna:
     ac, d = rc.antenna, LoopAntenna()
-    return LoopAntenna(front_back_db=ac.front_back_db, null_depth_db=_pick(ac.null_depth_db, d.null_depth_db))
+    return LoopAntenna(front_back_db=ac.front_back_db, null_depth_db=_pick(ac.null_depth_db, d.null_depth_db),
+                       multipath=ac.multipath)
 
 
 def receiver(rc) -> ReceiverModel:
