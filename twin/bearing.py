@@ -79,6 +79,13 @@ class BearingParams:
         if self.step_deg <= 0 or self.dwell_s <= 0:
             raise ValueError("step_deg and dwell_s must be positive")
 
+    @classmethod
+    def for_robot(cls, robot_config) -> "BearingParams":
+        """The procedure a robot's scenario entry asks for: its servo step and its
+        receiver's dwell per step (``receiver.dwell_s``; the default when unset)."""
+        dwell = robot_config.receiver.dwell_s
+        return cls(step_deg=robot_config.servo.step_deg, dwell_s=cls.dwell_s if dwell is None else dwell)
+
 
 @dataclass(frozen=True)
 class BearingSample:

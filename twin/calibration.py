@@ -288,8 +288,6 @@ def setup_from_scenario(scenario, robot_name: str | None = None, **overrides) ->
     builds for that robot (``twin.sim.kinds``) and its compass error (``twin.physics.gps``
     defaults unless the scenario sets ``gps.heading_sigma_deg``). ``overrides`` set fields
     of the returned setup."""
-    from dataclasses import replace
-
     from twin.physics.gps import GpsErrorModel
     from twin.sim import kinds
 
@@ -298,8 +296,7 @@ def setup_from_scenario(scenario, robot_name: str | None = None, **overrides) ->
     prop = Propagation(ice_m=lake.ice_m, snow_m=lake.snow_m, conductivity_us_cm=lake.water_conductivity_us_cm)
     antenna = kinds.antenna(rc)
     compass = GpsErrorModel(np.random.default_rng(0))
-    bearing = BearingParams(step_deg=rc.servo.step_deg,
-                            dwell_s=rc.receiver.dwell_s if rc.receiver.dwell_s is not None else BearingParams().dwell_s)
+    bearing = BearingParams.for_robot(rc)
     tags = [CalTag(t.frequency_mhz, tuple(t.position), t.depth_m,
                    DEFAULT_TX_POWER_DBM if t.tx_power_dbm is None else t.tx_power_dbm,
                    t.pulse_period_s, t.pulse_jitter_s, t.pulse_width_s) for t in scenario.tags]

@@ -64,7 +64,7 @@ def run(env, robots, ctx):
     params: ScriptedParams = ctx.settings
     waypoints = params.waypoints or default_waypoints(ctx.water)
     estimators = {t.name: make_estimator(ctx.estimator) for t in ctx.tags}
-    bparams = BearingParams()
+    bparams = BearingParams.for_robot(ctx.scenario.robot(robot.name))
     reserve = ctx.scenario.robot(robot.name).battery.reserve_soc
     ctx.phase(robot.name, "scripted", f"{len(waypoints)} waypoints, {params.laps} lap(s)")
     for i, (x, y) in enumerate(waypoints * params.laps):
