@@ -243,7 +243,7 @@ def physics_trial(strategy: str, agg_targets, depths, n_frequencies: int, seed: 
     with ``time_s`` (detection to end), ``initialized``, ``consistent`` (true position
     inside the fitted circle), ``detected``."""
     from ..missions.local_search import LocalSearchParams, enter_circle, four_path, twelve_path
-    from ..missions.scanning import drive_and_scan
+    from ..missions.scanning import drive_and_scan, scan_here
     from ..physics.navigation import WaterMap
     from ..record.telemetry import Telemetry
     from ..runtime import MissionContext
@@ -269,9 +269,17 @@ def physics_trial(strategy: str, agg_targets, depths, n_frequencies: int, seed: 
             return None
 
         far = (2 * c[0] - robot.home_xy_m[0], 2 * c[1] - robot.home_xy_m[1])  # drive through the aggregation
-        yield env.process(drive_and_scan(env, robot, far, lambda: list(freqs), 2.0, on))
-        if "tag" not in hit:
-            return
+        while "tag" not in hit:  # a detection, confirmed at rest as the executive does
+            res = yield env.process(drive_and_scan(env, robot, far, lambda: list(freqs), 2.0, on))
+            if "tag" not in hit:
+                return
+            heard = yield env.process(scan_here(env, robot, [hit["tag"].frequency_mhz], p.center_dwell_s,
+                                                [math.radians(a) for a in p.servo_angles_deg],
+                                                p.center_min_pulses))
+            if not heard:
+                del hit["tag"]
+                if res.goto.reached:
+                    return
         out["detected"] = True
         t0 = env.now
         entry = yield from enter_circle(env, robot, ctx, hit["tag"], far, p)

@@ -1,0 +1,143 @@
+"""The beta-cautious controller (Algorithm 5.1) as a SimPy process on ideal devices:
+Theorem 5.1 over many seeded trials, agreement with the abstract core, off-water points."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import simpy
+from shapely.geometry import Polygon
+
+from twin.devices import GotoResult, Pose, Robot
+from twin.missions.beta_cautious import BetaCautiousParams, localize
+from twin.missions.beta_cautious_core import simulate_abstract
+from twin.physics.navigation import WaterMap
+from twin.record.telemetry import ListSink, Telemetry
+from twin.runtime import MissionContext, TagInfo
+from twin.scenario import load_scenario
+
+SIG = math.radians(15.0)
+T_M = 120.0
+
+
+class IdealVehicle:
+    """Straight lines at constant speed, exact pose."""
+
+    def __init__(self, env, xy, speed=1.0):
+        self.env, self.xy, self.speed = env, tuple(xy), speed
+
+    def goto(self, x, y):
+        def drive():
+            d = math.dist(self.xy, (x, y))
+            yield self.env.timeout(d / self.speed)
+            self.xy = (float(x), float(y))
+            return GotoResult(True, "", d)
+
+        return self.env.process(drive())
+
+    def stop(self):
+        return self.env.timeout(0)
+
+    def pose(self):
+        return Pose(self.xy[0], self.xy[1], 0.0, self.env.now)
+
+
+def ideal_bearings(target, rng):
+    """t_m per bearing, Gaussian noise sigma_s, reported modulo pi (the symmetric loop)."""
+
+    def bearing_fn(env, robot, f):
+        pose = robot.vehicle.pose()
+        yield env.timeout(T_M)
+        z = math.atan2(target[1] - pose.y_m, target[0] - pose.x_m) + float(rng.normal(0.0, SIG))
+        z = math.remainder(z, 2 * math.pi) % math.pi
+        return SimpleNamespace(ok=True, reason="", z_rad=z, z_twin_rad=z - math.pi, sensor_pose=pose,
+                               duration_s=T_M, samples=())
+
+    return bearing_fn
+
+
+def _setup(start_xy, telemetry=None, outline=None):
+    scenario = load_scenario("tests/data/small.yaml")
+    env = simpy.Environment()
+    v = IdealVehicle(env, start_xy)
+    robot = Robot("r", "boat", v, None, None, None, None, None, home_xy_m=tuple(start_xy))
+    ctx = MissionContext(env, scenario, [robot], telemetry or Telemetry())
+    ctx.estimator = "ekf"
+    poly = Polygon(outline or [(-5000, -5000), (5000, -5000), (5000, 5000), (-5000, 5000)])
+    return env, robot, ctx, WaterMap(poly)
+
+
+ALG_5_1 = BetaCautiousParams(beta=0.1, gamma=0.1, final_fix="ekf", position_sigma_m=0.0, min_range_m=0.0,
+                             gate_nis=None, max_measurements=64)
+
+
+def test_theorem_5_1_holds_over_seeded_trials_and_matches_the_core():
+    P0 = 100.0**2 * np.eye(2)
+    targets = np.random.default_rng(20).normal(0.0, 100.0, (150, 2))  # Table 5.1: x* from the prior
+    for i, x in enumerate(targets):
+        env, robot, ctx, water = _setup((220.0, 0.0))
+        tag = TagInfo("a", 48.5)
+        proc = env.process(localize(env, robot, ctx, tag, (0.0, 0.0), P0, ALG_5_1, water,
+                                    bearing_fn=ideal_bearings(x, np.random.default_rng(1000 + i))))
+        env.run(until=proc)
+        res = proc.value
+        assert res.status == "localized"
+        assert res.bound_s is not None and res.time_s <= res.bound_s + 1e-9, (i, res.time_s, res.bound_s)
+        ref = simulate_abstract(np.random.default_rng(1000 + i), x, (0.0, 0.0), P0, (220.0, 0.0), 0.1, 0.1, SIG,
+                                T_M, 1.0, "ekf")
+        assert res.n_bearings == ref.n_measurements
+        assert res.time_s == pytest.approx(ref.time_s, rel=1e-9)
+        assert res.bound_s == pytest.approx(ref.bound_s, rel=1e-9)
+        assert np.allclose(res.mean_xy_m, ref.final_mean, atol=1e-6)
+
+
+def test_stops_at_the_absolute_precision_and_reports_the_estimate():
+    env, robot, ctx, water = _setup((150.0, 0.0))
+    p = BetaCautiousParams()  # gamma None: stop at ctx.precision_m, batch fix, GPS noise modelled
+    tag = TagInfo("a", 48.5)
+    proc = env.process(localize(env, robot, ctx, tag, (10.0, 5.0), 30.0**2 * np.eye(2), p, water,
+                                bearing_fn=ideal_bearings((0.0, 0.0), np.random.default_rng(3))))
+    env.run(until=proc)
+    res = proc.value
+    assert res.status == "localized" and res.final_sigma_m <= ctx.precision_m + 1e-9
+    out = ctx.outcomes["a"]
+    assert out.localized and out.n_bearings == res.n_bearings
+    assert math.dist(out.estimate_xy_m, (0, 0)) < 3 * res.final_sigma_m
+
+
+def test_measurement_points_off_the_water_are_moved_and_reported():
+    sink = ListSink()
+    # a narrow east-west channel: points perpendicular to the major (x) axis fall on land
+    outline = [(-400, -15), (400, -15), (400, 15), (-400, 15)]
+    env, robot, ctx, water = _setup((-200.0, 0.0), Telemetry([sink]), outline)
+    P0 = np.diag([60.0**2, 20.0**2])
+    proc = env.process(localize(env, robot, ctx, TagInfo("a", 48.5), (0.0, 0.0), P0, BetaCautiousParams(), water,
+                                bearing_fn=ideal_bearings((5.0, 0.0), np.random.default_rng(4))))
+    env.run(until=proc)
+    res = proc.value
+    assert res.moved and all(m["why"] == "off the water" for m in res.moved)
+    for m in res.moved:
+        assert water.contains(m["used_xy_m"]) and not water.contains(m["planned_xy_m"])
+    plans = [r for r in sink.records if r["kind"] == "plan"]
+    assert any("off the water" in r["why"] for r in plans)
+    assert any("off the water" in e for e in ctx.events)
+    assert all(water.contains(r["next_xy_m"]) for r in plans)
+
+
+def test_a_tag_that_never_gives_a_bearing_is_discarded():
+    env, robot, ctx, water = _setup((100.0, 0.0))
+
+    def silent(env_, robot_, f):
+        yield env_.timeout(90.0)
+        return SimpleNamespace(ok=False, reason="no pulses heard", z_rad=None, z_twin_rad=None,
+                               sensor_pose=robot_.vehicle.pose(), duration_s=90.0, samples=())
+
+    proc = env.process(localize(env, robot, ctx, TagInfo("b", 49.5), (0.0, 0.0), 30.0**2 * np.eye(2),
+                                BetaCautiousParams(max_failed=3), water, bearing_fn=silent))
+    env.run(until=proc)
+    res = proc.value
+    assert res.status == "discarded" and res.n_failed == 3 and res.n_bearings == 0
+    assert not ctx.outcomes["b"].localized and ctx.outcomes["b"].estimate_xy_m is None

@@ -1,0 +1,106 @@
+"""The executive end to end in the twin: search, local search, beta-cautious, home."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+import shapely
+
+from twin import world
+from twin.record.telemetry import ListSink, Telemetry
+from twin.scenario import lake_polygon, load_scenario
+from twin.scenario.loader import parse_override
+
+AGGREGATION = ("carp01", "carp02", "carp03", "carp04", "carp05")
+
+
+def _run(path, *overrides, telemetry=None):
+    s = load_scenario(path, overrides=[parse_override(o) for o in overrides])
+    return s, world.run(s, telemetry=telemetry)
+
+
+@functools.lru_cache(maxsize=None)
+def _default():
+    sink = ListSink()
+    s, summary = _run("scenarios/default.yaml", telemetry=Telemetry([sink]))
+    return s, summary, sink.records
+
+
+def _consistent(t) -> bool:
+    return t["localized"] and t["error_m"] < 3.0 * t["uncertainty_m"]
+
+
+def test_default_deployment_localizes_the_aggregation_and_lone_tags():
+    s, summary, _ = _default()
+    tags = summary["tags"]
+    assert summary["controller"] == "executive"
+    assert summary["tags_localized"] >= len(tags) // 2 + 1  # most of them
+    for name in AGGREGATION:  # the aggregation of Definition 1
+        assert _consistent(tags[name]), (name, tags[name])
+    fixed = {t.name for t in s.tags if t.motion.model == "fixed"}
+    lone = [n for n in fixed - set(AGGREGATION) if _consistent(tags[n])]
+    assert lone, "no lone tag localized within its 3-sigma bound"
+    for t in tags.values():  # every tag says why
+        assert t["reason"] and (t["localized"] == t["reason"].startswith("localized"))
+        if t["localized"]:
+            assert "Theorem 5.1 bound" in t["reason"]  # time next to its bound
+    r = summary["robots"]["boat1"]
+    assert r["returned_home"] is True and not r["battery_empty"]
+    assert r["battery_soc_end"] >= s.robots[0].battery.reserve_soc
+    assert summary["sim_time_s"] <= s.mission.duration_s
+
+
+def test_the_robot_never_leaves_the_water():
+    s, _, records = _default()
+    lake = lake_polygon(s).buffer(0.5)
+    xy = np.array([r["true_xy_m"] for r in records if r["kind"] == "pose"])
+    assert len(xy) > 1000
+    assert shapely.contains_xy(lake, xy[:, 0], xy[:, 1]).all()
+    kinds = {r["kind"] for r in records}
+    assert {"path", "circle", "plan", "phase", "detection", "bearing", "estimate"} <= kinds
+    names = {r["name"] for r in records if r["kind"] == "path"}
+    assert {"lanes", "local_search"} <= names
+
+
+def test_winter_rover_on_ice():
+    s, summary = _run("scenarios/winter.yaml")
+    assert s.lake.season == "winter" and s.robots[0].kind == "rover"
+    assert summary["tags_localized"] >= len(summary["tags"]) // 2 + 1
+    r = summary["robots"]["rover1"]
+    assert r["returned_home"] is True and r["battery_soc_end"] >= s.robots[0].battery.reserve_soc
+
+
+def test_below_the_reserve_at_the_start_says_so_and_stays_home():
+    s, summary = _run("scenarios/default.yaml", "robots[0].battery.initial_soc=0.12")
+    r = summary["robots"]["boat1"]
+    assert r["battery_soc_end"] < s.robots[0].battery.reserve_soc
+    assert r["distance_m"] < 10.0  # a step onto its GPS fix of home
+    assert any("at or below the 15% reserve" in e for e in summary["log"])
+    assert all("search stopped early" in t["reason"] for t in summary["tags"].values())
+
+
+def test_small_battery_turns_back_in_time():
+    s, summary = _run("scenarios/default.yaml", "robots[0].battery.capacity_wh=120")
+    r = summary["robots"]["boat1"]
+    assert r["returned_home"] is True and not r["battery_empty"]
+    assert r["battery_soc_end"] >= s.robots[0].battery.reserve_soc
+    assert any("battery reserve" in e for e in summary["log"])
+
+
+def test_duration_limit_brings_it_home_in_time():
+    s, summary = _run("scenarios/default.yaml", "mission.duration_s=2400")
+    assert summary["robots"]["boat1"]["returned_home"] is True
+    assert summary["sim_time_s"] <= 2400.0
+    assert any("duration limit" in e for e in summary["log"])
+
+
+@pytest.mark.parametrize("strategy", ["four-path", "twelve-path"])
+def test_small_lake_both_strategies_initialize_only(strategy):
+    s, summary = _run("tests/data/small.yaml", "mission.controller=executive", "mission.params={}",
+                      f"mission.params.local_search.strategy={strategy}", "mission.params.localize=false",
+                      "mission.params.detection_range_m=60")
+    tags = summary["tags"]
+    assert any(t["reason"].startswith("initialized: circle") for t in tags.values())
+    assert summary["robots"]["boat1"]["returned_home"] is True
