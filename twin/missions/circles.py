@@ -139,22 +139,22 @@ def fit_disc_detections(hits_xy, misses_xy, init: CircleFit | None = None, width
         c = H.mean(axis=0)
         x0 = np.array([c[0], c[1], max(float(np.max(np.hypot(*(H - c).T))), min_radius_m)])
     scale = max(float(x0[2]), 10.0)
-    lo, hi = math.log(p_out), math.log(1.0 - p_out)
+    dp = p_in - p_out
 
-    def nll(v):
+    def nll_grad(v):
         cx, cy, r = v[0] * scale, v[1] * scale, v[2] * scale
-        d = np.hypot(P[:, 0] - cx, P[:, 1] - cy)
-        s = 1.0 / (1.0 + np.exp(np.clip((d - r) / width_m, -50.0, 50.0)))
-        p = p_out + (p_in - p_out) * s
-        return -float(np.sum(y * np.log(p) + (1.0 - y) * np.log1p(-p)))
+        dx, dy = cx - P[:, 0], cy - P[:, 1]
+        d = np.maximum(np.hypot(dx, dy), 1e-9)
+        u = np.clip((d - r) / width_m, -50.0, 50.0)
+        sg = 1.0 / (1.0 + np.exp(u))
+        p = p_out + dp * sg
+        f = -float(np.sum(y * np.log(p) + (1.0 - y) * np.log1p(-p)))
+        g_u = -(y / p - (1.0 - y) / (1.0 - p)) * dp * (-sg * (1.0 - sg)) / width_m
+        grad = np.array([np.sum(g_u * dx / d), np.sum(g_u * dy / d), -np.sum(g_u)]) * scale
+        return f, grad
 
-    del lo, hi
-    best = None
-    for start in (x0,):
-        res = minimize(nll, start / scale, method="Nelder-Mead",
-                       options={"xatol": 1e-3, "fatol": 1e-3, "maxiter": 400})
-        if best is None or res.fun < best.fun:
-            best = res
+    best = minimize(nll_grad, x0 / scale, jac=True, method="L-BFGS-B",
+                    options={"maxiter": 200, "gtol": 1e-6})
     cx, cy, r = best.x * scale
     r = max(abs(float(r)), min_radius_m)
     return CircleFit((float(cx), float(cy)), r, float(best.fun), len(P), "detections")

@@ -64,6 +64,7 @@ def drive_and_scan(env, robot: Robot, goal_xy, frequencies: Callable[[], Sequenc
     dwells: list[Dwell] = []
     reason = None
     k = 0
+    last = None  # the pose at the end of the previous dwell: the start of the next one
     while not move.triggered and reason is None:
         freqs = list(frequencies())
         if not freqs:
@@ -75,9 +76,9 @@ def drive_and_scan(env, robot: Robot, goal_xy, frequencies: Callable[[], Sequenc
         for f in freqs:
             if move.triggered:
                 break
-            p0 = robot.vehicle.pose()
+            p0 = last if last is not None and last.t_s == env.now else robot.vehicle.pose()
             heard = yield robot.receiver.listen(f, dwell_s)
-            p1 = robot.vehicle.pose()
+            p1 = last = robot.vehicle.pose()
             pulses = heard.pulses
             d = Dwell(float(f), 0.5 * (p0.t_s + p1.t_s), (0.5 * (p0.x_m + p1.x_m), 0.5 * (p0.y_m + p1.y_m)),
                       len(pulses), max((p.rssi_dbm for p in pulses), default=None), servo.angle(),
