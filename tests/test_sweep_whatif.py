@@ -49,8 +49,15 @@ def _tree(path):
     return t
 
 
-def test_the_whatif_set_is_complete():
+def test_the_whatif_set_is_complete_and_derived_from_the_current_default():
+    import importlib.util
+
     assert sorted(p.name for p in WHATIF.glob("*.yaml")) == sorted(EDITS)
+    spec = importlib.util.spec_from_file_location("derive", WHATIF / "derive.py")
+    derive = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(derive)
+    for name, text in derive.derive((ROOT / "scenarios" / "default.yaml").read_text()).items():
+        assert (WHATIF / name).read_text() == text, f"{name} is stale: python scenarios/whatif/derive.py"
 
 
 @pytest.mark.parametrize("name", sorted(EDITS))
@@ -65,4 +72,4 @@ def test_whatif_is_the_default_with_one_change(name):
     got = _tree(path)
     for section in sorted(set(expect) | set(got)):
         assert got.get(section) == expect.get(section), (
-            f"{name}: section {section!r} drifted from scenarios/default.yaml; re-derive the file from the default")
+            f"{name}: section {section!r} drifted from scenarios/default.yaml: python scenarios/whatif/derive.py")

@@ -1,7 +1,9 @@
 # What-if: with a 300 Wh pack instead of 500 Wh, how many of the 15 carp are localized in a day, and how often does the boat fail to come home?
-# Derived from scenarios/default.yaml (same lake, 15 carp, seed); only this differs: battery.capacity_wh 300 (the boat's default is 500).
+# Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: battery.capacity_wh 300 (the boat's default is 500).
 # Ask it with:
 #   twin sweep scenarios/default.yaml scenarios/whatif/battery_300wh.yaml --runs 100 --out out/battery
+# or over a range of packs:
+#   twin sweep scenarios/default.yaml --set battery.capacity_wh=200:600:50 --runs 100 --out out/battery-grid
 name: phalen-battery-300wh
 description: The default deployment with a 300 Wh pack instead of 500 Wh.
 seed: 20261213
@@ -59,9 +61,14 @@ comms:
     - {a: boat1, b: base, kind: wifi}
 
 mission:
-  controller: scripted
+  # search the lake, initialize each detection by a Four-Path local search (thesis 8.2),
+  # localize each tag with beta-cautious (Algorithm 5.1) to 5 m, and be home before the
+  # battery reserve (robots[0].battery.reserve_soc) is spent: twin.missions.executive
+  controller: executive
   duration_s: 21600
   precision_m: 5.0
-  estimator: batch
+  estimator: ekf
   params:
-    waypoints: [[250, 200], [450, 150], [750, 150], [1000, 300], [1050, 550], [850, 700], [600, 650], [350, 600], [150, 450]]
+    detection_range_m: 100     # lanes 200 m apart (8.1: tags heard from 100-200 m)
+    local_search: {strategy: four-path}
+    localization: {beta: 0.1}

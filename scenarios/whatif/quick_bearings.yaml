@@ -1,7 +1,9 @@
 # What-if: if a bearing took about 1 minute instead of 2 (30 degree servo steps, shorter dwell), does the time saved localize more carp, or do the noisier bearings cost more than they save?
-# Derived from scenarios/default.yaml (same lake, 15 carp, seed); only this differs: servo.step_deg 30 and receiver.dwell_s 2.0 on the boat.
+# Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: servo.step_deg 30 and receiver.dwell_s 2.0 on the boat.
 # Ask it with:
 #   twin sweep scenarios/default.yaml scenarios/whatif/quick_bearings.yaml --runs 100 --out out/bearings
+# or over the dwell:
+#   twin sweep scenarios/default.yaml --set receiver.dwell_s=1.0:4.0:0.5 --runs 100 --out out/dwell
 name: phalen-quick-bearings
 description: The default deployment with about 1-minute bearings (30 degree steps, 2 s dwell).
 seed: 20261213
@@ -60,9 +62,14 @@ comms:
     - {a: boat1, b: base, kind: wifi}
 
 mission:
-  controller: scripted
+  # search the lake, initialize each detection by a Four-Path local search (thesis 8.2),
+  # localize each tag with beta-cautious (Algorithm 5.1) to 5 m, and be home before the
+  # battery reserve (robots[0].battery.reserve_soc) is spent: twin.missions.executive
+  controller: executive
   duration_s: 21600
   precision_m: 5.0
-  estimator: batch
+  estimator: ekf
   params:
-    waypoints: [[250, 200], [450, 150], [750, 150], [1000, 300], [1050, 550], [850, 700], [600, 650], [350, 600], [150, 450]]
+    detection_range_m: 100     # lanes 200 m apart (8.1: tags heard from 100-200 m)
+    local_search: {strategy: four-path}
+    localization: {beta: 0.1}

@@ -1,9 +1,9 @@
 # What-if: at 1.5 m/s instead of 1 m/s, are more carp localized before the battery runs low, or does the faster (hungrier) boat come home less often?
-# Derived from scenarios/default.yaml (same lake, 15 carp, seed); only this differs: robots[0].speed_mps 1.5.
+# Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: robots[0].speed_mps 1.5.
 # Ask it with:
 #   twin sweep scenarios/default.yaml scenarios/whatif/speed_1_5.yaml --runs 100 --out out/speed
-# or as a grid with the pack size:
-#   twin sweep scenarios/default.yaml --set "robots[0].speed_mps=0.8,1.0,1.5" --set battery.capacity_wh=300:600:100 --runs 100 --out out/speed-grid
+# or as a grid with the pack size (a heat map):
+#   twin sweep scenarios/default.yaml --set 'robots[0].speed_mps=0.8,1.0,1.5' --set battery.capacity_wh=300:600:100 --runs 100 --out out/speed-grid
 name: phalen-speed-1.5
 description: The default deployment at 1.5 m/s instead of 1 m/s.
 seed: 20261213
@@ -60,9 +60,14 @@ comms:
     - {a: boat1, b: base, kind: wifi}
 
 mission:
-  controller: scripted
+  # search the lake, initialize each detection by a Four-Path local search (thesis 8.2),
+  # localize each tag with beta-cautious (Algorithm 5.1) to 5 m, and be home before the
+  # battery reserve (robots[0].battery.reserve_soc) is spent: twin.missions.executive
+  controller: executive
   duration_s: 21600
   precision_m: 5.0
-  estimator: batch
+  estimator: ekf
   params:
-    waypoints: [[250, 200], [450, 150], [750, 150], [1000, 300], [1050, 550], [850, 700], [600, 650], [350, 600], [150, 450]]
+    detection_range_m: 100     # lanes 200 m apart (8.1: tags heard from 100-200 m)
+    local_search: {strategy: four-path}
+    localization: {beta: 0.1}

@@ -1,5 +1,5 @@
 # What-if: with two boats instead of one, how many more carp are localized in a day, and how much sooner?
-# Derived from scenarios/default.yaml (same lake, 15 carp, seed); only this differs: a second boat, boat2, starting on the east shore with its own wifi link to the base.
+# Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: a second boat, boat2, starting on the east shore with its own wifi link to the base.
 # Ask it with:
 #   twin sweep scenarios/default.yaml scenarios/whatif/two_boats.yaml --runs 100 --out out/boats
 name: phalen-two-boats
@@ -63,9 +63,14 @@ comms:
     - {a: boat2, b: base, kind: wifi}
 
 mission:
-  controller: scripted
+  # search the lake, initialize each detection by a Four-Path local search (thesis 8.2),
+  # localize each tag with beta-cautious (Algorithm 5.1) to 5 m, and be home before the
+  # battery reserve (robots[0].battery.reserve_soc) is spent: twin.missions.executive
+  controller: executive
   duration_s: 21600
   precision_m: 5.0
-  estimator: batch
+  estimator: ekf
   params:
-    waypoints: [[250, 200], [450, 150], [750, 150], [1000, 300], [1050, 550], [850, 700], [600, 650], [350, 600], [150, 450]]
+    detection_range_m: 100     # lanes 200 m apart (8.1: tags heard from 100-200 m)
+    local_search: {strategy: four-path}
+    localization: {beta: 0.1}

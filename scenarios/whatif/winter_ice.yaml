@@ -1,5 +1,5 @@
-# What-if: in winter, with a rover on 40 cm of ice under 10 cm of snow instead of a boat in summer, how many carp are localized in a day, and does the rover get home?
-# Derived from scenarios/default.yaml (same lake, 15 carp, seed); only this differs: lake.season winter (ice 0.4 m, snow 0.1 m) and robot rover1 is a rover (Husky, 800 Wh).
+# What-if: in winter, with a rover on 40 cm of ice under 10 cm of snow instead of a boat in summer, how many of the same 15 carp are localized in a day, and does the rover get home?
+# Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: lake.season winter (ice 0.4 m, snow 0.1 m) and the robot is a rover, rover1 (Husky, 800 Wh).
 # Ask it with:
 #   twin sweep scenarios/default.yaml scenarios/whatif/winter_ice.yaml --runs 100 --out out/season
 name: phalen-winter-ice
@@ -60,9 +60,14 @@ comms:
     - {a: rover1, b: base, kind: wifi}
 
 mission:
-  controller: scripted
+  # search the lake, initialize each detection by a Four-Path local search (thesis 8.2),
+  # localize each tag with beta-cautious (Algorithm 5.1) to 5 m, and be home before the
+  # battery reserve (robots[0].battery.reserve_soc) is spent: twin.missions.executive
+  controller: executive
   duration_s: 21600
   precision_m: 5.0
-  estimator: batch
+  estimator: ekf
   params:
-    waypoints: [[250, 200], [450, 150], [750, 150], [1000, 300], [1050, 550], [850, 700], [600, 650], [350, 600], [150, 450]]
+    detection_range_m: 100     # lanes 200 m apart (8.1: tags heard from 100-200 m)
+    local_search: {strategy: four-path}
+    localization: {beta: 0.1}
