@@ -76,3 +76,19 @@ def test_plots_are_written(table, tmp_path):
                      "heatmap_battery.capacity_wh__robots_0_.speed_mps.png"]
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
+
+
+def test_flatten_and_parts_take_any_summary(tmp_path):
+    from twin.sweep.results import ResultStore, flatten
+
+    s = {"a": {"b": 1, "empty": {}}, "xy": (1.0, 2.0), "cov": [[1, 0], [0, 1]], "log": [{"t": 1}], "none": None}
+    assert flatten(s, "s.") == {"s.a.b": 1, "s.xy": [1.0, 2.0], "s.cov": [[1, 0], [0, 1]],
+                                "s.log": '[{"t": 1}]', "s.none": None}
+    store = ResultStore(tmp_path)
+    base = {"point": 0, "status": "ok"}
+    store.write_part([{**base, "run": 0, "v": 1, "w": [1.5]}, {**base, "run": 1, "v": None, "w": None}])
+    store.write_part([{**base, "run": 2, "v": 2.5, "w": "text", "x": True}])  # types change between parts
+    store.write_part([{**base, "run": 1, "v": 7, "w": [2.0]}])  # a later record of run 1 wins
+    rows = store.read().to_pylist()
+    assert [r["run"] for r in rows] == [0, 1, 2]
+    assert [r["v"] for r in rows] == [1.0, 7.0, 2.5] and rows[2]["x"] is True and rows[0]["x"] is None

@@ -27,18 +27,30 @@ KEY_COLUMNS = ("point", "run", "seed", "scenario", "overrides", "status", "error
 _PART = re.compile(r"^part-(\d{6,})\.parquet$")
 
 
+def _plain_list(value: Any) -> bool:
+    return all(_plain_list(v) if isinstance(v, (list, tuple)) else not isinstance(v, dict) for v in value)
+
+
 def flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"a": {"b": 1}, "c": [1, 2]}`` -> ``{"a.b": 1, "c": [1, 2]}``."""
+    """``{"a": {"b": 1}, "c": [1, 2], "d": {}}`` -> ``{"a.b": 1, "c": [1, 2]}``.
+
+    Lists of numbers (or of lists of numbers) stay lists; a list holding mappings is
+    stored as JSON text; an empty mapping has no fields, so no column.
+    """
     out: dict[str, Any] = {}
     for key, value in tree.items():
         name = f"{prefix}{key}"
-        if isinstance(value, dict) and value:
+        if isinstance(value, dict):
             out.update(flatten(value, name + "."))
-        elif isinstance(value, tuple):
-            out[name] = list(value)
+        elif isinstance(value, (list, tuple)):
+            out[name] = json.dumps(value, default=str) if not _plain_list(value) else _lists(value)
         else:
             out[name] = value
     return out
+
+
+def _lists(value: Any) -> Any:
+    return [_lists(v) for v in value] if isinstance(value, (list, tuple)) else value
 
 
 def _column(values: list[Any]) -> pa.Array:
@@ -61,6 +73,16 @@ def rows_table(rows: list[dict[str, Any]]) -> pa.Table:
     """Rows (dicts with possibly different keys) -> a table, columns in a fixed order."""
     names = sorted({k for r in rows for k in r}, key=_order)
     return pa.table({n: _column([r.get(n) for r in rows]) for n in names})
+
+
+def _as_text(table: pa.Table) -> pa.Table:
+    cols = {}
+    for name in table.column_names:
+        col = table.column(name)
+        if pa.types.is_nested(col.type):
+            col = pa.array([None if v is None else json.dumps(v, default=str) for v in col.to_pylist()], pa.string())
+        cols[name] = col
+    return pa.table(cols)
 
 
 def _unify(tables: list[pa.Table]) -> pa.Table:
@@ -94,7 +116,11 @@ class ResultStore:
         self.parts_dir.mkdir(parents=True, exist_ok=True)
         path = self.parts_dir / f"part-{self._next_index():06d}.parquet"
         tmp = path.with_suffix(".tmp")
-        pq.write_table(rows_table(rows), tmp)
+        table = rows_table(rows)
+        try:
+            pq.write_table(table, tmp)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError):
+            pq.write_table(_as_text(table), tmp)  # a type Parquet cannot hold: nested columns as JSON
         os.replace(tmp, path)
         return path
 
