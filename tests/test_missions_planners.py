@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-import shapely
 from shapely.geometry import LineString, Polygon
 
 from twin.missions import coverage as C

@@ -4,7 +4,8 @@ One robot (the scenario's first) drives a boustrophedon coverage tour of the lak
 of ``regions`` (``twin.missions.coverage``, the search of [16] in 8.1) while the
 receiver scans the frequencies of the tags not yet localized. A detection (a pulse,
 confirmed at rest with both antenna orientations) hands control to the local search
-(``twin.missions.local_search``: Four-Path, or Twelve-Path for comparison, 8.2), whose
+(``twin.missions.local_search``: drive on until the tag is heard steadily, then Four-Path,
+or Twelve-Path for comparison, 8.2), whose
 sensing circles give each tag of the aggregation a consistent prior (the circle as a
 3-sigma bound, 8.4) and a sensing radius; beta-cautious (Algorithm 5.1,
 ``twin.missions.beta_cautious``) then localizes each of them, nearest first, and the
@@ -42,8 +43,6 @@ class ExecutiveParams:
     local_search: LocalSearchParams = field(default_factory=LocalSearchParams)
     localization: BetaCautiousParams = field(default_factory=BetaCautiousParams)
     localize: bool = True  # False: search and initialize only
-    policy: str = "immediate"  # "immediate": every detection now; "budgeted": defer when the rest of the
-    #   coverage would not fit the battery after it, and come back after the coverage, aggregations first
     max_attempts_per_tag: int = 2  # local searches (that found a circle) a tag may trigger
     max_edge_retries: int = 3  # local searches that found no circle around O (O at the edge of the range)
     shore_margin_m: float = 10.0  # planned points keep this much more than the vehicle's clearance from land
@@ -67,14 +66,11 @@ class ExecutiveParams:
             raise FieldError("reserve_margin", "must be >= 1")
         if self.sweep not in ("toward-home", "away-from-home"):
             raise FieldError("sweep", "must be 'toward-home' or 'away-from-home'")
-        if self.policy not in ("immediate", "budgeted"):
-            raise FieldError("policy", "must be 'immediate' or 'budgeted'")
         for i, reg in enumerate(self.regions):
             if len(reg) < 3:
                 raise FieldError(f"regions.{i}", "a region needs at least 3 points")
 
     def check_scenario(self, scenario, builder) -> None:
-        import shapely
         from shapely.geometry import Polygon
 
         from twin.scenario import lake_polygon
@@ -84,7 +80,6 @@ class ExecutiveParams:
             poly = Polygon(reg)
             if not poly.is_valid or poly.intersection(water).area <= 0:
                 raise builder.error(("mission", "params", "regions", i), "region does not overlap the lake")
-        del shapely
 
 
 class _Executive:
@@ -115,11 +110,7 @@ class _Executive:
         self.last_check = -math.inf
         self.runs: list = []  # LocalizeResult
         self.searches: list = []  # local search results
-        self.tour: list = []
-        self.leg = (0, 0)  # (lane index, 0 = to its start / 1 = along it) being driven
         self.covering = True  # False once the coverage tour is over
-        self.deferred: dict[str, tuple] = {}  # tag -> (origin, rssi, goal)
-        self.heard_at: list[tuple[float, Point]] = []  # (frequency, where) of every detection
 
     # ---------------------------------------------------------------- helpers
     def here(self) -> Point:
@@ -138,7 +129,6 @@ class _Executive:
 
     def searchable(self) -> list:
         return [t for t in self.ctx.tags if t.name not in self.done and not self.ctx.outcomes[t.name].localized
-                and not (self.covering and t.name in self.deferred)
                 and self.attempts[t.name] < self.p.max_attempts_per_tag
                 and self.edge_tries[t.name] < self.p.max_edge_retries]
 
@@ -169,37 +159,6 @@ class _Executive:
         self.ctx.log(f"{self.name}: coverage: {len(tour)} lanes {spacing:.0f} m apart, {on / 1000:.1f} km of lanes "
                      f"+ {off / 1000:.1f} km transit", robot=self.name)
         return tour
-
-    def coverage_left(self) -> tuple[float, Point]:
-        """Metres of coverage still to drive from here (current leg, then the lanes left)
-        and where the tour ends."""
-        if not self.covering or not self.tour:
-            return 0.0, self.here()
-        i, part = self.leg
-        here = self.here()
-        lane = self.tour[i]
-        if part == 0:
-            m = math.dist(here, lane.start_xy) + lane.length_m
-        else:
-            m = math.dist(here, lane.end_xy)
-        prev = lane.end_xy
-        for nxt in self.tour[i + 1:]:
-            m += math.dist(prev, nxt.start_xy) + nxt.length_m
-            prev = nxt.end_xy
-        return m, prev
-
-    def defer(self, need_m: float, need_s: float) -> bool:
-        """Should an action of ``need_m`` metres and ``need_s`` seconds wait for the end of
-        the coverage? Yes when the rest of the coverage (and the way home from its end)
-        fits the battery without it but not with it; when the coverage does not fit
-        anyway there is nothing to protect."""
-        left_m, end = self.coverage_left()
-        home = self.budget.home_cost(end)
-        b = self.budget
-        rest = b.action_soc(left_m, left_m / self.speed) + home.soc
-        extra = b.action_soc(need_m, need_s + need_m / self.speed)
-        soc = self.soc()
-        return soc - rest >= b.reserve_soc and soc - rest - extra < b.reserve_soc
 
     def drive(self, goal: Point):
         """Drive to ``goal`` scanning; handle detections on the way. Value: True when the
@@ -268,22 +227,11 @@ class _Executive:
         out = ctx.outcomes[tag.name]
         if not out.detected:
             out.detected, out.reason = True, "detected, no fix yet"
-        self.heard_at.append((tag.frequency_mhz, origin))
         ls = p.local_search
         r = p.detection_range_m
-        # expected cost of one tag (8.2.1: 16/pi r/v for the four paths, r to O') and its
-        # localization (~N = 4 bearings and a few r_1); the watchdog guards the rest
-        need_m = (16.0 / math.pi + 1.0) * r + 2.0 * r if ls.strategy == "four-path" else (48.0 / math.pi + 2.0) * r
-        if p.policy == "budgeted" and self.covering and self.defer(need_m, 4 * 100.0):
-            prev = self.deferred.get(tag.name)
-            best = max(heard.values())
-            if prev is None or best > prev[1]:
-                self.deferred[tag.name] = (origin, best, goal)
-            out.reason = "detected; deferred until the coverage is done (battery)"
-            ctx.log(f"{self.name}: {tag.name}: deferred: the rest of the coverage would not fit the battery "
-                    f"after a local search now", robot=self.name)
-            return True
-        why = self.check(origin, d_m=r)  # the watchdog guards the rest, once a minute
+        # room for the first path out; the watchdog guards the rest, once a minute (a search
+        # it cuts short costs energy but never the way home)
+        why = self.check(origin, d_m=r)
         if why:
             self.stop_reason = why
             return False
@@ -372,43 +320,6 @@ class _Executive:
             return False
         return True
 
-    def revisit(self):
-        """After the coverage: go back to deferred detections, the ones with most other
-        frequencies heard nearby first (an aggregation localizes several tags per local
-        search, Definition 1), then the nearest; skip what the battery cannot afford."""
-        ctx = self.ctx
-        ctx.phase(self.name, "revisit", f"{len(self.deferred)} deferred detection(s)")
-        r = self.p.detection_range_m
-        while True:
-            todo = {n: v for n, v in self.deferred.items()
-                    if n not in self.done and not ctx.outcomes[n].localized}
-            if not todo:
-                return
-
-            def score(item):
-                name, (xy, _, _) = item
-                near = {f for f, q in self.heard_at if math.dist(q, xy) <= 2.0 * r}
-                return (-len(near), self.budget.route_m(self.here(), xy))
-
-            name, (xy, rssi, goal) = min(todo.items(), key=score)
-            del self.deferred[name]
-            d = self.budget.route_m(self.here(), xy)
-            need = d + (16.0 / math.pi + 3.0) * r
-            why = self.check(xy, d_m=need, dt_s=400.0)
-            if why:
-                ctx.outcomes[name].reason = f"detected, deferred, then not localized: {why}"
-                continue
-            tag = next(t for t in ctx.tags if t.name == name)
-            ctx.telemetry.emit("plan", self.env.now, robot=self.name, next_xy_m=list(xy),
-                               why=f"revisit the detection of {name}")
-            ok = yield from self.drive(xy)
-            if not ok:
-                return
-            if name not in self.done and not ctx.outcomes[name].localized:
-                ok = yield from self.on_detection(tag, self.here(), rssi, goal)
-                if not ok:
-                    return
-
     def go_home(self):
         ctx, env = self.ctx, self.env
         home = self.robot.home_xy_m
@@ -461,7 +372,6 @@ class _Executive:
         else:
             ctx.phase(self.name, "search", "coverage lanes")
             tour = self.coverage_tour()
-        self.tour = tour
         complete = True
         for i, lane in enumerate(tour):
             if not self.searchable():
@@ -469,17 +379,13 @@ class _Executive:
                 break
             ctx.telemetry.emit("plan", env.now, robot=self.name, next_xy_m=list(lane.end_xy),
                                why=f"coverage lane {i + 1}/{len(tour)}")
-            self.leg = (i, 0)
             ok = yield from self.drive(lane.start_xy)
             if ok:
-                self.leg = (i, 1)
                 ok = yield from self.drive(lane.end_xy)
             if not ok:
                 complete = False
                 break
         self.covering = False
-        if complete and not self.stop_reason and self.deferred:
-            yield from self.revisit()
         if self.stop_reason:
             ctx.log(f"{self.name}: stopping: {self.stop_reason}", level="warn", robot=self.name)
         self.finish_reasons(complete and not self.stop_reason)
