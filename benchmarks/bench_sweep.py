@@ -26,6 +26,26 @@ sys.path.insert(0, str(ROOT))
 from twin.sweep import DaskBackend, LocalPool, ResultStore, make_plan, run_sweep, without  # noqa: E402
 
 
+def _spin(_: int) -> float:
+    t0, x = time.perf_counter(), 0
+    for i in range(10_000_000):
+        x += i * i % 7
+    return time.perf_counter() - t0
+
+
+def machine_scaling(n: int) -> float:
+    """The machine's own 1 -> n efficiency right now: a pure-Python loop alone, then in
+    n processes at once (time per process alone / time per process together)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(n) as pool:
+        pool.map(_spin, range(n))  # warm up the processes
+        alone = min(pool.map(_spin, [0], chunksize=1) for _ in range(2))[0]
+        together = sum(pool.map(_spin, range(n), chunksize=1)) / n
+    return alone / together
+
+
 def _rows(table):
     return [{k: ("nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
             for r in without(table).to_pylist()]
@@ -46,6 +66,10 @@ def main() -> int:
     plan = make_plan([args.scenario], sets, args.runs)
     print(f"{args.runs} runs of {Path(args.scenario).name} (6 h simulated, one boat) on "
           f"{'Dask LocalCluster' if args.dask else 'local process pool'}; {os.cpu_count()} CPUs")
+    top = max(counts)
+    if top > 1:
+        print(f"  machine: a CPU loop in {top} processes at once runs at {100 * machine_scaling(top):.0f}% of its "
+              f"speed alone (the ceiling for the efficiency below; 100% on {top} idle cores)", flush=True)
     results: dict[int, tuple] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(args.repeat):  # interleaved, so a busy spell on the machine hits both counts
@@ -69,6 +93,8 @@ def main() -> int:
         eff = base_wall / (results[n][0] * n)
         print(f"  scaling efficiency {counts[0]} -> {n} workers: {100 * eff:.1f}% (best wall times)")
     print("  (the load average shows other processes competing for the cores during a timing)")
+    if top > 1:
+        print(f"  machine afterwards: {100 * machine_scaling(top):.0f}% of its speed alone in {top} processes")
     same = all(results[n][2] == results[counts[0]][2] for n in counts)
     print(f"  result tables identical across worker counts: {'yes' if same else 'NO'}")
     return 0 if same else 1
