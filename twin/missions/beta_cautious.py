@@ -133,7 +133,7 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     if bearing_fn is None:
         from twin.bearing import BearingParams, measure_bearing
 
-        bp = BearingParams()
+        bp = BearingParams.for_robot(ctx.scenario.robot(robot.name))  # its servo step and dwell
 
         def bearing_fn(env_, robot_, f):
             return measure_bearing(env_, robot_, f, bp)
