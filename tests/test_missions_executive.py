@@ -67,7 +67,8 @@ def test_the_robot_never_leaves_the_water():
 def test_winter_rover_on_ice():
     s, summary = _run("scenarios/winter.yaml")
     assert s.lake.season == "winter" and s.robots[0].kind == "rover"
-    assert summary["tags_localized"] >= len(summary["tags"]) // 2 + 1
+    assert summary["tags_localized"] >= 5
+    assert sum(_consistent(t) for t in summary["tags"].values()) >= summary["tags_localized"] - 1
     r = summary["robots"]["rover1"]
     assert r["returned_home"] is True and r["battery_soc_end"] >= s.robots[0].battery.reserve_soc
 
