@@ -153,7 +153,7 @@ def fit_disc_detections(hits_xy, misses_xy, init: CircleFit | None = None, width
         grad = np.array([np.sum(g_u * dx / d), np.sum(g_u * dy / d), -np.sum(g_u)]) * scale
         return f, grad
 
-    best = minimize(nll_grad, x0 / scale, jac=True, method="L-BFGS-B",
+    best = minimize(nll_grad, x0 / scale, jac=True, method="BFGS",
                     options={"maxiter": 200, "gtol": 1e-6})
     cx, cy, r = best.x * scale
     r = max(abs(float(r)), min_radius_m)
