@@ -9,7 +9,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 from shapely.geometry import LineString, Polygon, box
 
-from twin.physics.navigation import EPS_M, Unreachable, WaterMap, path_length
+from twin.physics.navigation import EPS_M, SNAP_INSET_M, Unreachable, WaterMap, path_length
 
 
 def _square_lake():
@@ -126,7 +126,7 @@ def test_goal_on_land_and_near_shore_are_unreachable_with_suggestion():
         wm.route((20, 20), (199, 50))  # 1 m from shore, inside the 3 m band
     assert e.value.reason == "goal too close to shore"
     r = wm.route((20, 20), (199, 50), snap_goal=True)
-    assert r[-1] == pytest.approx((197.0, 50.0))
+    assert r[-1] == pytest.approx((197.0 - SNAP_INSET_M, 50.0))  # snapped a little inside the water
 
 
 def test_disconnected_basins():
@@ -145,7 +145,7 @@ def test_disconnected_basins():
 def test_start_in_clearance_band_and_slightly_ashore():
     wm = WaterMap(_square_lake(), clearance_m=3.0)
     r = wm.route((1.0, 50.0), (100, 150))
-    assert r[0] == (1.0, 50.0) and r[1] == pytest.approx((3.0, 50.0))
+    assert r[0] == (1.0, 50.0) and r[1] == pytest.approx((3.0 + SNAP_INSET_M, 50.0))
     r = wm.route((101.0, 111.0), (100, 150))  # 1 m off the island's shore
     assert r[1] == pytest.approx((101.0, 113.0))
     r = wm.route((101.0, 108.0), (100, 150))  # estimate 2 m ashore on the island
@@ -172,3 +172,15 @@ def test_rerouting_from_a_route_vertex():
     again = wm.route(r[1], (150, 100))  # robot stopped on the island corner
     assert again == r[1:]
     assert wm.route((50, 100), (50, 100)) == [(50.0, 100.0), (50.0, 100.0)]
+
+
+def test_start_just_off_the_water_at_an_island_corner_routes_home():
+    """Regression: a start snapped exactly onto the navigable edge near an island's mitred
+    corner made every leg out of it look blocked ("disconnected part of the lake")."""
+    from twin.scenario import lake_polygon, load_scenario
+
+    root = __import__("pathlib").Path(__file__).parents[1]
+    wm = WaterMap(lake_polygon(load_scenario(root / "scenarios" / "default.yaml")))
+    route = wm.route((493.6, 452.8), (40, 40))
+    assert route[0] == (493.6, 452.8) and wm.contains(route[1])
+    assert 500 < path_length(route) < 700

@@ -3,14 +3,16 @@
 The same function drives simulated robots (``twin.world``) and real ones
 (``hardware.runtime``, in a ``simpy.rt.RealtimeEnvironment``). It knows nothing true:
 the controllers report their estimates here, and a summary with truth is built by the
-caller that has it.
+caller that has it. Resuming (``resumed``: a ``twin.record.resume.ResumePoint``): the
+context starts with the journal's counts, detections and estimates, and a resumable
+controller (module flag ``RESUMABLE``) continues from its last ``checkpoint``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import simpy
@@ -43,6 +45,7 @@ class TagOutcome:
     n_bearings: int = 0
     method: str | None = None
     reason: str = "never detected"
+    estimate_t_s: float | None = None  # when the latest estimate was made
 
 
 def uncertainty_m(cov: np.ndarray) -> float:
@@ -55,7 +58,8 @@ def uncertainty_m(cov: np.ndarray) -> float:
 class MissionContext:
     """Everything a controller may know besides its devices, and where it reports."""
 
-    def __init__(self, env: simpy.Environment, scenario: Scenario, robots: list[Robot], telemetry: Telemetry) -> None:
+    def __init__(self, env: simpy.Environment, scenario: Scenario, robots: list[Robot], telemetry: Telemetry,
+                 resumed=None, truth: Callable[[], dict] | None = None) -> None:
         self.env = env
         self.scenario = scenario
         self.robots = robots
@@ -71,8 +75,13 @@ class MissionContext:
         self.bearings: dict[str, int] = {r.name: 0 for r in robots}
         self.failed_bearings: dict[str, int] = {r.name: 0 for r in robots}
         self.returned_home: dict[str, bool | None] = {r.name: None for r in robots}
+        self.failures: dict[str, dict[str, int]] = {r.name: {} for r in robots}  # failed bearings: reason -> count
         self.events: list[str] = []
         self._sweep_id = 0
+        self.resumed = resumed  # ResumePoint of the interrupted run, or None
+        self.truth = truth  # the world's state for checkpoints (simulation, HIL), or None on hardware
+        if resumed is not None:
+            self._restore(resumed)
 
     def tag_by_frequency(self, frequency_mhz: float) -> TagInfo:
         return min(self.tags, key=lambda t: abs(t.frequency_mhz - frequency_mhz))
@@ -90,27 +99,87 @@ class MissionContext:
         self._sweep_id += 1
         return self._sweep_id
 
-    def record_bearing(self, robot: Robot, tag: TagInfo, result: Any, used_rad: float | None = None) -> None:
-        """Count a bearing (``twin.bearing.BearingResult``) and emit its samples and rays."""
+    def begin_sweep(self, robot: Robot, tag: TagInfo) -> tuple[int, Callable[[Any], None]]:
+        """``(sweep_id, on_sample)`` for ``measure_bearing(..., on_sample=...)``: each sample
+        is journaled as it is taken; pass ``sweep_id`` on to ``record_bearing``."""
+        sweep = self.next_sweep_id()
+        tel = self.telemetry
+
+        def on_sample(s) -> None:
+            if tel.enabled:
+                tel.emit("sample", s.t_s, robot=robot.name, sweep_id=sweep, frequency_mhz=tag.frequency_mhz,
+                         servo_rad=s.servo_rad, bearing_world_rad=s.angle_world_rad,
+                         rssi_dbm=None if not math.isfinite(s.rssi_dbm) else s.rssi_dbm, n_pulses=s.n_pulses)
+
+        return sweep, on_sample
+
+    def record_bearing(self, robot: Robot, tag: TagInfo, result: Any, used_rad: float | None = None,
+                       sweep_id: int | None = None, step: int | None = None) -> None:
+        """Count a bearing (``twin.bearing.BearingResult``) and emit it (and its samples,
+        unless ``begin_sweep`` gave ``sweep_id`` and they went out as they came)."""
         if result.ok:
             self.bearings[robot.name] += 1
         else:
             self.failed_bearings[robot.name] += 1
+            why = self.failures[robot.name]
+            why[result.reason] = why.get(result.reason, 0) + 1
         tel = self.telemetry
         if not tel.enabled:
             return
-        sweep = self.next_sweep_id()
-        for s in result.samples:
-            tel.emit("sample", s.t_s, robot=robot.name, sweep_id=sweep, frequency_mhz=tag.frequency_mhz,
-                     servo_rad=s.servo_rad, bearing_world_rad=s.angle_world_rad,
-                     rssi_dbm=None if not math.isfinite(s.rssi_dbm) else s.rssi_dbm, n_pulses=s.n_pulses)
+        if sweep_id is None:
+            sweep, on_sample = self.begin_sweep(robot, tag)
+            for s in result.samples:
+                on_sample(s)
+        else:
+            sweep = sweep_id
         pose = result.sensor_pose
         tel.emit("bearing", self.env.now, robot=robot.name, sweep_id=sweep, tag=tag.name,
                  frequency_mhz=tag.frequency_mhz, ok=result.ok, reason=result.reason,
                  z_rad=result.z_rad if result.ok else None, z_twin_rad=result.z_twin_rad if result.ok else None,
                  used_rad=used_rad, sensor_xy_m=[pose.x_m, pose.y_m],
                  true_sensor_xy_m=getattr(result, "true_sensor_xy_m", None),
-                 duration_s=result.duration_s, n_samples=len(result.samples))
+                 duration_s=result.duration_s, n_samples=len(result.samples), step=step)
+
+    def checkpoint(self, robot: str, step: int, state: dict) -> None:
+        """Journal a point the controller can resume from: its JSON ``state`` and (sim,
+        HIL) the world's truth. Call it where every earlier measurement is recorded."""
+        tel = self.telemetry
+        if tel.enabled:
+            tel.emit("checkpoint", self.env.now, robot=robot, step=step, state=state,
+                     truth=self.truth() if self.truth is not None else None)
+
+    def _restore(self, point) -> None:
+        """Counts, failure reasons, detections, estimates and the log from the journal."""
+        names = set(self.bearings)
+        for rec in point.records:
+            kind = rec["kind"]
+            if kind == "bearing" and rec.get("robot") in names:
+                if rec.get("ok"):
+                    self.bearings[rec["robot"]] += 1
+                else:
+                    self.failed_bearings[rec["robot"]] += 1
+                    why = self.failures[rec["robot"]]
+                    why[rec.get("reason", "")] = why.get(rec.get("reason", ""), 0) + 1
+            elif kind == "detection" and rec.get("tag") in self.outcomes:
+                out = self.outcomes[rec["tag"]]
+                if not out.detected:
+                    out.detected, out.reason = True, "detected, no fix yet"
+            elif kind == "estimate" and rec.get("tag") in self.outcomes:
+                out = self.outcomes[rec["tag"]]
+                out.detected = True
+                out.estimate_xy_m, out.cov_m2 = list(rec["mean_xy_m"]), rec["cov_m2"]
+                out.n_bearings, out.method = rec["n_bearings"], rec["method"]
+                u = uncertainty_m(np.asarray(rec["cov_m2"], dtype=float))
+                if u <= self.precision_m:
+                    if not out.localized:
+                        out.localized, out.time_to_localize_s = True, float(rec["t_s"])
+                    out.reason = "localized"
+                elif not out.localized:
+                    out.reason = f"uncertainty {u:.1f} m above the {self.precision_m:g} m target"
+            elif kind == "log":
+                self.events.append(f"[{rec['t_s']:9.1f} s] {rec.get('level', 'info')}: {rec.get('text', '')}")
+            if kind in ("sample", "bearing") and isinstance(rec.get("sweep_id"), int):
+                self._sweep_id = max(self._sweep_id, rec["sweep_id"])
 
     def record_estimate(self, tag: TagInfo, mean_xy_m, cov_m2, n_bearings: int, method: str) -> TagOutcome:
         """Store the latest estimate of a tag; it is localized once its 1-sigma major axis
@@ -122,6 +191,7 @@ class MissionContext:
         out.cov_m2 = cov.tolist()
         out.n_bearings = n_bearings
         out.method = method
+        out.estimate_t_s = float(self.env.now)
         if uncertainty_m(cov) <= self.precision_m:
             if not out.localized:
                 out.localized = True
@@ -135,11 +205,14 @@ class MissionContext:
 
 
 def execute(env: simpy.Environment, robots: list[Robot], scenario: Scenario, telemetry: Telemetry | None = None,
-            until_s: float | None = None) -> MissionContext:
-    """Run the mission controller until it ends, or the duration limit, or ``until_s``."""
+            until_s: float | None = None, resumed=None, truth: Callable[[], dict] | None = None) -> MissionContext:
+    """Run the mission controller until it ends, or the duration limit, or ``until_s``
+    (``resumed``: continue the journaled mission; ``truth``: the world state for checkpoints)."""
     telemetry = telemetry or Telemetry()
-    ctx = MissionContext(env, scenario, robots, telemetry)
     controller = controller_module(scenario.mission.controller)
+    if resumed is not None and not getattr(controller, "RESUMABLE", False):
+        raise ValueError(f"controller {scenario.mission.controller!r} cannot resume from a journal")
+    ctx = MissionContext(env, scenario, robots, telemetry, resumed, truth)
     mission = env.process(controller.run(env, robots, ctx))
     limit = scenario.mission.duration_s if until_s is None else min(until_s, scenario.mission.duration_s)
     deadline = env.timeout(max(limit - env.now, 0.0))

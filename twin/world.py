@@ -130,22 +130,33 @@ class World:
                          energy_used_wh=b.energy_used_wh)
             yield self.env.timeout(period_s)
 
-    def run(self, until_s: float | None = None) -> dict:
+    def run(self, until_s: float | None = None, resume=None) -> dict:
+        """Run the mission; ``resume`` (``twin.record.resume.ResumePoint``): continue that
+        journaled mission in a world restored at its checkpoint (see ``run``)."""
         s, env, tel = self.scenario, self.env, self.telemetry
         wall0 = time.perf_counter()
         if tel.enabled:
-            tel.emit("run_start", 0.0, **self._run_start())
+            if resume is None:
+                tel.emit("run_start", 0.0, **self._run_start())
+            else:
+                tel.emit("resume", env.now, **resume.record())
             env.process(self._recorder(5.0))
         for robot in self.robots:
             if self.network.link(robot.name, "base") is not None:
                 env.process(self._reporter(robot, s.comms.report_period_s))
-        ctx = execute(env, self.robots, s, tel, until_s)
+        ctx = execute(env, self.robots, s, tel, until_s, resumed=resume, truth=self.truth)
         for body in self.bodies.values():
             body.set_load("_end", 0.0)  # integrate energy up to the end
         summary = self.summary(ctx, time.perf_counter() - wall0)
         if tel.enabled:
             tel.emit("run_end", env.now, summary=summary)
         return summary
+
+    def truth(self) -> dict:
+        """The world's state now, for a journal checkpoint (``twin.sim.snapshot``)."""
+        from twin.sim.snapshot import world_truth
+
+        return world_truth(self)
 
     def _run_start(self) -> dict:
         s = self.scenario
@@ -172,17 +183,21 @@ class World:
                 "battery_empty": b.empty,
                 "bearings": ctx.bearings[robot.name],
                 "failed_bearings": ctx.failed_bearings[robot.name],
+                "failed_bearing_reasons": dict(ctx.failures[robot.name]),
                 "returned_home": ctx.returned_home[robot.name],
                 "final_xy_m": body.position_at(env.now).tolist(),
             }
         tags = {}
         for t, _, fish in self.tags:
             out = ctx.outcomes[t.name]
-            true_xy = fish.position_at(env.now)
+            # a moving fish is judged where it was when the estimate was made
+            true_xy = fish.position_at(env.now if out.estimate_t_s is None else out.estimate_t_s)
             err = None if out.estimate_xy_m is None else float(np.hypot(*(np.asarray(out.estimate_xy_m) - true_xy)))
             tags[t.name] = {
                 "frequency_mhz": t.frequency_mhz,
                 "true_xy_m": true_xy.tolist(),
+                "true_xy_end_m": fish.position_at(env.now).tolist(),
+                "estimate_t_s": out.estimate_t_s,
                 "estimate_xy_m": out.estimate_xy_m,
                 "cov_m2": out.cov_m2,
                 "uncertainty_m": None if out.cov_m2 is None else uncertainty_m(np.asarray(out.cov_m2)),
@@ -213,6 +228,17 @@ class World:
         }
 
 
-def run(scenario: Scenario, *, telemetry: Telemetry | None = None, until_s: float | None = None) -> dict:
-    """Simulate ``scenario`` and return its summary (deterministic but for ``wall_time_s``)."""
-    return World(scenario, telemetry).run(until_s)
+def run(scenario: Scenario, *, telemetry: Telemetry | None = None, until_s: float | None = None,
+        resume=None) -> dict:
+    """Simulate ``scenario`` and return its summary (deterministic but for ``wall_time_s``).
+    ``resume``: a ``twin.record.resume.ResumePoint``; the world starts at its checkpoint's
+    time and state, so the rest of the mission is the same as without the interruption."""
+    if resume is None:
+        return World(scenario, telemetry).run(until_s)
+    truth = resume.truth
+    world = World(scenario, telemetry, env=CountingEnvironment(resume.t_s) if truth else None)
+    if truth:
+        from twin.sim.snapshot import restore_world
+
+        restore_world(world, truth)
+    return world.run(until_s, resume=resume)

@@ -32,6 +32,7 @@ from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.geometry.polygon import orient
 
 EPS_M = 1e-6  # visibility / geofence tolerance, metres
+SNAP_INSET_M = 0.5  # how far inside the navigable water a snapped start or goal lands
 _CHUNK = 1 << 18  # segment x edge pairs per vectorized block (memory bound)
 
 XY = tuple[float, float]
@@ -132,6 +133,10 @@ class WaterMap:
         shapely.prepare(self._tol_all)
         self._lake_tol = self.lake.buffer(EPS_M, join_style="mitre")
         shapely.prepare(self._lake_tol)
+        # snapped starts and goals land a little inside the water, never on its edge, where
+        # rounding can make every leg out of them graze the boundary and look blocked
+        inner = self.water.buffer(-min(SNAP_INSET_M, self.clearance_m / 4 or SNAP_INSET_M))
+        self._inner = inner if not inner.is_empty else self.water
 
         edges = []
         for tol in self._tol:
@@ -246,7 +251,7 @@ class WaterMap:
         g = (float(goal_xy[0]), float(goal_xy[1]))
         prefix: list[XY] = []
         if not self.contains(s):
-            s2 = self._nearest(self.water, s)
+            s2 = self._nearest(self._inner, s)
             d = math.dist(s, s2)
             if d > self.max_snap_m:
                 why = "start too far from navigable water" if self.in_lake(s) else "start on land"
@@ -255,7 +260,7 @@ class WaterMap:
         if not self.contains(g):
             sugg = self.nearest_water_point(g, from_xy=s)
             if snap_goal:
-                g = sugg
+                g = self._nearest(self._inner, sugg)
             else:
                 why = "goal too close to shore" if self.in_lake(g) else "goal on land"
                 raise Unreachable(why, g, sugg)
