@@ -147,7 +147,7 @@ def test_start_in_clearance_band_and_slightly_ashore():
     r = wm.route((1.0, 50.0), (100, 150))
     assert r[0] == (1.0, 50.0) and r[1] == pytest.approx((3.0 + SNAP_INSET_M, 50.0))
     r = wm.route((101.0, 111.0), (100, 150))  # 1 m off the island's shore
-    assert r[1] == pytest.approx((101.0, 113.0))
+    assert r[1] == pytest.approx((101.0, 113.0 + SNAP_INSET_M))
     r = wm.route((101.0, 108.0), (100, 150))  # estimate 2 m ashore on the island
     assert r[:2] == [(101.0, 108.0), pytest.approx((101.0, 113.0))]
     assert wm.path_length(r) == pytest.approx(5.0 + math.hypot(1.0, 37.0))
