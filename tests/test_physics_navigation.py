@@ -149,8 +149,8 @@ def test_start_in_clearance_band_and_slightly_ashore():
     r = wm.route((101.0, 111.0), (100, 150))  # 1 m off the island's shore
     assert r[1] == pytest.approx((101.0, 113.0 + SNAP_INSET_M))
     r = wm.route((101.0, 108.0), (100, 150))  # estimate 2 m ashore on the island
-    assert r[:2] == [(101.0, 108.0), pytest.approx((101.0, 113.0))]
-    assert wm.path_length(r) == pytest.approx(5.0 + math.hypot(1.0, 37.0))
+    assert r[:2] == [(101.0, 108.0), pytest.approx((101.0, 113.0 + SNAP_INSET_M))]
+    assert wm.path_length(r) == pytest.approx(5.0 + SNAP_INSET_M + math.hypot(1.0, 37.0 - SNAP_INSET_M))
     with pytest.raises(Unreachable, match="start on land"):
         wm.route((-20.0, 50.0), (20, 20))  # 23 m from water > max_snap_m = 13 m
 
