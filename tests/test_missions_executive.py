@@ -105,3 +105,27 @@ def test_small_lake_both_strategies_initialize_only(strategy):
     tags = summary["tags"]
     assert any(t["reason"].startswith("initialized: circle") for t in tags.values())
     assert summary["robots"]["boat1"]["returned_home"] is True
+
+
+def test_two_boats_split_the_lake_and_localize_more():
+    _, one = _default()[:2]
+    s, two = _run("scenarios/whatif/two_boats.yaml")
+    assert set(two["robots"]) == {"boat1", "boat2"}
+    for r in two["robots"].values():  # both worked, both came home above the reserve
+        assert r["distance_m"] > 1000 and r["returned_home"] is True
+        assert r["battery_soc_end"] >= s.robots[0].battery.reserve_soc
+    assert two["tags_localized"] > one["tags_localized"]
+
+
+def test_share_lanes_splits_the_sweep_lines_into_strips():
+    from twin.missions.coverage import Lane, share_lanes
+
+    lanes = [Lane((0.0, 10.0 * k), (100.0 + 10 * k, 10.0 * k), k) for k in range(10)]
+    shares = [share_lanes(lanes, i, 3) for i in range(3)]
+    assert sorted(l.lane for sh in shares for l in sh) == list(range(10))  # every lane once
+    for sh in shares:  # contiguous strips
+        idx = sorted(l.lane for l in sh)
+        assert idx == list(range(idx[0], idx[-1] + 1))
+    lengths = [sum(l.length_m for l in sh) for sh in shares]
+    assert max(lengths) - min(lengths) <= 160.0  # balanced to about one lane
+    assert share_lanes(lanes, 0, 1) == lanes

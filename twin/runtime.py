@@ -75,6 +75,7 @@ class MissionContext:
         self.bearings: dict[str, int] = {r.name: 0 for r in robots}
         self.failed_bearings: dict[str, int] = {r.name: 0 for r in robots}
         self.returned_home: dict[str, bool | None] = {r.name: None for r in robots}
+        self.claims: dict[str, str] = {}  # tag name -> the robot that took it on (multi-robot controllers)
         self.failures: dict[str, dict[str, int]] = {r.name: {} for r in robots}  # failed bearings: reason -> count
         self.events: list[str] = []
         self._sweep_id = 0

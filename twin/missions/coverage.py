@@ -126,6 +126,23 @@ def region_lanes(water, regions: Sequence[Sequence[XY]] | None, spacing_m: float
     return out
 
 
+def share_lanes(segments: Sequence[Lane], index: int, count: int) -> list[Lane]:
+    """Share ``index`` of ``count``: the sweep lines split into ``count`` contiguous strips
+    of about equal lane length, so ``count`` robots each cover a strip of the lake."""
+    if count <= 1:
+        return list(segments)
+    keys = sorted({(s.region, s.lane) for s in segments})
+    length = dict.fromkeys(keys, 0.0)
+    for s in segments:
+        length[(s.region, s.lane)] += s.length_m
+    total = sum(length.values()) or 1.0
+    owner, done = {}, 0.0
+    for k in keys:  # a line goes to the strip holding the middle of its length
+        owner[k] = min(int((done + length[k] / 2) / total * count), count - 1)
+        done += length[k]
+    return [s for s in segments if owner[(s.region, s.lane)] == index]
+
+
 def order_lanes(segments: Sequence[Lane], start_xy: XY,
                 distance: Callable[[XY, XY], float] | None = None,
                 line_penalty_m: float = 0.0, first: tuple[int, bool] | None = None) -> list[Lane]:

@@ -1,7 +1,7 @@
 """The executive: search, initialize and localize every tag, and come home (thesis ch 8, 5).
 
-One robot (the scenario's first) drives a boustrophedon coverage tour of the lake or
-of ``regions`` (``twin.missions.coverage``, the search of [16] in 8.1) while the
+Each robot drives a boustrophedon coverage tour of its strip of the lake (or of
+``regions``; with n robots the sweep lines are split into n strips of equal length) (``twin.missions.coverage``, the search of [16] in 8.1) while the
 receiver scans the frequencies of the tags not yet localized. A detection (a pulse,
 confirmed at rest with both antenna orientations) hands control to the local search
 (``twin.missions.local_search``: drive on until the tag is heard steadily, then Four-Path,
@@ -85,7 +85,7 @@ class ExecutiveParams:
 class _Executive:
     """State of one robot's deployment (see the module docstring)."""
 
-    def __init__(self, env, robot, ctx) -> None:
+    def __init__(self, env, robot, ctx, share: tuple[int, int] = (0, 1)) -> None:
         from twin.missions.energy import EnergyBudget, OdometerVehicle
         from twin.physics.navigation import WaterMap
 
@@ -95,6 +95,7 @@ class _Executive:
         self.odo = OdometerVehicle(robot.vehicle)
         self.robot = dataclasses.replace(robot, vehicle=self.odo)
         self.name = robot.name
+        self.share = share  # (index, count): this robot's strip of the coverage lanes
         self.water = WaterMap(ctx.water)  # routes and distances, as the vehicle drives them
         # goals keep a margin over the vehicle's clearance: a goal on the navigable edge can land
         # on the wrong side of it once the GPS error is added
@@ -127,8 +128,13 @@ class _Executive:
         self.learn()
         return self.budget.check(self.soc(), self.env.now, end_xy or self.here(), d_m, dt_s, self.p.slack_s)
 
+    def mine(self, name: str) -> bool:
+        """False for a tag another robot has taken on (``ctx.claims``)."""
+        return self.ctx.claims.get(name, self.name) == self.name
+
     def searchable(self) -> list:
         return [t for t in self.ctx.tags if t.name not in self.done and not self.ctx.outcomes[t.name].localized
+                and self.mine(t.name)
                 and self.attempts[t.name] < self.p.max_attempts_per_tag
                 and self.edge_tries[t.name] < self.p.max_edge_retries]
 
@@ -147,7 +153,7 @@ class _Executive:
         p = self.p
         spacing = C.lane_spacing_m(p.detection_range_m, p.lane_overlap)
         angle = None if p.lane_angle_deg is None else math.radians(p.lane_angle_deg)
-        lanes = C.region_lanes(self.plan_water.water, p.regions, spacing, angle)
+        lanes = C.share_lanes(C.region_lanes(self.plan_water.water, p.regions, spacing, angle), *self.share)
         tour = C.plan_tour(lanes, self.robot.home_xy_m, self.water.route_length, 2.0 * spacing)
         if p.sweep == "toward-home":  # the same tour backwards: it ends next to home, where a low battery is safe
             tour = [s.reversed() for s in reversed(tour)]
@@ -175,7 +181,7 @@ class _Executive:
             def on_listen(d):
                 if d.n_pulses > 0:
                     tag = self.ctx.tag_by_frequency(d.frequency_mhz)
-                    if tag.name not in self.done and not self.ctx.outcomes[tag.name].localized:
+                    if tag.name not in self.done and not self.ctx.outcomes[tag.name].localized and self.mine(tag.name):
                         hit["tag"], hit["xy"], hit["rssi"] = tag, d.xy_m, d.rssi_dbm
                         return "detection"
                 w = self.watchdog()
@@ -227,6 +233,9 @@ class _Executive:
         out = ctx.outcomes[tag.name]
         if not out.detected:
             out.detected, out.reason = True, "detected, no fix yet"
+        if not self.mine(tag.name):  # another robot took it on while this one confirmed
+            return True
+        ctx.claims[tag.name] = self.name
         ls = p.local_search
         r = p.detection_range_m
         # room for the first path out; the watchdog guards the rest, once a minute (a search
@@ -235,7 +244,8 @@ class _Executive:
         if why:
             self.stop_reason = why
             return False
-        cands = [t for t in ctx.tags if not ctx.outcomes[t.name].localized and t.name not in self.done]
+        cands = [t for t in ctx.tags if not ctx.outcomes[t.name].localized and t.name not in self.done
+                 and self.mine(t.name)]
         fn = four_path if ls.strategy == "four-path" else twelve_path
 
         def should_stop():
@@ -394,8 +404,8 @@ class _Executive:
 
 
 def run(env, robots, ctx):
-    """SimPy process: the executive on the first robot (the others stay at home)."""
-    ex = _Executive(env, robots[0], ctx)
-    for r in robots[1:]:
-        ctx.log(f"{r.name}: idle (the executive drives one robot)", robot=r.name)
-    yield from ex.run()
+    """SimPy process: one executive per robot, each on its strip of the lake; a tag is
+    localized by the robot that first took it on (``ctx.claims``)."""
+    n = len(robots)
+    procs = [env.process(_Executive(env, r, ctx, (i, n)).run()) for i, r in enumerate(robots)]
+    yield env.all_of(procs)
