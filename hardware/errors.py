@@ -1,23 +1,15 @@
 """Errors a hardware device call can end with (the SimPy event fails with one of these).
 
-Controllers see them only through failed events; every one is a ``DeviceError``, so a
-controller that handles ``DeviceError`` handles a slow, dead or faulty device.
+Controllers see them only through failed events; every one is a ``twin.devices.
+DeviceError`` (re-exported here with ``DeviceTimeout``), so a controller that handles
+``DeviceError`` handles a slow, dead or faulty device, real or simulated.
 """
 
 from __future__ import annotations
 
-try:  # the device interface may define the base class; fall back to our own
-    from twin.devices import DeviceError as _Base  # type: ignore[attr-defined]
-except ImportError:  # pragma: no cover - depends on twin.devices
-    _Base = RuntimeError
+from twin.devices import DeviceError, DeviceTimeout
 
-
-class DeviceError(_Base):
-    """A device did not do what was asked."""
-
-
-class DeviceTimeout(DeviceError):
-    """No answer from the device within the call's timeout (simulated/env seconds)."""
+__all__ = ["DeviceError", "DeviceTimeout", "LinkLost", "ServoStall", "ReceiverSilent", "RigError"]
 
 
 class LinkLost(DeviceError):

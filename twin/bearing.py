@@ -43,7 +43,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from twin.devices import Pose, Robot
+from twin.devices import DeviceError, Pose, Robot
 from twin.physics.servo import sweep_angles
 
 TWO_PI = 2.0 * math.pi
@@ -213,9 +213,13 @@ def fit_bearing(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) -
     return FitResult(_wrap(axis), peak)
 
 
-def measure_bearing(env, robot: Robot, frequency_mhz: float, params: BearingParams = BearingParams()):
+def measure_bearing(env, robot: Robot, frequency_mhz: float, params: BearingParams = BearingParams(),
+                    on_sample=None):
     """SimPy process: one bearing on ``frequency_mhz``. Use as
-    ``result = yield env.process(measure_bearing(env, robot, f, params))``; value: BearingResult."""
+    ``result = yield env.process(measure_bearing(env, robot, f, params))``; value: BearingResult.
+    A device call that fails (``DeviceError``: servo stall, silent receiver, timeout) ends
+    the sweep with a failed bearing whose reason is the error. ``on_sample(sample)`` is
+    called as each angle's sample is taken (the journal writes it then)."""
     t_start = env.now
     pose0 = robot.vehicle.pose()
     servo = robot.servo
@@ -223,11 +227,17 @@ def measure_bearing(env, robot: Robot, frequency_mhz: float, params: BearingPara
     samples: list[BearingSample] = []
     floor = None
     for target in angles:
-        reached = yield servo.rotate_to(target)
+        try:
+            reached = yield servo.rotate_to(target)
+        except DeviceError as exc:
+            return _device_failed(exc, samples, pose0, t_start, env.now - t_start, frequency_mhz, floor)
         servo_rad = float(reached) if reached is not None else servo.angle()
         heading = robot.vehicle.pose().heading_rad  # once per step: a boat yaws during a sweep
         t_dwell = env.now
-        listening = yield robot.receiver.listen(frequency_mhz, params.dwell_s)
+        try:
+            listening = yield robot.receiver.listen(frequency_mhz, params.dwell_s)
+        except DeviceError as exc:
+            return _device_failed(exc, samples, pose0, t_start, env.now - t_start, frequency_mhz, floor)
         floor = listening.noise_floor_dbm
         vals = [p.rssi_dbm for p in listening.pulses]
         if vals and len(vals) >= params.min_pulses:
@@ -235,7 +245,15 @@ def measure_bearing(env, robot: Robot, frequency_mhz: float, params: BearingPara
         else:
             rssi = math.nan
         samples.append(BearingSample(_wrap(heading + servo_rad), servo_rad, float(rssi), len(vals), t_dwell))
+        if on_sample is not None:
+            on_sample(samples[-1])
     return _conclude(samples, pose0, t_start, env.now - t_start, frequency_mhz, floor, params)
+
+
+def _device_failed(exc, samples, pose0, t_start, duration, frequency_mhz, floor) -> BearingResult:
+    heard = [s.rssi_dbm for s in samples if math.isfinite(s.rssi_dbm)]
+    return BearingResult(False, f"{type(exc).__name__}: {exc}", None, None, tuple(samples), pose0, t_start,
+                         duration, max(heard) if heard else None, frequency_mhz, floor)
 
 
 def _conclude(samples, pose0, t_start, duration, frequency_mhz, floor, params) -> BearingResult:

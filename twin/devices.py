@@ -5,7 +5,8 @@ controller code runs against the simulated devices of ``twin.sim`` (``simpy.Envi
 and against the real ones of ``hardware/`` (``simpy.rt.RealtimeEnvironment``), so nothing
 here knows a true position: only what a real robot can know.
 
-Angles: radians, counter-clockwise from east. Positions: local ENU metres.
+Angles: radians, counter-clockwise from east. Positions: local ENU metres. A device call
+that fails (dead, slow or faulty device) fails its event with a ``DeviceError``.
 """
 
 from __future__ import annotations
@@ -14,6 +15,15 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import simpy
+
+
+class DeviceError(RuntimeError):
+    """A device did not do what was asked: the exception a failed device event carries.
+    Subclasses take positional args only (SimPy re-raises as ``type(e)(*e.args)``)."""
+
+
+class DeviceTimeout(DeviceError):
+    """No answer from the device within the call's timeout."""
 
 
 @dataclass(frozen=True)
