@@ -8,8 +8,8 @@ def add_arguments(parser) -> None:
                         help="run the mission on the real devices of this rig file, in wall-clock time")
 
 
-def run_on_hardware(args, scenario, telemetry) -> dict:
-    """Load the rig and run; errors become one-line ``CliError``s."""
+def run_on_hardware(args, scenario, telemetry, resume=None) -> dict:
+    """Load the rig and run (``resume``: a ``ResumePoint``); errors become one-line ``CliError``s."""
     from twin.cli.common import CliError
 
     from .rig import RigError, load_rig
@@ -17,8 +17,8 @@ def run_on_hardware(args, scenario, telemetry) -> dict:
 
     try:
         rig = load_rig(args.hardware)
-        return run_hardware(scenario, rig, telemetry=telemetry, until_s=args.until)
+        return run_hardware(scenario, rig, telemetry=telemetry, until_s=args.until, resume=resume)
     except RigError as exc:
         raise CliError(exc.one_line()) from None
-    except (HardwareError, OSError) as exc:
+    except (HardwareError, OSError, ValueError) as exc:
         raise CliError(f"{args.hardware}: {exc}") from None

@@ -2,7 +2,8 @@
 
 GCS side of the link. We send HEARTBEAT (MAV_TYPE_GCS) every ``heartbeat_period_s`` and
 watch the vehicle's HEARTBEAT; ``goto`` puts the vehicle in GUIDED (MAV_CMD_DO_SET_MODE,
-custom mode 15), arms it (MAV_CMD_COMPONENT_ARM_DISARM) and streams
+custom mode 15), arms it (MAV_CMD_COMPONENT_ARM_DISARM; either counts as done on its
+COMMAND_ACK ACCEPTED or on a HEARTBEAT showing it) and streams
 SET_POSITION_TARGET_GLOBAL_INT (MAV_FRAME_GLOBAL_INT, position-only type mask) until
 GLOBAL_POSITION_INT is within ``arrive_radius_m`` of the target. ``stop`` commands HOLD
 (custom mode 4). No vehicle HEARTBEAT for ``link_timeout_s``: the link is lost, a
@@ -70,6 +71,7 @@ class MavlinkVehicle:
         self.mode: int | None = None
         self.heartbeats_seen = 0
         self._acks: dict[int, int] = {}
+        self._mode_sent: int | None = None
         self._goto_token = 0  # bumped by stop() and by link loss: the running goto ends
         self._goto_end_reason = ""
         self.conn = connect(cfg.connection, baud=cfg.baud, source_system=cfg.gcs_system_id,
@@ -111,6 +113,11 @@ class MavlinkVehicle:
             ev.succeed(self._pose)
         elif kind == "COMMAND_ACK":
             self._acks[msg.command] = msg.result
+            if msg.result == mavlink.MAV_RESULT_ACCEPTED:  # done; the next HEARTBEAT confirms it
+                if msg.command == mavlink.MAV_CMD_DO_SET_MODE and self._mode_sent is not None:
+                    self.mode = self._mode_sent
+                elif msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+                    self.armed = True
         for fn in self.listeners:
             fn(msg)
 
@@ -131,6 +138,7 @@ class MavlinkVehicle:
     # -- outbound ------------------------------------------------------------------------
     def _send_mode(self, mode_name: str) -> None:
         mode = ROVER_MODES[mode_name]
+        self._mode_sent = mode
         self.link.send(self.conn.mav.command_long_encode(
             self.cfg.system_id, self.cfg.component_id, mavlink.MAV_CMD_DO_SET_MODE, 0,
             mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode, 0, 0, 0, 0, 0))
@@ -153,11 +161,15 @@ class MavlinkVehicle:
         ev.succeed(None)  # wake the running goto
 
     def _wait_until(self, pred: Callable[[], bool], timeout_s: float, resend: Callable[[], None], every_s: float):
-        """Process: resend every ``every_s`` until ``pred()``; value: pred() at the end."""
+        """Process: resend every ``every_s`` until ``pred()`` (checked at every bridge drain);
+        value: pred() at the end."""
         t_end = self.env.now + timeout_s
+        next_send = self.env.now
         while not pred() and self.env.now < t_end:
-            resend()
-            yield self.env.timeout(min(every_s, max(t_end - self.env.now, 1e-6)))
+            if self.env.now >= next_send:
+                resend()
+                next_send = self.env.now + every_s
+            yield self.env.timeout(min(self.bridge.poll_s, every_s, max(t_end - self.env.now, 1e-6)))
         return pred()
 
     # -- the device interface ----------------------------------------------------------
@@ -184,11 +196,13 @@ class MavlinkVehicle:
         token = self._goto_token
         cfg = self.cfg
         guided = ROVER_MODES["GUIDED"]
-        ok = yield self.env.process(self._wait_until(lambda: self.mode == guided, cfg.command_timeout_s,
-                                                     lambda: self._send_mode("GUIDED"), 0.5))
+        wait = self.bridge.timeout_s(cfg.command_timeout_s, 0.5)  # round trips do not shrink with the time factor
+        every = self.bridge.timeout_s(0.5, 0.05)
+        ok = yield self.env.process(self._wait_until(lambda: self.mode == guided, wait,
+                                                     lambda: self._send_mode("GUIDED"), every))
         if not ok:
             return GotoResult(False, "link lost" if not self.link_up else "timeout")
-        ok = yield self.env.process(self._wait_until(lambda: self.armed, cfg.command_timeout_s, self._send_arm, 0.5))
+        ok = yield self.env.process(self._wait_until(lambda: self.armed, wait, self._send_arm, every))
         if not ok:
             return GotoResult(False, "link lost" if not self.link_up else "timeout")
         start = self.pose()
@@ -234,8 +248,10 @@ class MavlinkVehicle:
         hold = ROVER_MODES[self.cfg.hold_mode]
 
         def proc():
-            yield self.env.process(self._wait_until(lambda: self.mode == hold, self.cfg.command_timeout_s,
-                                                    lambda: self._send_mode(self.cfg.hold_mode), 0.5))
+            yield self.env.process(self._wait_until(lambda: self.mode == hold,
+                                                    self.bridge.timeout_s(self.cfg.command_timeout_s, 0.5),
+                                                    lambda: self._send_mode(self.cfg.hold_mode),
+                                                    self.bridge.timeout_s(0.5, 0.05)))
             return None
 
         return self.env.process(proc())

@@ -3,15 +3,18 @@
 ``run_hardware(scenario, rig)`` builds one ``twin.devices.Robot`` per rig robot from the
 drivers of this package, in a ``simpy.rt.RealtimeEnvironment`` (``factor`` wall seconds
 per mission second: 1 on the boat; smaller under ``twin hil``), waits for every device to
-come up, and hands the bundles to ``twin.runtime.execute``, exactly as the simulation
-does. Safety is on whatever the controller does: the driver's geofence check before every
-goto and HOLD on link loss, and ``hardware.safety`` returns home on low battery. A device
-failure that escapes the controller (``DeviceError``) ends the mission: every vehicle is
-told to HOLD, and the summary says why (``aborted``).
+come up (vehicle heartbeat and position, servo set up, a first GPS fix), and hands the
+bundles to ``twin.runtime.execute``, exactly as the simulation does. Safety is on
+whatever the controller does: the driver's geofence check before every goto and HOLD on
+link loss, and ``hardware.safety`` returns home on low battery. Controllers handle device
+failures themselves (a failed bearing, a held vehicle); a ``DeviceError`` that escapes
+the controller ends the mission: every vehicle is told to HOLD, and the summary says why
+(``aborted``).
 
 Journal: with a ``JournalWriter`` among the telemetry sinks every record is on disk as it
-happens, flushed and fsynced per record. (``resume`` is reserved: replaying a journal to
-continue an interrupted mission is not implemented yet.)
+happens, flushed and fsynced per record. ``resume`` (a ``twin.record.resume.
+ResumePoint``): the mission continues from the journal's last checkpoint, appending to
+the same journal with times going on from its last record; the robot is wherever it is.
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ class Truth:
     robot_xy: Callable[[str], list[float]]
     robot_distance_m: Callable[[str], float]
     extra: dict = field(default_factory=dict)
+    snapshot: Callable[[], dict] | None = None  # the world's state for journal checkpoints
 
 
 def scenario_origin(scenario: Scenario, default: tuple[float, float] | None = None) -> tuple[float, float]:
@@ -68,13 +72,13 @@ class HardwareRun:
     """The devices of one hardware run and the environment they live in."""
 
     def __init__(self, scenario: Scenario, rig: Rig, telemetry: Telemetry, factor: float | None = None,
-                 origin: tuple[float, float] | None = None) -> None:
+                 origin: tuple[float, float] | None = None, initial_time_s: float = 0.0) -> None:
         check_against(rig, scenario)
         if rig.uses_emulator():
             raise RigError(rig.source, "-", rig.uses_emulator()[0], "'emulator' only works under twin hil")
         self.scenario, self.rig, self.telemetry = scenario, rig, telemetry
         self.factor = factor or rig.time_factor
-        self.env = realtime_env(self.factor)
+        self.env = realtime_env(self.factor, initial_time_s)
         self.bridge = Bridge(self.env, rig.poll_wall_s)
         self.origin = origin or scenario_origin(scenario)
         self.water = WaterMap(lake_polygon(scenario))
@@ -116,8 +120,9 @@ class HardwareRun:
         self.robots.append(Robot(rr.name, rc.kind, guarded, servo, receiver, gps, radio, battery,
                                  home_xy_m=(rc.start.x_m, rc.start.y_m)))
 
-    def bring_up(self, timeout_s: float = 15.0) -> None:
-        """Wait for every vehicle's heartbeat and position and set every servo up."""
+    def bring_up(self, timeout_s: float = 15.0, gps_timeout_s: float = 5.0) -> None:
+        """Wait for every vehicle's heartbeat and position, set every servo up, and wait
+        (at most ``gps_timeout_s``, then a warning) for a first fix from every GPS."""
         env = self.env
         waits = []
         for name, v in self.vehicles.items():
@@ -132,14 +137,21 @@ class HardwareRun:
             if ok is False:
                 raise HardwareError(f"{what}: no heartbeat/position within {timeout_s:g} s "
                                     f"({self.rig.robot(what.split()[0]).vehicle.connection})")
+        t_end = env.now + self.bridge.timeout_s(gps_timeout_s, 1.0)
+        while env.now < t_end and any(r.gps.fix() is None for r in self.robots):
+            env.run(until=env.now + self.bridge.poll_s)
+        for r in self.robots:
+            if r.gps.fix() is None:
+                self.report("warn", f"{r.name}: no GPS fix yet ({self.rig.robot(r.name).gps.source}); starting anyway",
+                            r.name)
 
-    def _recorder(self, period_s: float):
+    def _recorder(self, period_s: float, truth: Truth | None):
         tel = self.telemetry
         while True:
             now = self.env.now
             for robot in self.robots:
                 p = robot.vehicle.pose()
-                tel.emit("pose", now, robot=robot.name, true_xy_m=None,
+                tel.emit("pose", now, robot=robot.name, true_xy_m=truth.robot_xy(robot.name) if truth else None,
                          est_xy_m=[p.x_m, p.y_m] if math.isfinite(p.x_m) else None, heading_rad=p.heading_rad,
                          fix=robot.gps.fix() is not None)
                 b = robot.battery.state()
@@ -148,22 +160,34 @@ class HardwareRun:
             yield self.env.timeout(period_s)
 
     def run(self, until_s: float | None = None, truth: Truth | None = None, robots: list[Robot] | None = None,
-            record_period_s: float = 5.0) -> dict:
+            record_period_s: float = 5.0, resume=None, on_start: Callable[[], float] | None = None) -> dict:
+        """Run the mission. ``until_s``: mission time to stop at; ``on_start()`` is called
+        as the mission starts (HIL: starts the world's clock) and returns the mission time
+        then (default: env time)."""
         s, env, tel = self.scenario, self.env, self.telemetry
         wall0 = time.perf_counter()
         robots = robots or self.robots
+        mission_t0 = on_start() if on_start is not None else None
+        # mission (HIL: world) time = env time - offset; env time by the wall clock, as device stamps are
+        self.mission_clock = {"env_t_s": self.bridge.wall_now_env() if mission_t0 is not None else env.now,
+                              "mission_t_s": env.now if mission_t0 is None else mission_t0}
+        until_env = None if until_s is None else (
+            until_s if mission_t0 is None else env.now + until_s - mission_t0)
         if tel.enabled:
-            tel.emit("run_start", env.now, **self._run_start(truth))
-            env.process(self._recorder(record_period_s))
+            if resume is None:
+                tel.emit("run_start", env.now, **self._run_start(truth))
+            else:
+                tel.emit("resume", env.now, **resume.record())
+            env.process(self._recorder(record_period_s, truth))
         for robot in self.robots:
             rc = s.robot(robot.name)
             env.process(battery_guard(env, robot, self.guards[robot.name], rc.battery.reserve_soc,
                                       lambda lv, tx, n=robot.name: self.report(lv, tx, n)))
         aborted = None
-        t_start = env.now
         ctx = None
         try:
-            ctx = execute(env, robots, s, tel, None if until_s is None else until_s - t_start + env.now)
+            ctx = execute(env, robots, s, tel, until_env, resumed=resume,
+                          truth=truth.snapshot if truth is not None else None)
         except DeviceError as exc:
             aborted = f"{type(exc).__name__}: {exc}"
             self.report("error", f"mission aborted: {aborted}; holding all vehicles")
@@ -199,6 +223,7 @@ class HardwareRun:
                 "battery_empty": b.empty,
                 "bearings": ctx.bearings[robot.name] if ctx else 0,
                 "failed_bearings": ctx.failed_bearings[robot.name] if ctx else 0,
+                "failed_bearing_reasons": dict(ctx.failures[robot.name]) if ctx else {},
                 "returned_home": ctx.returned_home[robot.name] if ctx else None,
                 "final_xy_m": truth.robot_xy(robot.name) if truth else [p.x_m, p.y_m],
                 "servo_stalls": self.servos[robot.name].stalls,
@@ -223,6 +248,7 @@ class HardwareRun:
             "scenario": s.name, "source": s.source, "seed": s.seed, "controller": s.mission.controller,
             "hardware": {"rig": self.rig.name, "rig_source": self.rig.source, "time_factor": self.factor},
             "aborted": aborted,
+            "mission_clock": getattr(self, "mission_clock", None),
             "sim_time_s": float(env.now), "wall_time_s": wall_s, "events": 0,
             "tags_detected": sum(t["detected"] for t in tags.values()),
             "tags_localized": sum(t["localized"] for t in tags.values()),
@@ -237,17 +263,16 @@ class HardwareRun:
 
 
 def run_hardware(scenario: Scenario, rig: Rig, *, telemetry: Telemetry | None = None, until_s: float | None = None,
-                 factor: float | None = None, resume: str | None = None, truth: Truth | None = None,
-                 origin: tuple[float, float] | None = None) -> dict:
-    """Bring the rig up, run the mission, close the devices; returns the run summary."""
+                 factor: float | None = None, resume=None, truth: Truth | None = None,
+                 origin: tuple[float, float] | None = None, on_start: Callable[[], float] | None = None) -> dict:
+    """Bring the rig up, run the mission, close the devices; returns the run summary.
+    ``resume``: a ``twin.record.resume.ResumePoint`` (env time goes on from its last record)."""
     telemetry = telemetry or Telemetry()
     telemetry.wall_clock = time.time  # hardware records carry wall_time for the wall-clock timeline
-    hw = HardwareRun(scenario, rig, telemetry, factor, origin)
+    hw = HardwareRun(scenario, rig, telemetry, factor, origin,
+                     initial_time_s=0.0 if resume is None else float(resume.last_t_s))
     try:
         hw.bring_up()
-        robots = None
-        if resume:
-            raise HardwareError("--resume is not implemented yet: the journal is written, replay is not")
-        return hw.run(until_s, truth, robots)
+        return hw.run(until_s, truth, None, resume=resume, on_start=on_start)
     finally:
         hw.close()

@@ -1,11 +1,25 @@
 """Hardware-in-the-loop: the real drivers (pymavlink, dynamixel-sdk, a gpsd client) against
 the twin's wire-level emulators, compared with the pure simulation of the same scenario
-and seed; and the faults a field day brings."""
+and seed; and the faults a field day brings.
+
+The emulators serve the simulation's own world (``twin.world.World``) on a clock that
+starts with the mission, with receiver noise keyed by pulse (``twin.sim.pulses``), so the
+HIL receiver reports exactly the simulated receiver's pulses for the windows and places
+it listens at. What still differs from ``twin.world.run`` is timing and where the boat
+stops: (1) wire round trips make every sweep step ~0.5 s longer (servo polling, waiting
+for the RSSI stream to pass the window end), so after the first steps the dwells hold
+other pulses, with their own per-pulse fading (3.5 dB) and RSSI noise: a bearing from
+other pulses at the same place differs by ~6 deg rms (up to ~12 deg in 12 draws); (2)
+the emulated autopilot closes the loop on its GPS estimate (it drives on until within
+the arrival radius), the simulated vehicle stops where its plan ends, so HIL stops differ
+by the GPS error's drift over a leg (up to ~8 m here), and the site multipath changes by
+~4-7 deg of bearing per metre. The first sweep starts at the same place and time. So:
+samples are compared exactly, bearings and estimates within those noises.
+"""
 
 from __future__ import annotations
 
 import math
-import os
 import shutil
 import signal
 import subprocess
@@ -13,14 +27,17 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from hardware.rssi_receiver import PULSE_WIDTH_S
 from twin.emulators.hil import run_hil
 from twin.record.journal import read_journal
 from twin.record.telemetry import ListSink, Telemetry
 from twin.scenario import load_scenario
 from twin.world import run as run_sim
 
+ROOT = Path(__file__).parents[1]
 SCENARIO = Path(__file__).parent / "data" / "hil.yaml"
 FACTOR = 0.02  # 50 times faster than wall clock
 HAVE_GPSD = shutil.which("gpsd") is not None
@@ -33,47 +50,93 @@ def _axis_diff(a: float, b: float) -> float:
     return min(d, math.pi - d)
 
 
+def _truth_after(sink, bearing, robot="boat1"):
+    """The world truth of the checkpoint taken right after ``bearing`` (the boat at rest)."""
+    cps = [c for c in sink.of("checkpoint") if c["t_s"] >= bearing["t_s"] and c["truth"]]
+    return cps[0]["truth"][robot]
+
+
 @pytest.fixture(scope="module")
 def sim_and_hil():
     sim_sink, hil_sink = ListSink(), ListSink()
     sim = run_sim(load_scenario(SCENARIO), telemetry=Telemetry([sim_sink]))
+    seen = {}
     w0 = time.monotonic()
-    hil = run_hil(load_scenario(SCENARIO), factor=FACTOR, telemetry=Telemetry([hil_sink]))
+    hil = run_hil(load_scenario(SCENARIO), factor=FACTOR, telemetry=Telemetry([hil_sink]),
+                  inspect=lambda s: seen.update(sent=list(s.rssi["boat1"].sent)))
     hil["_wall_s"] = time.monotonic() - w0
-    return sim, sim_sink, hil, hil_sink
+    return sim, sim_sink, hil, hil_sink, seen["sent"]
+
+
+@needs_gpsd
+def test_hil_samples_are_the_emulated_receivers_pulses(sim_and_hil):
+    """Every sweep sample the drivers took is exactly the mean of the pulses the emulated
+    receiver sent in that dwell (world time = env time - the mission clock offset)."""
+    _, _, hil, hil_sink, sent = sim_and_hil
+    clock = hil["mission_clock"]
+    offset = clock["env_t_s"] - clock["mission_t_s"]
+    dwell = 3.0
+    t = np.array([p[0] for p in sent])
+    f = np.array([p[1] for p in sent])
+    r = np.array([p[2] for p in sent])
+    samples = hil_sink.of("sample")
+    assert len(samples) == 72
+    checked = 0
+    for s in samples:
+        w0 = s["t_s"] - offset
+        edges = np.array([w0 - PULSE_WIDTH_S, w0 + dwell])
+        if np.min(np.abs(t[:, None] - edges[None, :])) < 1e-3:
+            continue  # a pulse within 1 ms of a window edge: its side is float rounding
+        mine = (np.abs(f - s["frequency_mhz"]) < 0.0025) & (t > edges[0]) & (t < edges[1])
+        assert s["n_pulses"] == int(mine.sum()), (s, t[mine])
+        if s["rssi_dbm"] is not None:  # (None: fewer pulses than the bearing procedure's min_pulses)
+            assert s["rssi_dbm"] == pytest.approx(float(r[mine].mean()), abs=1e-9)
+        checked += 1
+    assert checked >= 70
 
 
 @needs_gpsd
 def test_hil_mission_matches_the_simulation(sim_and_hil):
-    sim, sim_sink, hil, hil_sink = sim_and_hil
+    sim, sim_sink, hil, hil_sink, _ = sim_and_hil
     assert hil["aborted"] is None
     assert hil["hil"]["gpsd"] and not hil["hil"]["gps_fallback_nmea"]
     msgs = hil["hil"]["vehicle_messages_in"]["boat1"]
     assert msgs["HEARTBEAT"] > 50 and msgs["SET_POSITION_TARGET_GLOBAL_INT"] > 0 and msgs["COMMAND_LONG"] >= 2
     assert hil["hil"]["servo_packets"]["boat1"] > 100
-    sim_b = [b for b in sim_sink.of("bearing") if b["ok"]]
-    hil_b = [b for b in hil_sink.of("bearing") if b["ok"]]
-    assert len(sim_b) == len(hil_b) == 3
-    # same places (GPS estimate of the sensor), same bearing axes within the measurement noise
-    for s, h in zip(sim_b, hil_b):
-        assert math.dist(s["sensor_xy_m"], h["sensor_xy_m"]) < 15.0  # GPS error (~5 m) at other times
-        assert _axis_diff(s["z_rad"], h["z_rad"]) < math.radians(40)  # ~2.5 sigma of the bearing noise
-    # the same estimate, within what three ~15 deg bearings at ~50 m leave
-    est_sim, est_hil = sim["tags"]["a"]["estimate_xy_m"], hil["tags"]["a"]["estimate_xy_m"]
-    assert est_sim is not None and est_hil is not None
-    assert math.dist(est_sim, est_hil) < 35.0
-    assert hil["tags"]["a"]["error_m"] < 40.0
-    print(f"\nHIL vs sim: bearing axis differences "
-          f"{[round(math.degrees(_axis_diff(s['z_rad'], h['z_rad'])), 1) for s, h in zip(sim_b, hil_b)]} deg, "
-          f"estimates {math.dist(est_sim, est_hil):.1f} m apart; sim error {sim['tags']['a']['error_m']:.1f} m, "
-          f"HIL error {hil['tags']['a']['error_m']:.1f} m; {hil['sim_time_s']:.0f} s mission in "
-          f"{hil['_wall_s']:.1f} s wall at factor {FACTOR}")
+    # the same mission: the same waypoints in order, one bearing on tag a at each
+    assert [p["next_xy_m"] for p in hil_sink.of("plan")] == [p["next_xy_m"] for p in sim_sink.of("plan")]
+    sim_b, hil_b = sim_sink.of("bearing"), hil_sink.of("bearing")
+    assert [(b["step"], b["tag"]) for b in hil_b] == [(b["step"], b["tag"]) for b in sim_b] \
+        == [(0, "a"), (1, "a"), (2, "a")]
+    assert all(b["ok"] for b in sim_b) and sum(b["ok"] for b in hil_b) >= 2  # a HIL fit may fail (1 in 15 seen)
+    t0 = hil_sink.of("run_start")[0]["t_s"]
+    start_h, start_s = hil_b[0]["t_s"] - hil_b[0]["duration_s"] - t0, sim_b[0]["t_s"] - sim_b[0]["duration_s"]
+    assert abs(start_h - start_s) < 1.0  # the same timeline up to the first sweep
+    assert math.dist(hil_b[0]["sensor_xy_m"], sim_b[0]["sensor_xy_m"]) < 1.0  # and the same place
+    diffs = []
+    for i, (s, h) in enumerate(zip(sim_b, hil_b)):
+        moved = math.dist(_truth_after(sim_sink, s)["xy_m"], _truth_after(hil_sink, h)["xy_m"])
+        assert moved < (1.0 if i == 0 else 10.0)  # the GPS error's drift over a leg (2.5 m, tau 60 s, 0.1 m/s walk)
+        if not h["ok"]:
+            continue
+        dz = math.degrees(_axis_diff(s["z_rad"], h["z_rad"]))
+        # other pulses (~6 deg rms) at the same place; elsewhere also another multipath
+        assert dz < (20.0 if i == 0 else 35.0), (i, dz, moved)
+        diffs.append((round(dz, 1), round(moved, 2)))
+    # the same estimate, within what the two sets of three ~15 deg bearings leave (3 sigma)
+    es, eh = sim["tags"]["a"], hil["tags"]["a"]
+    sep = math.dist(es["estimate_xy_m"], eh["estimate_xy_m"])
+    assert sep < 3.0 * math.hypot(es["uncertainty_m"], eh["uncertainty_m"])
+    assert eh["error_m"] < 3.0 * eh["uncertainty_m"]
+    print(f"\nHIL vs sim: bearing axis differences (deg, true stops m apart) {diffs}; estimates {sep:.1f} m apart; "
+          f"sim error {es['error_m']:.1f} m, HIL error {eh['error_m']:.1f} m (1-sigma {eh['uncertainty_m']:.1f} m); "
+          f"{hil['sim_time_s']:.0f} s mission in {hil['_wall_s']:.1f} s wall at factor {FACTOR}")
 
 
 def _hil(faults, until_s, **kw):
     sink = ListSink()
     summary = run_hil(load_scenario(SCENARIO), factor=FACTOR, telemetry=Telemetry([sink]), until_s=until_s,
-                      faults=faults, **kw)
+                      faults=faults, use_gpsd=HAVE_GPSD, **kw)
     return summary, sink
 
 
@@ -82,70 +145,105 @@ def _logs(sink, level=None):
 
 
 def test_vehicle_stops_heartbeating_controller_holds_and_reports():
-    faults = [(20.0, lambda s: s.vehicles["boat1"].silence())]
-    summary, sink = _hil(faults, until_s=140.0, use_gpsd=HAVE_GPSD)
-    warns = _logs(sink, "warn")
-    assert any("link lost" in t and "HOLD" in t for t in warns), warns
-    assert any("not reached: link lost" in t for t in warns), warns
-    assert summary["robots"]["boat1"]["vehicle_link_up"] is False
-    assert summary["aborted"] is None  # the controller went on; every later goto is refused
+    # silent from 20 s (the first sweep runs on: it needs no vehicle); back at 150 s
+    faults = [(20.0, lambda s: s.vehicles["boat1"].silence()), (150.0, lambda s: s.vehicles["boat1"].resume())]
+    summary, sink = _hil(faults, until_s=175.0)
+    warns, errors = _logs(sink, "warn"), _logs(sink, "error")
+    assert any("no vehicle heartbeat" in t and "HOLD" in t for t in warns), warns  # the driver
+    assert any("waypoint 2 not reached: link lost: holding" in t for t in errors), errors  # the controller
+    assert any("vehicle link back" in t for t in _logs(sink, "info"))
+    assert summary["aborted"] is None and summary["robots"]["boat1"]["bearings"] == 1
+    holds = sink.of("log")
+    t_hold = next(r["t_s"] for r in holds if "holding, retrying" in r["text"])
+    t_back = next(r["t_s"] for r in holds if "link back" in r["text"])
+    t0 = sink.of("run_start")[0]["t_s"]
+    assert t_back - t0 > 150.0 > t_hold - t0  # held until the link returned
+    assert [p["why"] for p in sink.of("plan")][:2] == ["scripted waypoint 1", "scripted waypoint 2"]
 
 
-def test_servo_stall_is_detected_reported_and_the_boat_holds():
+def test_servo_stall_fails_the_bearing_and_the_mission_goes_on():
     faults = [(0.0, lambda s: s.servos["boat1"].block(math.radians(-90)))]
-    summary, sink = _hil(faults, until_s=200.0, use_gpsd=HAVE_GPSD)
-    assert summary["robots"]["boat1"]["servo_stalls"] >= 1
-    assert summary["aborted"] and "ServoStall" in summary["aborted"] and "overload" in summary["aborted"]
+    summary, sink = _hil(faults, until_s=140.0)
+    r = summary["robots"]["boat1"]
+    assert summary["aborted"] is None and r["servo_stalls"] >= 1 and r["failed_bearings"] >= 1
+    (reason, n), = r["failed_bearing_reasons"].items()
+    assert reason.startswith("ServoStall: boat1 servo: stalled on the way to -90 deg") and "overload" in reason
     assert any("stalled" in t for t in _logs(sink, "error"))
-    assert any("holding all vehicles" in t for t in _logs(sink, "error"))
+    assert any("bearing on a failed: ServoStall" in t for t in _logs(sink, "warn"))
+    assert "scripted waypoint 2" in [p["why"] for p in sink.of("plan")]  # and on to the next waypoint
 
 
-def test_receiver_goes_silent():
-    faults = [(0.0, lambda s: s.rssi["boat1"].silence())]
-    summary, sink = _hil(faults, until_s=200.0, use_gpsd=HAVE_GPSD)
-    assert summary["aborted"] and "ReceiverSilent" in summary["aborted"]
-    assert summary["robots"]["boat1"]["bearings"] == 0
+def test_receiver_goes_silent_mid_sweep():
+    faults = [(40.0, lambda s: s.rssi["boat1"].silence())]  # the first sweep runs from ~12 s to ~130 s
+    summary, sink = _hil(faults, until_s=210.0)  # (silent: 5 s, at least 0.5 s of wall time = 25 s here)
+    r = summary["robots"]["boat1"]
+    assert summary["aborted"] is None and r["bearings"] == 0 and r["failed_bearings"] == 1
+    assert list(r["failed_bearing_reasons"]) == ["ReceiverSilent: receiver silent: no line for 5 s"]
+    bad = sink.of("bearing")[0]
+    assert 1 <= bad["n_samples"] < 24  # the samples before the silence are kept
+    assert any("listening for a failed: ReceiverSilent" in t for t in _logs(sink, "warn"))  # at waypoint 2
 
 
 @needs_gpsd
-@pytest.mark.xfail(reason="open: inside a full HIL run the driver's gpsd fix reads as lost from the start, "
-                          "though the same GpsdGps against the same session's gpsd works alone", strict=False)
 def test_gpsd_drops_the_fix():
     faults = [(30.0, lambda s: s.gps["boat1"].drop_fix(True)), (60.0, lambda s: s.gps["boat1"].drop_fix(False))]
     sink = ListSink()
-    hil = run_hil(load_scenario(SCENARIO), factor=FACTOR, telemetry=Telemetry([sink]), until_s=90.0, faults=faults)
-    poses = sink.of("pose")
-    fixes = [(p["t_s"], p["fix"]) for p in poses]
-    assert any(not f for t, f in fixes if 35 < t < 60), fixes
-    assert all(f for t, f in fixes if t < 25), fixes
-    assert any(f for t, f in fixes if t > 70), fixes
+    run_hil(load_scenario(SCENARIO), factor=FACTOR, telemetry=Telemetry([sink]), until_s=90.0, faults=faults)
+    t0 = sink.of("run_start")[0]["t_s"]
+    fixes = [(p["t_s"] - t0, p["fix"]) for p in sink.of("pose")]
+    assert all(f for t, f in fixes if t < 25), fixes  # a fix from the start (gpsd serves before the mission)
+    assert any(not f for t, f in fixes if 35 < t < 60), fixes  # dropped (3 s stale limit)
+    assert any(f for t, f in fixes if t > 70), fixes  # and back
 
 
-def test_killed_mid_sweep_leaves_an_intact_journal(tmp_path):
+def _hil_cli(*args):
+    cmd = [sys.executable, "-m", "twin", "hil", str(SCENARIO), "--time-factor", str(FACTOR), "--quiet", *args]
+    return subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+@needs_gpsd
+def test_killed_mid_sweep_then_resumed_completes_the_mission(tmp_path, sim_and_hil):
+    _, _, hil, hil_sink, _ = sim_and_hil
     journal = tmp_path / "run.jsonl"
-    cmd = [sys.executable, "-m", "twin", "hil", str(SCENARIO), "--time-factor", str(FACTOR), "--journal", str(journal),
-           "--quiet"]
-    proc = subprocess.Popen(cmd, cwd=Path(__file__).parents[1], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
+    proc = _hil_cli("--journal", str(journal))
+    try:  # kill it in the middle of its second sweep
         end = time.monotonic() + 60
-        while time.monotonic() < end:  # kill it in the middle of its first sweep
+        while time.monotonic() < end and proc.poll() is None:
             time.sleep(0.05)
-            if journal.exists() and b'"kind":"sample"' in journal.read_bytes() is False:
-                continue
-            if journal.exists() and journal.read_bytes().count(b'"kind":"bearing"') >= 1:
+            recs = read_journal(journal) if journal.exists() else []
+            if sum(r["kind"] == "bearing" for r in recs) == 1 and \
+                    sum(r["kind"] == "sample" and r["sweep_id"] == 2 for r in recs) >= 5:
                 break
-        time.sleep(1.0)
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
     recs = read_journal(journal)
     kinds = [r["kind"] for r in recs]
-    assert kinds[0] == "run_start" and "bearing" in kinds and "run_end" not in kinds
+    assert kinds[0] == "run_start" and kinds.count("bearing") == 1 and "run_end" not in kinds
+    assert any(r["kind"] == "sample" and r["sweep_id"] == 2 for r in recs)  # journaled as they came
     with open(journal, "ab") as fh:  # a crash mid-write: a torn last line is ignored
         fh.write(b'{"kind":"pose","t_s":')
     assert len(read_journal(journal)) == len(recs)
 
-
-@pytest.mark.skip(reason="--resume JOURNAL is not implemented yet (hardware.runtime raises HardwareError)")
-def test_resume_completes_the_mission_without_repeating_bearings():
-    pass
+    proc = _hil_cli("--resume", str(journal))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err.decode()
+    recs = read_journal(journal)
+    kinds = [r["kind"] for r in recs]
+    assert kinds.count("run_start") == kinds.count("resume") == kinds.count("run_end") == 1
+    bearings = [(b["step"], b["tag"]) for b in recs if b["kind"] == "bearing"]
+    assert bearings == [(0, "a"), (1, "a"), (2, "a")]  # none repeated, none missing
+    resumed = next(r for r in recs if r["kind"] == "resume")
+    assert resumed["step"] == 1 and resumed["bearings"] == 1
+    end = recs[-1]["summary"]
+    r = end["robots"]["boat1"]
+    assert r["bearings"] + r["failed_bearings"] == 3 and end["tags"]["a"]["bearings"] == r["bearings"] >= 2
+    # the resumed world starts from the checkpoint's truth and time: the rest of the mission
+    # is the uninterrupted HIL run's but for wire timing
+    first = next(b for b in recs if b["kind"] == "bearing")
+    ref = hil_sink.of("bearing")
+    if first["ok"] and ref[0]["ok"]:  # the same place and start, other pulses (see the module docstring)
+        assert math.degrees(_axis_diff(first["z_rad"], ref[0]["z_rad"])) < 20.0
+    sep = math.dist(end["tags"]["a"]["estimate_xy_m"], hil["tags"]["a"]["estimate_xy_m"])
+    assert sep < 3.0 * math.hypot(end["tags"]["a"]["uncertainty_m"], hil["tags"]["a"]["uncertainty_m"])
+    print(f"\nresumed HIL estimate {sep:.1f} m from the uninterrupted one")

@@ -1,6 +1,6 @@
 # Hardware-in-the-loop test mission: one boat takes three bearings on one tag, 40-60 m away.
 name: hil-short
-seed: 11
+seed: 5
 lake:
   origin: {lat_deg: 44.9931, lon_deg: -93.0577}
   outline: [[0, 0], [300, 0], [300, 200], [0, 200]]
@@ -15,3 +15,4 @@ mission:
   params:
     waypoints: [[110, 80], [190, 80], [150, 60]]
     return_home: false
+    scan_dwell_s: 6.0  # hear the tag for sure (~6 pulses): the HIL scans start a moment later than the sim's

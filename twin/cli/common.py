@@ -44,6 +44,29 @@ def load_from_args(args):
         raise CliError(exc.one_line()) from None
 
 
+def add_resume_arg(parser) -> None:
+    parser.add_argument("--resume", metavar="JOURNAL", default=None,
+                        help="continue the interrupted mission of this journal from its last checkpoint, "
+                             "without repeating completed bearings; appends to it")
+
+
+def resume_from_args(args, scenario):
+    """The ``ResumePoint`` of ``--resume`` (or None); the run then journals to that file."""
+    if not getattr(args, "resume", None):
+        return None
+    from twin.record.resume import ResumeError, cut_torn_tail, load_resume
+
+    if args.journal and Path(args.journal).resolve() != Path(args.resume).resolve():
+        raise CliError(f"--resume {args.resume}: a resumed run appends to that journal, not to {args.journal}")
+    try:
+        point = load_resume(args.resume, scenario)
+    except ResumeError as exc:
+        raise CliError(str(exc)) from None
+    cut_torn_tail(args.resume)
+    args.journal = args.resume
+    return point
+
+
 def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
     """Write JSON to ``path`` via a temporary file and rename: never half-written."""
     from twin.record.journal import _jsonable

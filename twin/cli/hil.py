@@ -3,7 +3,8 @@ emulators (MAVLink vehicle, Dynamixel servo, NMEA GPS behind a real gpsd, RSSI s
 
 from __future__ import annotations
 
-from .common import CliError, add_scenario_args, guarded, load_from_args, write_json_atomic
+from .common import (CliError, add_resume_arg, add_scenario_args, guarded, load_from_args, resume_from_args,
+                     write_json_atomic)
 
 
 def register(sub) -> None:
@@ -16,6 +17,7 @@ def register(sub) -> None:
     p.add_argument("--summary", metavar="FILE.json", help="write the run summary as JSON")
     p.add_argument("--journal", metavar="FILE", help="append every record to a crash-safe journal (JSON lines)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_resume_arg(p)
     p.set_defaults(func=run)
 
 
@@ -30,6 +32,7 @@ def run(args) -> int:
     if args.time_factor <= 0:
         raise CliError(f"--time-factor must be positive, not {args.time_factor:g}")
     scenario = load_from_args(args)
+    resume = resume_from_args(args, scenario)
     try:
         rig = load_rig(args.rig) if args.rig else None
     except RigError as exc:
@@ -43,8 +46,9 @@ def run(args) -> int:
         except OSError as exc:
             raise CliError(f"cannot open {args.journal}: {exc}") from None
     try:
-        summary = run_hil(scenario, rig, factor=args.time_factor, telemetry=telemetry, until_s=args.until)
-    except (HardwareError, RigError, FileNotFoundError) as exc:
+        summary = run_hil(scenario, rig, factor=args.time_factor, telemetry=telemetry, until_s=args.until,
+                          resume=resume)
+    except (HardwareError, RigError, FileNotFoundError, ValueError) as exc:
         raise CliError(f"hil: {exc}") from None
     finally:
         telemetry.close()

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from .common import CliError, add_scenario_args, guarded, load_from_args, write_json_atomic
+from .common import (CliError, add_resume_arg, add_scenario_args, guarded, load_from_args, resume_from_args,
+                     write_json_atomic)
 
 
 def register(sub) -> None:
@@ -14,6 +15,7 @@ def register(sub) -> None:
     p.add_argument("--summary", metavar="FILE.json", help="write the run summary as JSON")
     p.add_argument("--journal", metavar="FILE", help="append every record to a crash-safe journal (JSON lines)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_resume_arg(p)
     # recording and hardware flags are added by their modules
     for extend in _EXTENSIONS:
         extend(p)
@@ -39,6 +41,7 @@ def run(args) -> int:
     from twin.record.telemetry import Telemetry
 
     scenario = load_from_args(args)
+    resume = resume_from_args(args, scenario)
     telemetry = Telemetry()
     try:
         if args.journal:
@@ -55,11 +58,16 @@ def run(args) -> int:
         if getattr(args, "hardware", None):
             from hardware.cli import run_on_hardware
 
-            summary = run_on_hardware(args, scenario, telemetry)
+            summary = run_on_hardware(args, scenario, telemetry, resume)
         else:
             from twin.world import run as run_world
 
-            summary = run_world(scenario, telemetry=telemetry, until_s=args.until)
+            try:
+                summary = run_world(scenario, telemetry=telemetry, until_s=args.until, resume=resume)
+            except ValueError as exc:
+                if resume is None:
+                    raise
+                raise CliError(f"--resume {args.resume}: {exc}") from None
     finally:
         telemetry.close()
     if args.summary:

@@ -154,6 +154,13 @@ class DynamixelEmulator:
             pos, _, _ = self._state(self.clock() if t is None else t)
         return (pos - self.zero_ticks) * self.direction * 2 * math.pi / TICKS_PER_REV
 
+    def set_angle(self, angle_rad: float) -> None:
+        """Put the antenna at ``angle_rad``, at rest (a resumed world's servo)."""
+        with self.lock:
+            self._pos0 = self._goal = float(round(self.zero_ticks + self.direction * angle_rad / (2 * math.pi)
+                                                  * TICKS_PER_REV))
+            self._t0 = self.clock()
+
     def block(self, angle_rad: float | None) -> None:
         """Jam the antenna at ``angle_rad`` (None: free it)."""
         with self.lock:

@@ -4,9 +4,12 @@
 ``HilSession(scenario, rig, factor)`` starts, per scenario robot, a MAVLink vehicle
 (UDP), a Dynamixel servo (pty), an NMEA GPS (pty) read by one real gpsd, and an RSSI
 stream (UDP), all over one ``EmuWorld`` clocked at ``factor`` wall seconds per simulated
-second, plus a UDP "base" that takes the robots' messages; ``rig_for(...)`` returns the
-rig with every ``emulator`` field replaced by the real endpoint. ``run_hil`` runs the
-mission through ``hardware.runtime`` and returns its summary, with the emulator's truth.
+second, plus a UDP "base" that takes the robots' messages; ``driver_rig`` is the rig
+with every ``emulator`` field replaced by the real endpoint. ``run_hil`` runs the mission
+through ``hardware.runtime`` and returns its summary, with the emulator's truth. The
+world's clock starts with the mission (``EmuClock.start``), so mission time is world
+time; fault times are world times. Resumed (``resume``): the world starts from the
+journal checkpoint's truth and time, as a resumed simulation does.
 
 A rig robot named ``"*"`` applies to every scenario robot. Without gpsd installed, a rig
 asking for gpsd is switched to the NMEA serial driver reading the pty directly
@@ -81,13 +84,15 @@ class BaseStation:
 
 
 class HilSession:
-    def __init__(self, scenario, rig: Rig | None = None, factor: float = 1.0, use_gpsd: bool | None = None) -> None:
+    def __init__(self, scenario, rig: Rig | None = None, factor: float = 1.0, use_gpsd: bool | None = None,
+                 resume=None) -> None:
         self.scenario = scenario
         self.factor = factor
         self.rig = expand_rig(rig or load_rig(DEFAULT_RIG), scenario)
         o = scenario.lake.origin
         self.origin = (o.lat_deg, o.lon_deg) if o is not None else DEFAULT_ORIGIN
-        self.world = EmuWorld(scenario, factor)
+        self.truth0 = resume.truth if resume is not None else None
+        self.world = EmuWorld(scenario, factor, t0_s=resume.t_s if self.truth0 else 0.0, truth=self.truth0)
         self.vehicles: dict[str, MavlinkVehicleEmulator] = {}
         self.servos: dict[str, DynamixelEmulator] = {}
         self.gps: dict[str, NmeaEmulator] = {}
@@ -112,6 +117,7 @@ class HilSession:
                       for r in self.rig.robots}
         for rr in self.rig.robots:
             robot = self.world.robots[rr.name]
+            robot.wp_radius_m = rr.vehicle.arrive_radius_m  # the autopilot and the GCS agree on "arrived"
             key = rr.vehicle.signing_key(self.rig.base_dir)
             v = MavlinkVehicleEmulator(self.world, robot, self.origin, signing_key=key,
                                        system_id=rr.vehicle.system_id)
@@ -121,6 +127,8 @@ class HilSession:
                                   rr.servo.direction)
             self.servos[rr.name] = s
             self._closers.append(s.close)
+            if self.truth0 and rr.name in self.truth0:
+                s.set_angle(self.truth0[rr.name]["servo_rad"])
             robot.antenna_angle = s.angle_at
             g = NmeaEmulator(self.world, robot, self.origin)
             self.gps[rr.name] = g
@@ -144,6 +152,7 @@ class HilSession:
         if with_gpsd:
             self.gpsd = Gpsd([g.device for g in self.gps.values()])
             self._closers.append(self.gpsd.close)
+            self.gpsd.wait_fix([g.device for g in self.gps.values()])
             for ep in endpoints.values():
                 ep["gps.gpsd"] = self.gpsd.endpoint
         rig = with_endpoints(self.rig, endpoints)
@@ -160,7 +169,20 @@ class HilSession:
         w = self.world
         return Truth(tag_xy=lambda name: w.true_tag_xy(name),
                      robot_xy=lambda name: w.robots[name].true_xy(w.now()).tolist(),
-                     robot_distance_m=lambda name: float(w.robots[name].body.distance_m()))
+                     robot_distance_m=lambda name: float(w.robots[name].body.distance_m()),
+                     snapshot=self.snapshot)
+
+    def snapshot(self) -> dict:
+        """The world's state now, for a journal checkpoint (``twin.sim.snapshot``)."""
+        w = self.world
+        with w.lock:
+            t = w.now()
+            return {n: r.state(t, self.servos[n].angle_at(t), self.rssi[n].tuned) for n, r in w.robots.items()}
+
+    def start(self) -> float:
+        """The mission starts: the world's clock runs. Returns the world time (mission time)."""
+        self.world.clock.start()
+        return self.world.clock.t0
 
     def close(self) -> None:
         for fn in reversed(self._closers):
@@ -178,18 +200,21 @@ class HilSession:
 
 
 def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=None, until_s: float | None = None,
-            resume: str | None = None, faults=None, use_gpsd: bool | None = None) -> dict:
+            resume=None, faults=None, use_gpsd: bool | None = None, inspect=None) -> dict:
     """Run ``scenario`` through the real drivers against the emulators; the summary has
-    the emulator's truth and a ``hil`` section (time factor, gpsd, fallbacks)."""
+    the emulator's truth and a ``hil`` section (time factor, gpsd, fallbacks).
+    ``until_s``: mission (world) time; ``resume``: a ``twin.record.resume.ResumePoint``;
+    ``faults``: [(world time, fn(session))]; ``inspect(session)`` runs before the emulators close."""
     from hardware.runtime import run_hardware
 
-    with HilSession(scenario, rig, factor, use_gpsd) as session:
+    with HilSession(scenario, rig, factor, use_gpsd, resume) as session:
         stop = threading.Event()
         if faults:
             threading.Thread(target=_fault_loop, args=(session, faults, stop), daemon=True).start()
         try:
             summary = run_hardware(scenario, session.driver_rig, telemetry=telemetry, until_s=until_s, factor=factor,
-                                   resume=resume, truth=session.truth(), origin=session.origin)
+                                   resume=resume, truth=session.truth(), origin=session.origin,
+                                   on_start=session.start)
         finally:
             stop.set()
         summary["hil"] = {"time_factor": factor, "gpsd": session.gpsd is not None,
@@ -197,11 +222,13 @@ def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=
                           "vehicle_messages_in": {n: dict(v.received) for n, v in session.vehicles.items()},
                           "servo_packets": {n: s.packets for n, s in session.servos.items()},
                           "base_messages": session.base.messages}
+        if inspect is not None:
+            inspect(session)
         return summary
 
 
 def _fault_loop(session: HilSession, faults, stop: threading.Event) -> None:
-    """``faults``: [(t_s, fn(session))] on the emulator clock."""
+    """``faults``: [(t_s, fn(session))] at world (mission) times."""
     clock = session.world.clock
     for t_s, fn in sorted(faults, key=lambda f: f[0]):
         while not stop.is_set() and clock() < t_s:

@@ -124,39 +124,37 @@ class MavlinkVehicleEmulator:
             self.link.send(msg)
 
     def _telemetry_loop(self) -> None:
-        """Periodic messages on simulated time: 1 Hz slow set, ``position_hz`` position."""
-        next_slow = 0.0
-        step = 1.0 / self.position_hz
-        t_next = self.clock()
-        while not self._stop.is_set():
-            t_next += step
-            wait = self.clock.wall_s(t_next - self.clock())
-            if wait > 0 and self._stop.wait(wait):
-                return
+        """Periodic messages, paced on the wall clock at simulated rates (they flow while
+        the world's clock stands before the mission): ``position_hz`` position, 1 Hz slow set."""
+        from .world import Pacer
+
+        pace = Pacer(self.clock, 1.0 / self.position_hz)
+        every = max(1, round(self.position_hz))
+        k = 0
+        while pace.wait(self._stop):
             t = self.clock()
             try:
-                msgs = self._due(t, next_slow)
+                msgs = self._due(t, k % every == 0)
             except Exception as exc:  # noqa: BLE001 - an emulator bug must not look like a dead link
                 import sys
 
                 print(f"vehicle emulator: {type(exc).__name__}: {exc}", file=sys.stderr)
                 continue
-            if t >= next_slow:
-                next_slow = t + 1.0
+            finally:
+                k += 1
             for m in msgs:
                 self._send(m)
 
-    def _due(self, t: float, next_slow: float) -> list:
-        if True:
-            with self.world.lock:
-                self.robot.tick(t)
-                if (self.mode == GUIDED and self.last_gcs_hb is not None
-                        and t - self.last_gcs_hb > self.gcs_timeout_s):
-                    self._set_mode(t, HOLD)  # GCS failsafe
-                msgs = [self._position(t)]
-                if t >= next_slow:
-                    msgs = [self._heartbeat(), *self._status(t), *msgs]
-            return msgs
+    def _due(self, t: float, slow: bool) -> list:
+        with self.world.lock:
+            self.robot.tick(t)
+            if (self.mode == GUIDED and self.last_gcs_hb is not None
+                    and t - self.last_gcs_hb > self.gcs_timeout_s):
+                self._set_mode(t, HOLD)  # GCS failsafe
+            msgs = [self._position(t)]
+            if slow:
+                msgs = [self._heartbeat(), *self._status(t), *msgs]
+        return msgs
 
     def _heartbeat(self):
         kind = mavlink.MAV_TYPE_SURFACE_BOAT if self.robot.kind == "boat" else mavlink.MAV_TYPE_GROUND_ROVER

@@ -3,9 +3,10 @@
 Sentences, once per simulated second: GGA (fix quality 1, or 0 without a fix; HDOP) and
 RMC (status A, or V without a fix; speed in knots, course in degrees true), talker GP,
 checksums per NMEA 0183. Position: truth + the twin's GPS error process (``EmuRobot.
-gps_reading``). The sentence time is the emulator's simulated clock from the start
-instant, so a fast (time-factored) run makes gpsd see a GPS running faster than real
-time, which it accepts (one cycle per GGA/RMC pair). Fault: ``drop_fix(True)``.
+gps_reading``). The sentence time is the device's own clock, running ``1/factor`` fast
+from the emulator's creation, so a fast (time-factored) run makes gpsd see a GPS running
+faster than real time, which it accepts (one cycle per GGA/RMC pair). Fault:
+``drop_fix(True)``.
 
 ``start_gpsd(device)`` runs Debian's gpsd in the foreground on 127.0.0.1 (gpsd listens on
 loopback only unless given -G): ``gpsd -N -n -b -S PORT -F SOCKET DEVICE``; ``-b`` keeps
@@ -90,20 +91,17 @@ class NmeaEmulator:
         self.fix_dropped = dropped
 
     def _loop(self) -> None:
-        step = 1.0 / self.rate_hz
-        t_next = self.clock()
-        while not self._stop.is_set():
-            t_next += step
-            wait = self.clock.wall_s(t_next - self.clock())
-            if wait > 0 and self._stop.wait(wait):
-                return
+        from .world import Pacer
+
+        pace = Pacer(self.clock, 1.0 / self.rate_hz)
+        while pace.wait(self._stop):
             t = self.clock()
             with self.world.lock:
                 x, y, fix = self.robot.gps_reading(t)
                 _, _, heading, _, speed = self.robot.estimate(t)
             lat, lon = enu_to_latlon([[x, y]], self.origin)[0]
             course = math.degrees(math.pi / 2 - heading) % 360.0
-            data = gga_rmc(self.clock.u0 + t, lat, lon, fix and not self.fix_dropped, speed_mps=speed,
+            data = gga_rmc(self.clock.device_s(), lat, lon, fix and not self.fix_dropped, speed_mps=speed,
                            course_deg=course)
             try:
                 os.write(self.master, data)
@@ -168,6 +166,38 @@ class Gpsd:
             except OSError:
                 time.sleep(0.05)
         raise RuntimeError(f"gpsd did not listen on 127.0.0.1:{self.port}")
+
+    def wait_fix(self, devices: list[str], timeout_s: float = 10.0) -> None:
+        """Return once gpsd reports a fix (TPV mode >= 2) from every device. gpsd accepts
+        connections before it serves them (about 1 s after it starts); a mission started
+        before then sees no fix for its first second of wall time."""
+        import json
+
+        want, end = set(devices), time.monotonic() + timeout_s
+        with socket.create_connection(("127.0.0.1", self.port), timeout=timeout_s) as sock:
+            sock.sendall(b'?WATCH={"enable":true,"json":true}\n')
+            buf = b""
+            while want:
+                left = end - time.monotonic()
+                if left <= 0 or self.proc.poll() is not None:
+                    raise RuntimeError(f"gpsd on {self.endpoint}: no fix from {', '.join(sorted(want))} "
+                                       f"within {timeout_s:g} s")
+                sock.settimeout(left)
+                try:
+                    chunk = sock.recv(65536)
+                except socket.timeout:
+                    continue
+                if not chunk:
+                    raise RuntimeError(f"gpsd on {self.endpoint} closed the connection")
+                buf += chunk
+                *lines, buf = buf.split(b"\n")
+                for line in lines:
+                    try:
+                        rep = json.loads(line)
+                    except ValueError:
+                        continue
+                    if isinstance(rep, dict) and rep.get("class") == "TPV" and rep.get("mode", 0) >= 2:
+                        want.discard(rep.get("device"))
 
     def close(self) -> None:
         if self.proc.poll() is None:

@@ -6,7 +6,8 @@ the true track and the servo emulator's antenna angle at each pulse) and sends o
 ``P,<t_unix>,<MHz>,<dBm>`` line per reported pulse, then ``N,<t_unix>,<noise floor>`` for
 the chunk's end (the "alive, caught up to here" mark). Tune lines ``F,<MHz>`` from the
 driver retune it (a pulse counts only after the retune). Sent from 127.0.0.1 to the
-driver's address. Fault: ``silence()`` stops every line; ``resume()``.
+driver's address; ``sent`` keeps (world time, MHz, dBm) of every pulse line sent.
+Fault: ``silence()`` stops every line; ``resume()``.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ class RssiEmulator:
         self.tuned: float | None = None
         self.silent = False
         self.lines = 0
+        self.sent: list[tuple[float, float, float]] = []
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.05)
@@ -61,11 +63,11 @@ class RssiEmulator:
                         self.tuned, self._t_tuned = f, self.clock()
 
     def _tx_loop(self) -> None:
+        from .world import Pacer
+
+        pace = Pacer(self.clock, self.chunk_s)
         t_prev = self.clock()
-        while not self._stop.is_set():
-            wait = self.clock.wall_s(t_prev + self.chunk_s - self.clock())
-            if wait > 0 and self._stop.wait(wait):
-                return
+        while pace.wait(self._stop):
             t = self.clock()
             lines = []
             with self.world.lock:
@@ -76,6 +78,7 @@ class RssiEmulator:
                     keep = ts >= t0  # a pulse straddling the chunk start was sent with the last chunk
                     ts, rs = ts[keep], rs[keep]
                     lines = [f"P,{self.clock.unix(a):.6f},{f:.6f},{b:.1f}" for a, b in zip(ts.tolist(), rs.tolist())]
+                    sent = [(a, f, float(f"{b:.1f}")) for a, b in zip(ts.tolist(), rs.tolist())]
                 floor = self.robot.sim_receiver.model.noise_floor_dbm
             lines.append(f"N,{self.clock.unix(t):.6f},{floor:.1f}")
             t_prev = t
@@ -84,6 +87,8 @@ class RssiEmulator:
             try:
                 self.sock.sendto(("\n".join(lines) + "\n").encode(), self.target)
                 self.lines += len(lines)
+                if f is not None:
+                    self.sent.extend(sent)
             except OSError:
                 pass
 

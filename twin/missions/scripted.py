@@ -2,16 +2,27 @@
 estimate each tag from all its bearings (the scenario's estimator, batch least squares
 by default, Eq 3.13-3.14). A baseline and a smoke test of the whole chain; the
 deployment controllers of chapters 5 and 8 choose where to measure instead.
+
+Device failures do not end the mission: a failed bearing (servo stall, silent receiver)
+is logged and the next one taken; a lost vehicle link holds the vehicle, reports, and
+retries the waypoint every ``link_retry_s`` for ``link_wait_s`` before ending the mission.
+Resumable: a ``checkpoint`` before each waypoint and after each bearing; resumed, it
+feeds the journaled bearings to its estimators and continues from the last checkpoint,
+skipping bearings already taken there.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
 
+from twin.devices import DeviceError, GotoResult
 from twin.scenario.errors import FieldError
+
+RESUMABLE = True  # twin run --resume JOURNAL continues from the last checkpoint
 
 Point = tuple[float, float]
 
@@ -23,12 +34,17 @@ class ScriptedParams:
     scan_dwell_s: float = 2.5  # listen per frequency at a waypoint (about 2 pulses at 1.1 Hz)
     max_bearings_per_waypoint: int = 20
     laps: int = 1  # times round the waypoints (until the battery reserve or the duration limit)
+    link_wait_s: float = 60.0  # vehicle link lost: hold, retrying this long before the mission ends
+    link_retry_s: float = 10.0
+    resume_radius_m: float = 10.0  # resumed mid-waypoint farther than this from it: drive back first
 
     def validate(self) -> None:
         if self.scan_dwell_s <= 0:
             raise FieldError("scan_dwell_s", "must be positive")
         if self.laps < 1:
             raise FieldError("laps", "must be at least 1")
+        if self.link_wait_s < 0 or self.link_retry_s <= 0:
+            raise FieldError("link_retry_s", "link_retry_s must be positive and link_wait_s not negative")
 
     def check_scenario(self, scenario, builder) -> None:
         from twin.scenario import lake_polygon
@@ -55,6 +71,47 @@ def default_waypoints(water, n: int = 8) -> list[Point]:
     return pts
 
 
+def _scan(env, robot, ctx, dwell_s: float):
+    """Process: listen on every tag's frequency; value: [(peak dBm, tag)], strongest first."""
+    heard = []
+    for tag in ctx.tags:
+        try:
+            listening = yield robot.receiver.listen(tag.frequency_mhz, dwell_s)
+        except DeviceError as exc:
+            ctx.log(f"{robot.name}: listening for {tag.name} failed: {type(exc).__name__}: {exc}", level="warn",
+                    robot=robot.name)
+            continue
+        if listening.pulses:
+            peak = max(p.rssi_dbm for p in listening.pulses)
+            heard.append((peak, tag))
+            out = ctx.outcomes[tag.name]
+            if not out.detected:
+                out.detected, out.reason = True, "detected, no fix yet"
+            pose = robot.vehicle.pose()
+            ctx.telemetry.emit("detection", env.now, robot=robot.name, tag=tag.name, frequency_mhz=tag.frequency_mhz,
+                               rssi_dbm=peak, xy_m=[pose.x_m, pose.y_m])
+    heard.sort(key=lambda h: -h[0])
+    return heard
+
+
+def _goto(env, robot, ctx, params: ScriptedParams, x: float, y: float, what: str):
+    """Process: drive to (x, y); on a lost vehicle link hold, report and retry. Value: GotoResult."""
+    res = yield robot.vehicle.goto(x, y)
+    if res.reached or res.reason != "link lost":
+        return res
+    ctx.log(f"{robot.name}: {what} not reached: link lost: holding, retrying every {params.link_retry_s:g} s "
+            f"for {params.link_wait_s:g} s", level="error", robot=robot.name)
+    yield robot.vehicle.stop()
+    t_end = env.now + params.link_wait_s
+    while env.now < t_end:
+        yield env.timeout(min(params.link_retry_s, t_end - env.now))
+        res = yield robot.vehicle.goto(x, y)
+        if res.reason != "link lost":
+            ctx.log(f"{robot.name}: vehicle link back", robot=robot.name)
+            return res
+    return GotoResult(False, "link lost")
+
+
 def run(env, robots, ctx):
     """SimPy process: the first robot visits the waypoints; the others stay at home."""
     from twin.bearing import BearingParams, measure_bearing
@@ -63,36 +120,63 @@ def run(env, robots, ctx):
     robot = robots[0]
     params: ScriptedParams = ctx.settings
     waypoints = params.waypoints or default_waypoints(ctx.water)
+    plan = waypoints * params.laps
+    tags = {t.name: t for t in ctx.tags}
     estimators = {t.name: make_estimator(ctx.estimator) for t in ctx.tags}
     bparams = BearingParams.for_robot(ctx.scenario.robot(robot.name))
     reserve = ctx.scenario.robot(robot.name).battery.reserve_soc
-    ctx.phase(robot.name, "scripted", f"{len(waypoints)} waypoints, {params.laps} lap(s)")
-    for i, (x, y) in enumerate(waypoints * params.laps):
-        if robot.battery.state().soc <= reserve:
-            ctx.log(f"{robot.name}: battery at its {reserve:.0%} reserve: going home", level="warn", robot=robot.name)
-            break
-        ctx.telemetry.emit("plan", env.now, robot=robot.name, next_xy_m=[x, y], why=f"scripted waypoint {i % len(waypoints) + 1}")
-        res = yield robot.vehicle.goto(x, y)
-        if not res.reached:
-            ctx.log(f"{robot.name}: waypoint {i + 1} not reached: {res.reason}", level="warn", robot=robot.name)
-            if res.reason == "battery empty":
+    start, pending, done = 0, None, set()  # done: (step, tag) of bearings taken
+    if ctx.resumed is not None:
+        for rec in ctx.resumed.bearings:
+            if rec.get("robot") != robot.name or rec.get("tag") not in estimators:
+                continue
+            if rec.get("step") is not None:
+                done.add((rec["step"], rec["tag"]))
+            if rec.get("ok"):
+                estimators[rec["tag"]].update(rec["z_rad"], tuple(rec["sensor_xy_m"]), ambiguous=True)
+        state = ctx.resumed.state(robot.name)
+        if state:
+            start, pending = int(state["step"]), state.get("pending")
+        ctx.phase(robot.name, "scripted", f"resumed at step {start + 1} of {len(plan)}, "
+                                          f"{len(ctx.resumed.bearings)} bearings from the journal")
+    else:
+        ctx.phase(robot.name, "scripted", f"{len(waypoints)} waypoints, {params.laps} lap(s)")
+    for i in range(start, len(plan)):
+        x, y = plan[i]
+        what = f"waypoint {i + 1}"
+        if pending is None:
+            ctx.checkpoint(robot.name, i, {"step": i, "pending": None})
+            if robot.battery.state().soc <= reserve:
+                ctx.log(f"{robot.name}: battery at its {reserve:.0%} reserve: going home", level="warn", robot=robot.name)
                 break
-            continue
-        heard = []
-        for tag in ctx.tags:
-            listening = yield robot.receiver.listen(tag.frequency_mhz, params.scan_dwell_s)
-            if listening.pulses:
-                heard.append((max(p.rssi_dbm for p in listening.pulses), tag))
-                out = ctx.outcomes[tag.name]
-                if not out.detected:
-                    out.detected, out.reason = True, "detected, no fix yet"
-                ctx.telemetry.emit("detection", env.now, robot=robot.name, tag=tag.name,
-                                   frequency_mhz=tag.frequency_mhz,
-                                   rssi_dbm=max(p.rssi_dbm for p in listening.pulses),
-                                   xy_m=[robot.vehicle.pose().x_m, robot.vehicle.pose().y_m])
-        heard.sort(key=lambda h: -h[0])
-        for _, tag in heard[: params.max_bearings_per_waypoint]:
-            result = yield env.process(measure_bearing(env, robot, tag.frequency_mhz, bparams))
+            ctx.telemetry.emit("plan", env.now, robot=robot.name, next_xy_m=[x, y],
+                               why=f"scripted waypoint {i % len(waypoints) + 1}")
+            res = yield env.process(_goto(env, robot, ctx, params, x, y, what))
+            if not res.reached:
+                if res.reason == "link lost":
+                    ctx.log(f"{robot.name}: vehicle link still lost after {params.link_wait_s:g} s: holding, "
+                            "mission ends", level="error", robot=robot.name)
+                    return
+                ctx.log(f"{robot.name}: {what} not reached: {res.reason}", level="warn", robot=robot.name)
+                if res.reason == "battery empty":
+                    break
+                continue
+            heard = yield env.process(_scan(env, robot, ctx, params.scan_dwell_s))
+            pending = [tag.name for _, tag in heard[: params.max_bearings_per_waypoint]]
+        else:  # resumed at this waypoint: drive back first if the robot is elsewhere
+            pose = robot.vehicle.pose()
+            if not pose.fix or math.hypot(pose.x_m - x, pose.y_m - y) > params.resume_radius_m:
+                res = yield env.process(_goto(env, robot, ctx, params, x, y, what))
+                if not res.reached:
+                    ctx.log(f"{robot.name}: {what} not reached: {res.reason}", level="warn", robot=robot.name)
+                    pending = None
+                    continue
+        for k, name in enumerate(pending):
+            if (i, name) in done or name not in tags:
+                continue
+            tag = tags[name]
+            sweep, on_sample = ctx.begin_sweep(robot, tag)
+            result = yield env.process(measure_bearing(env, robot, tag.frequency_mhz, bparams, on_sample=on_sample))
             est = estimators[tag.name]
             used = None
             if result.ok:
@@ -100,9 +184,16 @@ def run(env, robots, ctx):
                 used = upd.z_used_rad
                 if not upd.accepted:
                     ctx.log(f"{tag.name}: bearing gated ({upd.reason})", level="warn", robot=robot.name)
-            ctx.record_bearing(robot, tag, result, used_rad=used)
+            else:
+                ctx.log(f"{robot.name}: bearing on {tag.name} failed: {result.reason}", level="warn", robot=robot.name)
+            ctx.record_bearing(robot, tag, result, used_rad=used, sweep_id=sweep, step=i)
             if result.ok and est.ready:
                 ctx.record_estimate(tag, est.estimate(), est.covariance(), len(est.measurements), est.name)
+            done.add((i, name))
+            ctx.checkpoint(robot.name, i, {"step": i, "pending": pending[k + 1:]})
+        pending = None
+    else:
+        ctx.checkpoint(robot.name, len(plan), {"step": len(plan), "pending": None})
     if params.return_home:
         ctx.phase(robot.name, "return home")
         res = yield robot.vehicle.goto(*robot.home_xy_m)

@@ -2,7 +2,8 @@
 
 No event per pulse: a dwell computes which pulses of each tag fall in its window
 (``twin.physics.radio.listen``) with the robot's true positions and the antenna's world
-angle at those times.
+angle at those times. Each pulse's noise is keyed by the pulse (``twin.sim.pulses``), so
+it does not depend on how time is cut into dwells (HIL emulator, resumed missions).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import numpy as np
 import simpy
 
 from twin.devices import Listening, Pulse
-from twin.physics import radio
+from twin.sim.pulses import KeyedListener, stream_key
 
 
 class SimReceiver:
@@ -22,6 +23,7 @@ class SimReceiver:
         self.rng = rng
         self.frequencies_mhz = tuple(frequencies_mhz)
         self._tuned: float | None = None
+        self.keyed = KeyedListener(stream_key(rng), model)
 
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
         return self.env.process(self._listen(float(frequency_mhz), float(dwell_s)))
@@ -45,6 +47,6 @@ class SimReceiver:
             rx = plan.positions_at
             alpha = lambda t: plan.headings_at(t) + servo_angle  # noqa: E731
         sources = [(tag, fish.position_at(0.5 * (t0 + t1)), depth) for tag, fish, depth in heard]
-        t, rssi = radio.listen(f, t0, t1, sources, rx, alpha, self.antenna, self.propagation, self.model, self.rng)
+        t, rssi = self.keyed.listen(f, t0, t1, sources, rx, alpha, self.antenna, self.propagation)
         pulses = tuple(Pulse(float(a), float(b)) for a, b in zip(t.tolist(), rssi.tolist()))
         return Listening(f, t0, dwell_s, pulses, self.model.noise_floor_dbm)

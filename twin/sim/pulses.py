@@ -1,0 +1,166 @@
+"""What a receiver reports on one frequency over a window, with noise keyed by pulse.
+
+``twin.physics.radio.listen`` draws each pulse's fading, RSSI noise and miss from a
+generator in call order, so the draws depend on how time is cut into listening windows.
+Here every pulse's draws are a hash of (receiver stream, tag, pulse start time, which
+draw): a pulse looks the same however time is cut, whether a simulated dwell, the HIL
+RSSI emulator's 0.25 s chunks, or a mission resumed from a journal checkpoint. False
+alarms are a Poisson process per (receiver, frequency) on fixed ``FA_SLOT_S`` slots, each
+slot drawn from a generator seeded by its index. Same statistics as a sequential stream.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from scipy.special import ndtri
+
+from twin.physics import radio
+
+FA_SLOT_S = 64.0
+_EMPTY = (np.empty(0), np.empty(0))
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+_SALT_COL = np.array([(k * 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF for k in range(1, 5)], dtype=np.uint64)[:, None]
+_U53 = 1.0 / 9007199254740992.0
+
+
+def _mix(x: np.ndarray) -> np.ndarray:
+    """SplitMix64 finaliser on a uint64 array (wrapping arithmetic)."""
+    x = x + _GOLDEN
+    x = (x ^ (x >> _S30)) * _M1
+    x = (x ^ (x >> _S27)) * _M2
+    return x ^ (x >> _S31)
+
+
+def stream_key(rng: np.random.Generator) -> int:
+    """A 64-bit key from a stream's seed (its draws are not touched)."""
+    seq = getattr(rng.bit_generator, "seed_seq", None)
+    if seq is None or not hasattr(seq, "generate_state"):
+        raise ValueError("a keyed receiver needs a generator built from a SeedSequence")
+    return int(seq.generate_state(4, np.uint64)[3])
+
+
+class PulseNoise:
+    """Stands in for ``np.random.Generator`` in ``radio.listen`` for one tag's pulses
+    (``ids``: their start times): draw ``k`` (k < ``ROWS``) of size ``len(ids)`` is a
+    function of (key, k, pulse). Other draws come from a generator seeded by (key, k, pulses)."""
+
+    ROWS = 4
+
+    def __init__(self, key: int, ids: np.ndarray) -> None:
+        self.key = np.uint64(key & 0xFFFFFFFFFFFFFFFF)
+        self.ids = np.ascontiguousarray(ids, dtype=np.float64).view(np.uint64)
+        self.n = self.ids.size
+        self._u = self._z = None
+        self.calls = 0
+
+    def _row(self, size, normal: bool):
+        k = self.calls
+        self.calls += 1
+        if size is None or k >= self.ROWS or (size != self.n and tuple(np.atleast_1d(size)) != (self.n,)):
+            return None
+        if self._u is None:  # every row at once; uint64 array arithmetic wraps silently
+            h = _mix(_mix(self.ids ^ self.key)[None, :] + _SALT_COL)
+            self._u = ((h >> _S11).astype(np.float64) + 0.5) * _U53
+        if not normal:
+            return self._u[k]
+        if self._z is None:
+            self._z = ndtri(self._u)
+        return self._z[k]
+
+    def _fallback(self) -> np.random.Generator:
+        words = [int(self.key) & 0xFFFFFFFF, int(self.key) >> 32, self.calls,
+                 int(np.bitwise_xor.reduce(self.ids)) & 0xFFFFFFFF if self.n else 0]
+        self.calls += 1
+        return np.random.default_rng(words)
+
+    def random(self, size=None):
+        u = self._row(size, False)
+        return self._fallback().random(size) if u is None else u.copy()
+
+    def uniform(self, low=0.0, high=1.0, size=None):
+        u = self._row(size, False)
+        return self._fallback().uniform(low, high, size) if u is None else low + (high - low) * u
+
+    def standard_normal(self, size=None):
+        z = self._row(size, True)
+        return self._fallback().standard_normal(size) if z is None else z.copy()
+
+    def normal(self, loc=0.0, scale=1.0, size=None):
+        z = self._row(size, True)
+        return self._fallback().normal(loc, scale, size) if z is None else loc + scale * z
+
+    def __getattr__(self, name):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._fallback(), name)
+
+
+def _tag_key(key: int, frequency_mhz: float) -> int:
+    words = np.array([key & 0xFFFFFFFFFFFFFFFF, int(round(frequency_mhz * 1e6))], dtype=np.uint64)
+    return int(_mix(_mix(words[:1]) ^ words[1:])[0])
+
+
+class KeyedListener:
+    """``radio.listen`` for one receiver with keyed noise (see the module docstring)."""
+
+    def __init__(self, key: int, model) -> None:
+        self.key = key
+        self.model = model
+        self._quiet = replace(model, false_alarm_rate_hz=0.0)
+        self._fa: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self._tag_keys: dict[float, int] = {}
+
+    def false_alarms(self, f_mhz: float, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+        m = self.model
+        if m.false_alarm_rate_hz <= 0 or t1 <= t0:
+            return _EMPTY
+        f_hz = int(round(f_mhz * 1e6))
+        out = []
+        for slot in range(int(t0 // FA_SLOT_S), int(t1 // FA_SLOT_S) + 1):
+            got = self._fa.get((f_hz, slot))
+            if got is None:
+                if len(self._fa) > 256:
+                    self._fa.clear()
+                rng = np.random.default_rng([self.key & 0xFFFFFFFF, self.key >> 32, f_hz, slot & 0xFFFFFFFF, 7])
+                got = self._fa[(f_hz, slot)] = m.false_alarms(slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S, rng)
+            if got[0].size:
+                keep = (got[0] >= t0) & (got[0] < t1)
+                if keep.any():
+                    out.append((got[0][keep], got[1][keep]))
+        if not out:
+            return _EMPTY
+        return np.concatenate([a for a, _ in out]), np.concatenate([b for _, b in out])
+
+    def listen(self, f_mhz: float, t0: float, t1: float, sources, rx_xy, antenna_world_rad, antenna, propagation):
+        """As ``radio.listen``: ``(t_s, rssi_dbm)`` sorted by time, false alarms included."""
+        ts, rs = [], []
+        for src in sources:
+            tag = src[0]
+            if not self.model.hears(f_mhz, tag.frequency_mhz):
+                continue
+            ids = tag.schedule.pulse_times(t0, t1)
+            if ids.size == 0:
+                continue
+            tk = self._tag_keys.get(tag.frequency_mhz)
+            if tk is None:
+                tk = self._tag_keys[tag.frequency_mhz] = _tag_key(self.key, tag.frequency_mhz)
+            t, r = radio.listen(f_mhz, t0, t1, [src], rx_xy, antenna_world_rad, antenna, propagation, self._quiet,
+                                PulseNoise(tk, ids))
+            if t.size:
+                ts.append(t)
+                rs.append(r)
+        fa_t, fa_r = self.false_alarms(f_mhz, t0, t1)
+        if fa_t.size:
+            ts.append(fa_t)
+            rs.append(fa_r)
+        if not ts:
+            return np.empty(0), np.empty(0)
+        if len(ts) == 1:
+            return ts[0], rs[0]
+        t, r = np.concatenate(ts), np.concatenate(rs)
+        order = np.argsort(t, kind="stable")
+        return t[order], r[order]
