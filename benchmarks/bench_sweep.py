@@ -81,10 +81,13 @@ def main() -> int:
                 outcome = run_sweep(plan, out, backend, progress=args.progress)
                 wall = time.perf_counter() - t0
                 table = ResultStore(out).read()
-                inside = sum(x or 0.0 for x in table.column("summary.wall_time_s").to_pylist())
+                if outcome.failed:
+                    print(f"  {outcome.failed} run(s) failed, e.g. {outcome.failures[0]['error']}")
+                walls = table.column("summary.wall_time_s").to_pylist() if "summary.wall_time_s" in table.column_names else []
+                inside = sum(x or 0.0 for x in walls)
                 busy = inside / (n * wall)
                 print(f"  {n} worker(s): {wall:7.1f} s wall, {outcome.ran / wall:6.2f} runs/s, {outcome.failed} failed; "
-                      f"{inside / outcome.ran:.3f} s per run in world.run, workers {100 * busy:.0f}% in world.run; "
+                      f"{inside / max(1, outcome.ran):.3f} s per run in world.run, workers {100 * busy:.0f}% in world.run; "
                       f"load average {load0:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
                 if n not in results or wall < results[n][0]:
                     results[n] = (wall, outcome, _rows(table))

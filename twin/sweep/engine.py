@@ -45,10 +45,11 @@ class Plan:
         return (["scenario"] if len(self.files) > 1 else []) + names
 
     def jobs(self) -> list[tuple[int, Job]]:
-        """``(file index, Job)`` for every point and run, point-major."""
+        """``(file index, Job)`` for every point and run, run-major: run 0 of every point
+        first, so a sweep stopped early has runs at every point."""
         out = []
-        for p, (over, fi) in enumerate(zip(self.points, self.point_file)):
-            for r in range(self.runs):
+        for r in range(self.runs):
+            for p, (over, fi) in enumerate(zip(self.points, self.point_file)):
                 seed = run_seed(self.seeds[fi], r, over, self.seeding)
                 out.append((fi, Job(p, r, seed, tuple(tuple(o) for o in over))))
         return out
@@ -144,11 +145,11 @@ class SweepOutcome:
 
 
 def chunk_sizes(n: int, workers: int, fixed: int | None = None) -> list[int]:
-    """Runs per task, guided: a quarter of the remaining runs per worker (at most 25),
+    """Runs per task, guided: a quarter of the remaining runs per worker (at most 10),
     shrinking to single runs at the end so no worker idles on a long last chunk."""
     sizes, left = [], n
     while left > 0:
-        k = fixed or max(1, min(25, math.ceil(left / (4 * max(1, workers)))))
+        k = fixed or max(1, min(10, math.ceil(left / (4 * max(1, workers)))))
         k = min(k, left)
         sizes.append(k)
         left -= k

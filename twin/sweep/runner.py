@@ -59,7 +59,7 @@ def load_point(text: str, file: str, overrides: list, seed: int):
         base = load_scenario_text(text, file, overrides)
         same = copy.deepcopy(base)
         same.seed = seed
-        if len(_LOADED) > 64:
+        if len(_LOADED) > 512:
             _LOADED.clear()
         _LOADED[key] = base if same == full else False
         return full
