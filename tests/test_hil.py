@@ -234,13 +234,13 @@ def test_killed_mid_sweep_then_resumed_completes_the_mission(tmp_path, sim_and_h
     bearings = [(b["step"], b["tag"]) for b in recs if b["kind"] == "bearing"]
     assert bearings == [(0, "a"), (1, "a"), (2, "a")]  # none repeated, none missing
     resumed = next(r for r in recs if r["kind"] == "resume")
-    assert resumed["step"] == 1 and resumed["bearings"] == 1
+    first = next(b for b in recs if b["kind"] == "bearing")
+    assert (resumed["step"], resumed["bearings"], resumed["from_t_s"]) == (1, int(first["ok"]), first["t_s"]), resumed
     end = recs[-1]["summary"]
     r = end["robots"]["boat1"]
     assert r["bearings"] + r["failed_bearings"] == 3 and end["tags"]["a"]["bearings"] == r["bearings"] >= 2
     # the resumed world starts from the checkpoint's truth and time: the rest of the mission
     # is the uninterrupted HIL run's but for wire timing
-    first = next(b for b in recs if b["kind"] == "bearing")
     ref = hil_sink.of("bearing")
     if first["ok"] and ref[0]["ok"]:  # the same place and start, other pulses (see the module docstring)
         assert math.degrees(_axis_diff(first["z_rad"], ref[0]["z_rad"])) < 20.0

@@ -115,9 +115,11 @@ class MissionContext:
         return sweep, on_sample
 
     def record_bearing(self, robot: Robot, tag: TagInfo, result: Any, used_rad: float | None = None,
-                       sweep_id: int | None = None, step: int | None = None) -> None:
+                       sweep_id: int | None = None, step: int | None = None, checkpoint: dict | None = None) -> None:
         """Count a bearing (``twin.bearing.BearingResult``) and emit it (and its samples,
-        unless ``begin_sweep`` gave ``sweep_id`` and they went out as they came)."""
+        unless ``begin_sweep`` gave ``sweep_id`` and they went out as they came).
+        ``checkpoint``: the controller's state after it; the record then is a checkpoint
+        too (one record: a crash cannot fall between the bearing and its checkpoint)."""
         if result.ok:
             self.bearings[robot.name] += 1
         else:
@@ -139,15 +141,18 @@ class MissionContext:
                  z_rad=result.z_rad if result.ok else None, z_twin_rad=result.z_twin_rad if result.ok else None,
                  used_rad=used_rad, sensor_xy_m=[pose.x_m, pose.y_m],
                  true_sensor_xy_m=getattr(result, "true_sensor_xy_m", None),
-                 duration_s=result.duration_s, n_samples=len(result.samples), step=step)
+                 duration_s=result.duration_s, n_samples=len(result.samples), step=step,
+                 **({} if checkpoint is None else {"checkpoint": self._checkpoint_fields(checkpoint)}))
+
+    def _checkpoint_fields(self, state: dict) -> dict:
+        return {"state": state, "truth": self.truth() if self.truth is not None else None}
 
     def checkpoint(self, robot: str, step: int, state: dict) -> None:
         """Journal a point the controller can resume from: its JSON ``state`` and (sim,
         HIL) the world's truth. Call it where every earlier measurement is recorded."""
         tel = self.telemetry
         if tel.enabled:
-            tel.emit("checkpoint", self.env.now, robot=robot, step=step, state=state,
-                     truth=self.truth() if self.truth is not None else None)
+            tel.emit("checkpoint", self.env.now, robot=robot, step=step, **self._checkpoint_fields(state))
 
     def _restore(self, point) -> None:
         """Counts, failure reasons, detections, estimates and the log from the journal."""

@@ -134,6 +134,9 @@ def run(env, robots, ctx):
                 done.add((rec["step"], rec["tag"]))
             if rec.get("ok"):
                 estimators[rec["tag"]].update(rec["z_rad"], tuple(rec["sensor_xy_m"]), ambiguous=True)
+        for name, est in estimators.items():  # an estimate the crash kept from the journal
+            if est.ready and ctx.outcomes[name].n_bearings < len(est.measurements):
+                ctx.record_estimate(tags[name], est.estimate(), est.covariance(), len(est.measurements), est.name)
         state = ctx.resumed.state(robot.name)
         if state:
             start, pending = int(state["step"]), state.get("pending")
@@ -186,11 +189,11 @@ def run(env, robots, ctx):
                     ctx.log(f"{tag.name}: bearing gated ({upd.reason})", level="warn", robot=robot.name)
             else:
                 ctx.log(f"{robot.name}: bearing on {tag.name} failed: {result.reason}", level="warn", robot=robot.name)
-            ctx.record_bearing(robot, tag, result, used_rad=used, sweep_id=sweep, step=i)
+            ctx.record_bearing(robot, tag, result, used_rad=used, sweep_id=sweep, step=i,
+                               checkpoint={"step": i, "pending": pending[k + 1:]})
             if result.ok and est.ready:
                 ctx.record_estimate(tag, est.estimate(), est.covariance(), len(est.measurements), est.name)
             done.add((i, name))
-            ctx.checkpoint(robot.name, i, {"step": i, "pending": pending[k + 1:]})
         pending = None
     else:
         ctx.checkpoint(robot.name, len(plan), {"step": len(plan), "pending": None})

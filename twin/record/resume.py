@@ -44,8 +44,9 @@ class ResumePoint:
     def state(self, robot: str) -> dict[str, Any] | None:
         """The controller state of ``robot``'s last checkpoint (None if it has none)."""
         for rec in reversed(self.records):
-            if rec["kind"] == "checkpoint" and rec.get("robot") == robot:
-                return rec.get("state")
+            cp = _as_checkpoint(rec)
+            if cp is not None and cp.get("robot") == robot:
+                return cp.get("state")
         return None
 
     def record(self) -> dict[str, Any]:
@@ -53,6 +54,17 @@ class ResumePoint:
         cp = self.checkpoint
         return {"attempt": self.attempt, "from_t_s": self.t_s, "step": None if cp is None else cp.get("step"),
                 "bearings": sum(1 for b in self.bearings if b.get("ok")), "last_t_s": self.last_t_s}
+
+
+def _as_checkpoint(rec: dict[str, Any]) -> dict[str, Any] | None:
+    """A ``checkpoint`` record, or a bearing carrying one, as a checkpoint record."""
+    if rec["kind"] == "checkpoint":
+        return rec
+    if rec["kind"] == "bearing" and rec.get("checkpoint"):
+        cp = rec["checkpoint"]
+        return {"kind": "checkpoint", "t_s": rec["t_s"], "robot": rec.get("robot"), "step": cp["state"].get("step"),
+                "state": cp["state"], "truth": cp.get("truth")}
+    return None
 
 
 def cut_torn_tail(path: str | os.PathLike) -> int:
@@ -87,7 +99,7 @@ def load_resume(path: str | os.PathLike, scenario=None) -> ResumePoint:
     ends = [r for r in records if r["kind"] == "run_end"]
     if ends:
         raise ResumeError(f"{path}: the run ended at {ends[-1]['t_s']:.0f} s: nothing to resume")
-    cps = [r for r in records if r["kind"] == "checkpoint"]
+    cps = [cp for cp in map(_as_checkpoint, records) if cp is not None]
     attempt = 2 + sum(1 for r in records if r["kind"] == "resume")
     return ResumePoint(path, records, start, cps[-1] if cps else None, attempt,
                        max(float(r["t_s"]) for r in records), [r for r in records if r["kind"] == "bearing"])

@@ -18,7 +18,8 @@ Record kinds and their fields (all positions local ENU metres, angles rad CCW fr
 ``bearing``    robot, sweep_id, tag, frequency_mhz, ok, reason, z_rad, z_twin_rad,
                used_rad (the half an estimator used, or None), sensor_xy_m (estimated),
                true_sensor_xy_m (None on hardware), duration_s, n_samples, step (the
-               controller's plan step, e.g. the scripted waypoint index, or None)
+               controller's plan step, e.g. the scripted waypoint index, or None),
+               checkpoint ({state, truth} as in ``checkpoint``: the bearing is one; optional)
 ``estimate``   tag, mean_xy_m, cov_m2 ([[a, b], [b, c]]), n_bearings, method, target_m
 ``detection``  robot, tag, frequency_mhz, rssi_dbm, xy_m
 ``message``    src, dst, delivered (bool), reason, latency_s, distance_m, topic
