@@ -147,7 +147,7 @@ def _logs(sink, level=None):
 def test_vehicle_stops_heartbeating_controller_holds_and_reports():
     # silent from 20 s (the first sweep runs on: it needs no vehicle); back at 150 s
     faults = [(20.0, lambda s: s.vehicles["boat1"].silence()), (150.0, lambda s: s.vehicles["boat1"].resume())]
-    summary, sink = _hil(faults, until_s=175.0)
+    summary, sink = _hil(faults, until_s=165.0)
     warns, errors = _logs(sink, "warn"), _logs(sink, "error")
     assert any("no vehicle heartbeat" in t and "HOLD" in t for t in warns), warns  # the driver
     assert any("waypoint 2 not reached: link lost: holding" in t for t in errors), errors  # the controller
@@ -163,7 +163,7 @@ def test_vehicle_stops_heartbeating_controller_holds_and_reports():
 
 def test_servo_stall_fails_the_bearing_and_the_mission_goes_on():
     faults = [(0.0, lambda s: s.servos["boat1"].block(math.radians(-90)))]
-    summary, sink = _hil(faults, until_s=140.0)
+    summary, sink = _hil(faults, until_s=110.0)  # it jams ~17 steps into the first sweep (~85 s)
     r = summary["robots"]["boat1"]
     assert summary["aborted"] is None and r["servo_stalls"] >= 1 and r["failed_bearings"] >= 1
     (reason, n), = r["failed_bearing_reasons"].items()

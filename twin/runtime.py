@@ -124,8 +124,7 @@ class MissionContext:
             self.bearings[robot.name] += 1
         else:
             self.failed_bearings[robot.name] += 1
-            why = self.failures[robot.name]
-            why[result.reason] = why.get(result.reason, 0) + 1
+            self._count_failure(robot.name, result.reason)
         tel = self.telemetry
         if not tel.enabled:
             return
@@ -147,6 +146,13 @@ class MissionContext:
     def _checkpoint_fields(self, state: dict) -> dict:
         return {"state": state, "truth": self.truth() if self.truth is not None else None}
 
+    def _count_failure(self, robot: str, reason: str) -> None:
+        """Failed bearings by reason; past 20 distinct reasons, by the text before the first colon."""
+        why = self.failures[robot]
+        if reason not in why and len(why) >= 20:
+            reason = reason.split(":", 1)[0]
+        why[reason] = why.get(reason, 0) + 1
+
     def checkpoint(self, robot: str, step: int, state: dict) -> None:
         """Journal a point the controller can resume from: its JSON ``state`` and (sim,
         HIL) the world's truth. Call it where every earlier measurement is recorded."""
@@ -164,8 +170,7 @@ class MissionContext:
                     self.bearings[rec["robot"]] += 1
                 else:
                     self.failed_bearings[rec["robot"]] += 1
-                    why = self.failures[rec["robot"]]
-                    why[rec.get("reason", "")] = why.get(rec.get("reason", ""), 0) + 1
+                    self._count_failure(rec["robot"], rec.get("reason", ""))
             elif kind == "detection" and rec.get("tag") in self.outcomes:
                 out = self.outcomes[rec["tag"]]
                 if not out.detected:

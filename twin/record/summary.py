@@ -20,6 +20,9 @@ def format_summary(s: dict[str, Any]) -> str:
         home = {True: "yes", False: "NO", None: "-"}[r.get("returned_home")]
         lines.append(f"{name:<10}{r['distance_m']:>9.0f}m{r['energy_wh']:>8.1f}Wh{100 * r['battery_soc_end']:>8.0f}%"
                      f"{r['bearings']:>10}{r.get('failed_bearings', 0):>8}  {home}")
+    for name, r in s["robots"].items():  # why bearings failed (the most frequent reasons)
+        why = sorted((r.get("failed_bearing_reasons") or {}).items(), key=lambda kv: -kv[1])
+        lines += [f"  {name} bearing failed {n}x: {reason}" for reason, n in why[:3]]
     lines += ["", f"{'tag':<9}{'MHz':>8}{'true x,y (m)':>16}{'estimate x,y (m)':>19}{'error':>8}{'1-sigma':>9}{'localized':>11}  why"]
     for name, t in s["tags"].items():
         true = "{:.0f},{:.0f}".format(*t["true_xy_m"])
