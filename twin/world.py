@@ -235,10 +235,10 @@ def run(scenario: Scenario, *, telemetry: Telemetry | None = None, until_s: floa
     time and state, so the rest of the mission is the same as without the interruption."""
     if resume is None:
         return World(scenario, telemetry).run(until_s)
-    truth = resume.truth
-    world = World(scenario, telemetry, env=CountingEnvironment(resume.t_s) if truth else None)
-    if truth:
-        from twin.sim.snapshot import restore_world
+    from twin.sim.snapshot import restore_world, truth_time
 
+    truth = resume.truth
+    world = World(scenario, telemetry, env=CountingEnvironment(truth_time(truth, resume.t_s)) if truth else None)
+    if truth:
         restore_world(world, truth)
     return world.run(until_s, resume=resume)

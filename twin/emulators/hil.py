@@ -91,8 +91,11 @@ class HilSession:
         self.rig = expand_rig(rig or load_rig(DEFAULT_RIG), scenario)
         o = scenario.lake.origin
         self.origin = (o.lat_deg, o.lon_deg) if o is not None else DEFAULT_ORIGIN
+        from twin.sim.snapshot import truth_time
+
         self.truth0 = resume.truth if resume is not None else None
-        self.world = EmuWorld(scenario, factor, t0_s=resume.t_s if self.truth0 else 0.0, truth=self.truth0)
+        t0 = truth_time(self.truth0, resume.t_s) if self.truth0 else 0.0
+        self.world = EmuWorld(scenario, factor, t0_s=t0, truth=self.truth0)
         self.vehicles: dict[str, MavlinkVehicleEmulator] = {}
         self.servos: dict[str, DynamixelEmulator] = {}
         self.gps: dict[str, NmeaEmulator] = {}

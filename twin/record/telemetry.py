@@ -34,8 +34,9 @@ Record kinds and their fields (all positions local ENU metres, angles rad CCW fr
 ``resume``     attempt (2 for the first resume), from_t_s (the checkpoint's time, or None
                to restart from the beginning), step, bearings (completed ones in the
                journal), last_t_s (the journal's last record); replaces ``run_start`` in a
-               resumed run appending to the same journal. Sim and HIL restore the world
-               at the checkpoint, so their times restart at from_t_s; hardware goes on
+               resumed run appending to the same journal. Simulation restores the world
+               at the checkpoint and its times restart at from_t_s; on hardware and
+               under HIL (whose emulated world is restored too) times go on from last_t_s
 ``run_end``    summary (the run summary dict)
 
 On hardware every record also carries ``wall_time`` (Unix seconds), from the clock given

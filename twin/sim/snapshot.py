@@ -24,7 +24,7 @@ def body_state(body, t_s: float) -> dict[str, Any]:
     else:
         xy, heading = body._rest_xy, body._rest_heading
     b = body.battery
-    return {"xy_m": [float(xy[0]), float(xy[1])], "heading_rad": float(heading), "odometer_m": float(odo),
+    return {"t_s": float(t_s), "xy_m": [float(xy[0]), float(xy[1])], "heading_rad": float(heading), "odometer_m": float(odo),
             "moving": bool(plan is not None and t_s < plan.t_end), "loads_w": dict(body.loads),
             "t_power_s": float(body._t_power), "battery_j": float(b._e_j), "battery_empty": bool(b.empty),
             "empty_at_s": body.empty_at_s}
@@ -45,6 +45,15 @@ def restore_body(body, st: dict[str, Any]) -> None:
     body.battery._e_j = float(st["battery_j"])
     body.battery.empty = bool(st["battery_empty"])
     body.empty_at_s = st.get("empty_at_s")
+
+
+def truth_time(truth: dict[str, Any] | None, default: float | None) -> float | None:
+    """The world time a truth snapshot was taken at (under HIL it is not the env time of
+    the checkpoint record); ``default`` for snapshots without one."""
+    for st in (truth or {}).values():
+        if isinstance(st, dict) and st.get("t_s") is not None:
+            return float(st["t_s"])
+    return default
 
 
 def world_truth(world) -> dict[str, Any]:
