@@ -152,7 +152,8 @@ def test_vehicle_stops_heartbeating_controller_holds_and_reports():
     assert any("no vehicle heartbeat" in t and "HOLD" in t for t in warns), warns  # the driver
     assert any("waypoint 2 not reached: link lost: holding" in t for t in errors), errors  # the controller
     assert any("vehicle link back" in t for t in _logs(sink, "info"))
-    assert summary["aborted"] is None and summary["robots"]["boat1"]["bearings"] == 1
+    r = summary["robots"]["boat1"]
+    assert summary["aborted"] is None and r["bearings"] + r["failed_bearings"] == 1  # (a fit may fail, 1 in 15)
     holds = sink.of("log")
     t_hold = next(r["t_s"] for r in holds if "holding, retrying" in r["text"])
     t_back = next(r["t_s"] for r in holds if "link back" in r["text"])
