@@ -23,7 +23,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def scenario_text() -> str:
-    """The default lake with 20 tags and the scripted mission over 6 hours."""
+    """The default lake with 20 tags, and the scripted mission (waypoint laps with a
+    bearing on every tag heard) for up to 6 hours: the world's cost, not a controller's
+    (``bench_deployment.py`` times the executive)."""
     base = (ROOT / "scenarios" / "default.yaml").read_text()
     water = lake_polygon(load_scenario_text(base, "default"))
     tags, k = [], 0
@@ -35,14 +37,17 @@ def scenario_text() -> str:
             tags.append(f"  - {{name: t{i:02d}, frequency_mhz: {48.0 + 0.1 * i:.3f}, position: [{x}, {y}], depth_m: 1.0}}")
     head, rest = base.split("tags:", 1)
     robots = rest[rest.index("robots:"):]
-    return head + "tags:\n" + "\n".join(tags) + "\n" + robots + "    laps: 20\n"
+    robots = robots[: robots.index("mission:")]
+    mission = "mission:\n  controller: scripted\n  duration_s: 21600\n  params: {laps: 20}\n"
+    return head + "tags:\n" + "\n".join(tags) + "\n" + robots + mission
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    scenario = load_scenario_text(scenario_text(), "bench-20-tags")
+    # a pack big enough for the whole 6 hours (the default boat's 380 Wh lasts about 4 h of this)
+    scenario = load_scenario_text(scenario_text(), "bench-20-tags", overrides={"battery.capacity_wh": 800})
     best = None
     for _ in range(args.repeat):
         t0 = time.perf_counter()

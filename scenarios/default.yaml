@@ -1,5 +1,6 @@
 # The default deployment: a summer day on a ~1 km^2 Minnesota lake with one island.
-# One QBoat-class boat (2 m, 1 m/s, ~6 h battery: thesis ch 2) looks for 15 tagged carp,
+# One QBoat-class boat (2 m, 1 m/s, a 500 Wh pack: about the thesis' 6 h of this search,
+# localization and driving; ch 2) looks for 15 tagged carp,
 # five of which winter together in an aggregation off the north-east shore (Definition 1).
 name: phalen-summer
 description: One boat, 15 tagged carp (an aggregation of 5), a lake of about 1 km^2 with an island.
@@ -50,6 +51,7 @@ robots:
     kind: boat
     start: {x_m: 40, y_m: 40, heading_deg: 30}
     speed_mps: 1.0
+    battery: {capacity_wh: 500}
 
 comms:
   base: [20, 10]

@@ -1,5 +1,5 @@
 # What-if: with a 300 Wh pack instead of 500 Wh, how many of the 15 carp are localized in a day, and how often does the boat fail to come home?
-# Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: battery.capacity_wh 300 (the boat's default is 500).
+# Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: battery.capacity_wh 300 (the default deployment's boat has 500).
 # Ask it with:
 #   twin sweep scenarios/default.yaml scenarios/whatif/battery_300wh.yaml --runs 100 --out out/battery
 # or over a range of packs:

@@ -16,7 +16,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 DEFAULT = HERE.parent / "default.yaml"
 
-BOAT = "    start: {x_m: 40, y_m: 40, heading_deg: 30}\n    speed_mps: 1.0\n"
+BOAT = "    start: {x_m: 40, y_m: 40, heading_deg: 30}\n    speed_mps: 1.0\n    battery: {capacity_wh: 500}\n"
 LINK = "    - {a: boat1, b: base, kind: wifi}\n"
 
 # file: (name, description, question, what differs, text edits (old, new), how to ask)
@@ -25,8 +25,8 @@ WHATIFS = {
         "phalen-battery-300wh", "The default deployment with a 300 Wh pack instead of 500 Wh.",
         "with a 300 Wh pack instead of 500 Wh, how many of the 15 carp are localized in a day, "
         "and how often does the boat fail to come home?",
-        "battery.capacity_wh 300 (the boat's default is 500)",
-        [(BOAT, BOAT + "    battery: {capacity_wh: 300}\n")],
+        "battery.capacity_wh 300 (the default deployment's boat has 500)",
+        [(BOAT, BOAT.replace("capacity_wh: 500", "capacity_wh: 300"))],
         ["twin sweep scenarios/default.yaml scenarios/whatif/battery_300wh.yaml --runs 100 --out out/battery",
          "or over a range of packs:",
          "twin sweep scenarios/default.yaml --set battery.capacity_wh=200:600:50 --runs 100 --out out/battery-grid"]),
@@ -46,7 +46,7 @@ WHATIFS = {
         "with two boats instead of one, how many more carp are localized in a day, and how much sooner?",
         "a second boat, boat2, starting on the east shore with its own wifi link to the base",
         [(BOAT, BOAT + "  - name: boat2\n    kind: boat\n    start: {x_m: 1150, y_m: 330, heading_deg: 180}\n"
-                       "    speed_mps: 1.0\n"),
+                       "    speed_mps: 1.0\n    battery: {capacity_wh: 500}\n"),
          (LINK, LINK + "    - {a: boat2, b: base, kind: wifi}\n")],
         ["twin sweep scenarios/default.yaml scenarios/whatif/two_boats.yaml --runs 100 --out out/boats"]),
     "quick_bearings.yaml": (
@@ -64,7 +64,7 @@ WHATIFS = {
         "The default lake frozen (0.4 m ice, 0.1 m snow), searched by a rover instead of a boat.",
         "in winter, with a rover on 40 cm of ice under 10 cm of snow instead of a boat in summer, "
         "how many of the same 15 carp are localized in a day, and does the rover get home?",
-        "lake.season winter (ice 0.4 m, snow 0.1 m) and the robot is a rover, rover1 (Husky, 800 Wh)",
+        "lake.season winter (ice 0.4 m, snow 0.1 m) and the robot is a rover, rover1 (Husky, with the same 500 Wh pack)",
         [("  season: summer\n", "  season: winter\n  ice_thickness_m: 0.4\n  snow_thickness_m: 0.1\n"),
          ("  - name: boat1\n    kind: boat\n", "  - name: rover1\n    kind: rover\n"),
          (LINK, LINK.replace("boat1", "rover1"))],

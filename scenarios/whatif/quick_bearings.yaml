@@ -53,6 +53,7 @@ robots:
     kind: boat
     start: {x_m: 40, y_m: 40, heading_deg: 30}
     speed_mps: 1.0
+    battery: {capacity_wh: 500}
     servo: {step_deg: 30}
     receiver: {dwell_s: 2.0}
 

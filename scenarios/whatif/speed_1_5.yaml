@@ -53,6 +53,7 @@ robots:
     kind: boat
     start: {x_m: 40, y_m: 40, heading_deg: 30}
     speed_mps: 1.5
+    battery: {capacity_wh: 500}
 
 comms:
   base: [20, 10]

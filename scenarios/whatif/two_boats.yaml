@@ -51,10 +51,12 @@ robots:
     kind: boat
     start: {x_m: 40, y_m: 40, heading_deg: 30}
     speed_mps: 1.0
+    battery: {capacity_wh: 500}
   - name: boat2
     kind: boat
     start: {x_m: 1150, y_m: 330, heading_deg: 180}
     speed_mps: 1.0
+    battery: {capacity_wh: 500}
 
 comms:
   base: [20, 10]

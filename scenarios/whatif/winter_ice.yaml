@@ -1,5 +1,5 @@
 # What-if: in winter, with a rover on 40 cm of ice under 10 cm of snow instead of a boat in summer, how many of the same 15 carp are localized in a day, and does the rover get home?
-# Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: lake.season winter (ice 0.4 m, snow 0.1 m) and the robot is a rover, rover1 (Husky, 800 Wh).
+# Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: lake.season winter (ice 0.4 m, snow 0.1 m) and the robot is a rover, rover1 (Husky, with the same 500 Wh pack).
 # Ask it with:
 #   twin sweep scenarios/default.yaml scenarios/whatif/winter_ice.yaml --runs 100 --out out/season
 name: phalen-winter-ice
@@ -53,6 +53,7 @@ robots:
     kind: rover
     start: {x_m: 40, y_m: 40, heading_deg: 30}
     speed_mps: 1.0
+    battery: {capacity_wh: 500}
 
 comms:
   base: [20, 10]

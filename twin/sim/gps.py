@@ -1,8 +1,9 @@
 """Simulated GPS + compass: the error process sampled on a fixed time grid.
 
 The Gauss-Markov error model draws sequentially; sampling it only at grid knots
-(``grid_s`` apart, linear in between) makes every query pattern see the same error, so
-recording a run (more pose queries) never changes its outcome.
+(``grid_s`` apart, 5 s: a twelfth of its 60 s correlation time; linear in between)
+makes every query pattern see the same error, so recording a run (more pose queries)
+never changes its outcome.
 """
 
 from __future__ import annotations

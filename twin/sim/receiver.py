@@ -23,6 +23,7 @@ class SimReceiver:
         self.rng = rng
         self.frequencies_mhz = tuple(frequencies_mhz)
         self._tuned: float | None = None
+        self._in_passband: dict[float, list] = {}
         self.keyed = KeyedListener(stream_key(rng), model)
 
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
@@ -38,7 +39,9 @@ class SimReceiver:
         t1 = float(env.now)
         body = self.body
         servo_angle = self.servo.angle()
-        heard = [(tag, fish, depth) for tag, fish, depth in self.sources if self.model.hears(f, tag.frequency_mhz)]
+        heard = self._in_passband.get(f)
+        if heard is None:  # the tags this frequency hears, once per frequency
+            heard = self._in_passband[f] = [src for src in self.sources if self.model.hears(f, src[0].frequency_mhz)]
         if body.plan is None:  # at rest: one position and heading for the whole window
             rx = body.position_at(t0)
             alpha = body.heading_at(t0) + servo_angle
