@@ -12,15 +12,15 @@ import os
 import sys
 
 SUBCOMMANDS = [
-    "twin.cli.bounds",
+    "twin.cli.run",
+    "twin.cli.validate",
+    "twin.cli.calibrate",
     "twin.cli.locate",
+    "twin.cli.bounds",
     "twin.cli.study",
     "twin.cli.sweep",
-    "twin.cli.run",
     "twin.cli.replay",
-    "twin.cli.validate",
     "twin.cli.hil",
-    "twin.cli.calibrate",
 ]
 
 

@@ -170,9 +170,14 @@ def listen(frequency_mhz: float, t0: float, t1: float, sources: Iterable[Source]
             ts.append(t[kept])
             rs.append(r)
     fa_t, fa_r = receiver.false_alarms(t0, t1, rng)
+    return merge_pulses(ts, rs, fa_t, fa_r)
+
+
+def merge_pulses(ts: list, rs: list, fa_t: np.ndarray, fa_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pulses of several tags plus the false alarms as one ``(t_s, rssi_dbm)`` pair
+    sorted by time (stable: simultaneous pulses keep their order)."""
     if fa_t.size:
-        ts.append(fa_t)
-        rs.append(fa_r)
+        ts, rs = ts + [fa_t], rs + [fa_r]
     if not ts:
         return np.empty(0), np.empty(0)
     if len(ts) == 1:

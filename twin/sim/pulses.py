@@ -154,13 +154,4 @@ class KeyedListener:
                 ts.append(t)
                 rs.append(r)
         fa_t, fa_r = self.false_alarms(f_mhz, t0, t1)
-        if fa_t.size:
-            ts.append(fa_t)
-            rs.append(fa_r)
-        if not ts:
-            return np.empty(0), np.empty(0)
-        if len(ts) == 1:
-            return ts[0], rs[0]
-        t, r = np.concatenate(ts), np.concatenate(rs)
-        order = np.argsort(t, kind="stable")
-        return t[order], r[order]
+        return radio.merge_pulses(ts, rs, fa_t, fa_r)
