@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
@@ -38,7 +38,7 @@ from .dynamixel_servo import DynamixelServo
 from .errors import DeviceError
 from .gps import GpsdGps, NmeaGps, VehicleGps
 from .mavlink_vehicle import MavlinkVehicle
-from .rig import EMULATOR, Rig, RigError, check_against
+from .rig import Rig, RigError, check_against
 from .rssi_receiver import LineReceiver
 from .safety import GuardedVehicle, battery_guard
 from .udp_radio import UdpRadio

@@ -21,7 +21,6 @@ from twin.record.telemetry import ListSink, Telemetry
 from twin.scenario import load_scenario
 from twin.sim.pulses import KeyedListener, PulseNoise
 from twin.world import World
-from twin.world import run as run_sim
 
 SCENARIO = Path(__file__).parent / "data" / "hil.yaml"
 

@@ -1,7 +1,6 @@
 """The what-if scenarios: each loads, states its question, and differs from
 ``scenarios/default.yaml`` only by its one change (so they follow the default when it moves)."""
 
-import copy
 import re
 from pathlib import Path
 

@@ -11,7 +11,7 @@ controller (module flag ``RESUMABLE``) continues from its last ``checkpoint``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np

@@ -16,13 +16,10 @@ import simpy
 
 from twin import rng as rngs
 from twin.devices import Robot
-from twin.physics.antenna import LoopAntenna
 from twin.physics.fish import FishMotion
 from twin.physics.navigation import WaterMap
 from twin.physics.propagation import Propagation
 from twin.physics.radio import TagRadio
-from twin.physics.receiver import ReceiverModel
-from twin.physics.servo import ServoModel
 from twin.record.telemetry import Telemetry
 from twin.runtime import execute, uncertainty_m
 from twin.scenario import Scenario, lake_polygon

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 
 from .common import (CliError, add_resume_arg, add_scenario_args, guarded, load_from_args, resume_from_args,
                      write_json_atomic)

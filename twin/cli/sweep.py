@@ -122,6 +122,6 @@ def run(args) -> int:
         print(f"failed: point {row['point']} run {row['run']}: {row['error']}\n  repeat: {row['repro']}",
               file=sys.stderr)
     if outcome.interrupted:
-        print(f"interrupted: finish with the same command and --resume", file=sys.stderr)
+        print("interrupted: finish with the same command and --resume", file=sys.stderr)
         return 130
     return 1 if outcome.failed else 0

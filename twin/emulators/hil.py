@@ -22,7 +22,6 @@ import dataclasses
 import shutil
 import socket
 import threading
-from pathlib import Path
 
 from hardware.rig import EMULATOR, RIGS_DIR, Rig, load_rig, with_endpoints
 

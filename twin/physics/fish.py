@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
-from shapely.prepared import prep
 
 
 class FishMotion:

@@ -16,7 +16,7 @@ to the tag, ``alpha`` the world angle of the loop plane (robot heading + servo a
 from __future__ import annotations
 
 import math
-from typing import Callable, Iterable
+from typing import Iterable
 
 import numpy as np
 

@@ -425,7 +425,6 @@ class RerunRecorder:
         m = len(b.step_t)
         if m:
             sidx = self._indexes(b.step_t, b.step_wall)
-            sones = np.ones(m, dtype=np.int64)
             seg_est = np.asarray(b.step_est, dtype=np.float64).reshape(-1, 2, 2)
             seg_true = np.asarray(b.step_true, dtype=np.float64).reshape(-1, 2, 2)
             targets = [(f"local/robots/{p}/track/estimated", rr.LineStrips2D, seg_est, False, np.ones(m, bool))]

@@ -8,7 +8,6 @@ it does not depend on how time is cut into dwells (HIL emulator, resumed mission
 
 from __future__ import annotations
 
-import numpy as np
 import simpy
 
 from twin.devices import Listening, Pulse

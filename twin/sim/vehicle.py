@@ -10,7 +10,6 @@ spread evenly over the drive.
 
 from __future__ import annotations
 
-import math
 
 import simpy
 
