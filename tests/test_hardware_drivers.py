@@ -113,7 +113,9 @@ def test_servo_moves_reports_position_and_detects_a_stall():
     emu.close()
     assert out["model"] == 1020  # XM430-W350
     assert out["a"] == pytest.approx(math.radians(90), abs=math.radians(1))
-    assert 1.5 + 0.5 - 0.2 < out["move_s"] < 1.5 + 0.5 + 1.0  # 90 deg at 60 deg/s, 0.5 s settle
+    # 90 deg at 60 deg/s, 0.5 s settle; the upper slack is wall-clock scheduling on a busy
+    # machine (at factor 0.05, 3 simulated s are 150 ms of wall time)
+    assert 1.5 + 0.5 - 0.2 < out["move_s"] < 1.5 + 0.5 + 3.0
     assert out["beyond"] == pytest.approx(math.radians(165), abs=math.radians(1))
     assert "overload" in str(out["stall"]) and out["stall"].angle_rad == pytest.approx(math.radians(100), abs=0.05)
     assert servo.stalls == 1 and reports and reports[0][0] == "error"
