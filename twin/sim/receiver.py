@@ -26,16 +26,17 @@ class SimReceiver:
         self.keyed = KeyedListener(stream_key(rng), model)
 
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
-        return self.env.process(self._listen(float(frequency_mhz), float(dwell_s)))
+        """One timeout event (tuning, if the frequency changes, then the dwell) whose value
+        is filled in when it fires: what was heard is computed once the window is over."""
+        f, dwell_s = float(frequency_mhz), float(dwell_s)
+        tune = self.model.tune_s if self._tuned != f else 0.0
+        self._tuned = f
+        t0 = float(self.env.now) + tune
+        done = self.env.timeout(tune + dwell_s)
+        done.callbacks.append(lambda ev: setattr(ev, "_value", self._heard(f, t0, dwell_s, float(self.env.now))))
+        return done
 
-    def _listen(self, f: float, dwell_s: float):
-        env = self.env
-        if self._tuned != f:
-            yield env.timeout(self.model.tune_s)
-            self._tuned = f
-        t0 = float(env.now)
-        yield env.timeout(dwell_s)
-        t1 = float(env.now)
+    def _heard(self, f: float, t0: float, dwell_s: float, t1: float) -> Listening:
         body = self.body
         servo_angle = self.servo.angle()
         heard = self._in_passband.get(f)

@@ -18,14 +18,18 @@ class SimServo:
         return self._angle
 
     def rotate_to(self, angle_rad: float) -> simpy.Event:
-        return self.env.process(self._move(float(angle_rad)))
-
-    def _move(self, target: float):
-        target = self.model.clamp(target)
+        """One timeout event for the move and settle; the servo draws its moving power
+        until it fires. Value: the angle reached (rad)."""
+        target = self.model.clamp(float(angle_rad))
         t = self.model.move_time(self._angle, target)
+        done = self.env.timeout(t, value=target)
         if t > 0:
             self.body.set_load("servo", self.moving_w)
-            yield self.env.timeout(t)
-            self.body.set_load("servo", 0.0)
-        self._angle = target
-        return target
+            done.callbacks.append(self._arrived)
+        else:
+            self._angle = target
+        return done
+
+    def _arrived(self, ev) -> None:
+        self.body.set_load("servo", 0.0)
+        self._angle = ev.value
