@@ -48,4 +48,6 @@ class FishMotion:
         return knots[k] * (1 - frac) + knots[k + 1] * frac
 
     def position_at(self, t_s: float) -> np.ndarray:
+        if self.model == "fixed":
+            return self.xy0
         return self.positions_at([t_s])[0]

@@ -158,8 +158,8 @@ class MotionPlan:
     # ------------------------------------------------------------------ vector queries
     def _eval(self, t_s):
         t = np.asarray(t_s, dtype=float)
-        k = np.clip(np.searchsorted(self._t, t, side="right") - 1, 0, len(self._t) - 1)
-        dt = np.clip(t - self._t[k], 0.0, self._dur[k])
+        k = np.minimum(np.maximum(np.searchsorted(self._t, t, side="right") - 1, 0), len(self._t) - 1)
+        dt = np.minimum(np.maximum(t - self._t[k], 0.0), self._dur[k])  # np.clip is slow on small arrays
         s = self._s0[k] + self._v0[k] * dt + 0.5 * self._a[k] * dt * dt
         return k, dt, s
 
