@@ -215,14 +215,25 @@ class MissionContext:
         return out
 
 
+def resume_refusal(scenario: Scenario) -> str | None:
+    """Why the scenario's controller cannot resume a journal (None: it can): it is not
+    ``RESUMABLE``, or its ``resume_refusal(scenario)`` says why not."""
+    controller = controller_module(scenario.mission.controller)
+    if not getattr(controller, "RESUMABLE", False):
+        return f"controller {scenario.mission.controller!r} cannot resume from a journal"
+    why = getattr(controller, "resume_refusal", None)
+    return None if why is None else why(scenario)
+
+
 def execute(env: simpy.Environment, robots: list[Robot], scenario: Scenario, telemetry: Telemetry | None = None,
             until_s: float | None = None, resumed=None, truth: Callable[[], dict] | None = None) -> MissionContext:
     """Run the mission controller until it ends, or the duration limit, or ``until_s``
     (``resumed``: continue the journaled mission; ``truth``: the world state for checkpoints)."""
     telemetry = telemetry or Telemetry()
     controller = controller_module(scenario.mission.controller)
-    if resumed is not None and not getattr(controller, "RESUMABLE", False):
-        raise ValueError(f"controller {scenario.mission.controller!r} cannot resume from a journal")
+    why = None if resumed is None else resume_refusal(scenario)
+    if why:
+        raise ValueError(why)
     ctx = MissionContext(env, scenario, robots, telemetry, resumed, truth)
     mission = env.process(controller.run(env, robots, ctx))
     limit = scenario.mission.duration_s if until_s is None else min(until_s, scenario.mission.duration_s)

@@ -132,6 +132,12 @@ class World:
         journaled mission in a world restored at its checkpoint (see ``run``)."""
         s, env, tel = self.scenario, self.env, self.telemetry
         wall0 = time.perf_counter()
+        if resume is not None:
+            from twin.runtime import resume_refusal
+
+            why = resume_refusal(s)
+            if why:  # before the journal is touched
+                raise ValueError(why)
         if tel.enabled:
             if resume is None:
                 tel.emit("run_start", 0.0, **self._run_start())

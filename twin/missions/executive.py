@@ -15,6 +15,23 @@ can still get home above its battery reserve (``robots[i].battery.reserve_soc``)
 before the duration limit; when it cannot, the robot goes home. Every tag's outcome
 says why it was or was not localized; every beta-cautious run reports its time next
 to its Theorem 5.1 bound.
+
+Resumable (``twin run --resume JOURNAL``), single robot only, at a coarse granularity: a
+``checkpoint`` at the start of every coverage lane, after each tag's localization (with
+the tags the same local search initialized still to localize), once a detection has
+been dealt with (confirmation, local search, localizations; at rest), and before going
+home. It carries the executive's state (lane and leg of the tour, ``done``,
+``attempts``, ``edge_tries``, ``ctx.claims``, the tag outcomes, bearing counts, the
+energy budget's learnt rates and its odometer). Resumed, the executive restores that
+state (the world is restored from the checkpoint's truth) and goes on from there: work
+after the last checkpoint (a partly done local search or localization; beta-cautious
+keeps no checkpoint of its own) is redone, so those bearings are repeated and journaled
+again (the ``resume`` log line says so). Bearings before the checkpoint are never
+repeated. In simulation the resumed summary is the uninterrupted one but for
+``wall_time_s``, ``events`` (SimPy events processed), the ``log`` (the resume line) and,
+with comm links, possibly ``messages`` (the status reports restart with the resumed
+world). A multi-robot mission refuses to resume (its robots' checkpoints fall at
+different times).
 """
 
 from __future__ import annotations
@@ -28,6 +45,16 @@ from twin.missions.local_search import LocalSearchParams
 from twin.scenario.errors import FieldError
 
 Point = tuple[float, float]
+
+RESUMABLE = True  # twin run --resume JOURNAL continues from the last checkpoint (one robot only)
+
+
+def resume_refusal(scenario) -> str | None:
+    """Why a journal of ``scenario`` cannot be resumed (None: it can)."""
+    if len(scenario.robots) > 1:
+        return (f"the executive resumes single-robot missions only ({len(scenario.robots)} robots: their "
+                "checkpoints are per robot, at different times)")
+    return None
 
 
 @dataclass
@@ -82,6 +109,30 @@ class ExecutiveParams:
                 raise builder.error(("mission", "params", "regions", i), "region does not overlap the lake")
 
 
+def _init_state(ti) -> dict:
+    """A ``TagInit`` with a prior, as JSON."""
+    c = ti.circle
+    circle = None if c is None else {"center_xy_m": list(map(float, c.center_xy_m)), "radius_m": float(c.radius_m),
+                                     "rms_m": float(c.rms_m), "n_points": int(c.n_points), "method": c.method}
+    return {"tag": ti.tag, "frequency_mhz": ti.frequency_mhz,
+            "points_xy_m": [list(map(float, p)) for p in ti.points_xy_m], "circle": circle,
+            "prior_mean": [float(v) for v in ti.prior_mean],
+            "prior_cov": [[float(v) for v in row] for row in ti.prior_cov], "reason": ti.reason}
+
+
+def _init_from_state(st: dict):
+    import numpy as np
+
+    from twin.missions.circles import CircleFit
+    from twin.missions.local_search import TagInit
+
+    c = st["circle"]
+    circle = None if c is None else CircleFit(tuple(c["center_xy_m"]), c["radius_m"], c["rms_m"], c["n_points"],
+                                              c["method"])
+    return TagInit(st["tag"], st["frequency_mhz"], [tuple(p) for p in st["points_xy_m"]], circle,
+                   np.array(st["prior_mean"], dtype=float), np.array(st["prior_cov"], dtype=float), st["reason"])
+
+
 class _Executive:
     """State of one robot's deployment (see the module docstring)."""
 
@@ -112,6 +163,53 @@ class _Executive:
         self.runs: list = []  # LocalizeResult
         self.searches: list = []  # local search results
         self.covering = True  # False once the coverage tour is over
+        self.lane: tuple[int, int] = (0, 0)  # (lane index in the tour, leg: 0 to its start, 1 to its end)
+
+    # ---------------------------------------------------------------- checkpoints
+    def checkpoint(self, step: int, leg: int | None, todo: list | None = None) -> None:
+        """Journal a point to resume from: lane ``step`` of the tour, from its start
+        (``leg`` None) or driving leg ``leg`` of it (after a detection was dealt with;
+        ``todo``: the initialized tags still to localize before driving on)."""
+        ctx, b = self.ctx, self.budget
+        state = {
+            "step": step, "leg": leg, "todo": [_init_state(ti) for ti in todo or []], "done": sorted(self.done),
+            "attempts": dict(self.attempts), "edge_tries": dict(self.edge_tries), "claims": dict(ctx.claims),
+            "outcomes": {k: dataclasses.asdict(o) for k, o in ctx.outcomes.items()},
+            "bearings": ctx.bearings[self.name], "failed_bearings": ctx.failed_bearings[self.name],
+            "failures": dict(ctx.failures[self.name]), "n_events": len(ctx.events),
+            "budget": {"A": b._A.tolist(), "y": b._y.tolist(), "samples": b.samples,
+                       "mark": None if b._mark is None else list(b._mark)},
+            "odometer_m": self.odo.odometer_m,
+            "last_check_s": None if not math.isfinite(self.last_check) else self.last_check,
+        }
+        ctx.checkpoint(self.name, step, state)
+
+    def restore(self, st: dict) -> None:
+        """Put the executive and ``ctx`` back into checkpoint state ``st``."""
+        import numpy as np
+
+        from twin.runtime import TagOutcome
+
+        ctx, b = self.ctx, self.budget
+        self.done = set(st["done"])
+        self.attempts.update(st["attempts"])
+        self.edge_tries.update(st["edge_tries"])
+        ctx.claims.clear()
+        ctx.claims.update(st["claims"])
+        for k, o in st["outcomes"].items():
+            if k in ctx.outcomes:
+                ctx.outcomes[k] = TagOutcome(**o)
+        # the journal after the checkpoint holds work that is redone: counts and log as they were then
+        ctx.bearings[self.name] = int(st["bearings"])
+        ctx.failed_bearings[self.name] = int(st["failed_bearings"])
+        ctx.failures[self.name] = dict(st["failures"])
+        del ctx.events[int(st["n_events"]):]
+        bs = st["budget"]
+        b._A, b._y = np.array(bs["A"], dtype=float), np.array(bs["y"], dtype=float)
+        b._mark = None if bs["mark"] is None else tuple(float(v) for v in bs["mark"])
+        b.samples = int(bs["samples"])
+        self.odo.odometer_m = float(st["odometer_m"])
+        self.last_check = -math.inf if st["last_check_s"] is None else float(st["last_check_s"])
 
     # ---------------------------------------------------------------- helpers
     def here(self) -> Point:
@@ -147,7 +245,7 @@ class _Executive:
         return self.budget.check(self.soc(), self.env.now, self.here(), slack_s=self.p.slack_s)
 
     # ---------------------------------------------------------------- phases
-    def coverage_tour(self):
+    def coverage_tour(self, quiet: bool = False):
         from twin.missions import coverage as C
 
         p = self.p
@@ -162,8 +260,9 @@ class _Executive:
         for s in tour:
             pts += [list(s.start_xy), list(s.end_xy)]
         self.ctx.telemetry.emit("path", self.env.now, robot=self.name, name="lanes", points_xy_m=pts)
-        self.ctx.log(f"{self.name}: coverage: {len(tour)} lanes {spacing:.0f} m apart, {on / 1000:.1f} km of lanes "
-                     f"+ {off / 1000:.1f} km transit", robot=self.name)
+        if not quiet:
+            self.ctx.log(f"{self.name}: coverage: {len(tour)} lanes {spacing:.0f} m apart, {on / 1000:.1f} km of lanes "
+                         f"+ {off / 1000:.1f} km transit", robot=self.name)
         return tour
 
     def drive(self, goal: Point):
@@ -205,6 +304,8 @@ class _Executive:
                     return False
                 if self.covering and len(self.searches) > n:
                     self.ctx.phase(self.name, "search", "coverage lanes")
+                if self.covering:
+                    self.checkpoint(*self.lane)
                 continue  # resume: drive on to the goal from wherever we are
             if out.goto.reached:
                 return True
@@ -285,6 +386,11 @@ class _Executive:
                     self.done.add(name)
             return True
         todo = [ti for ti in res.inits.values() if ti.ok and not ctx.outcomes[ti.tag].localized]
+        return (yield from self.localize_all(todo))
+
+    def localize_all(self, todo: list):
+        """Localize the initialized tags ``todo``, nearest first, with a checkpoint after
+        each but the last (the caller takes that one). Value: False to stop the mission."""
         while todo:
             here = self.here()
             todo.sort(key=lambda ti: math.dist(here, ti.prior_mean))
@@ -292,6 +398,8 @@ class _Executive:
             ok = yield from self.localize(ti)
             if not ok:
                 return False
+            if todo and self.covering:
+                self.checkpoint(*self.lane, todo=todo)
         return True
 
     def localize(self, ti):
@@ -368,33 +476,63 @@ class _Executive:
     # ---------------------------------------------------------------- main
     def run(self):
         ctx, env = self.ctx, self.env
-        self.budget.mark(self.soc(), 0.0, env.now)
-        soc0 = self.soc()
-        home_ok = math.isfinite(self.budget.route_m(self.here()))
-        if not home_ok:
-            ctx.log(f"{self.name}: home {self.robot.home_xy_m} is not reachable by water: the robot will not be able "
-                    f"to return", level="error", robot=self.name)
-        if soc0 <= self.budget.reserve_soc:
-            self.stop_reason = (f"battery {100 * soc0:.0f}% at the start, at or below the "
-                                f"{100 * self.budget.reserve_soc:.0f}% reserve")
-            ctx.log(f"{self.name}: {self.stop_reason}: not starting", level="error", robot=self.name)
-            tour = []
+        state = None if ctx.resumed is None else ctx.resumed.state(self.name)
+        start, start_leg = 0, None
+        if state is not None:
+            self.restore(state)
+            start, start_leg = int(state["step"]), state["leg"]
+            tour = self.coverage_tour(quiet=True)
+            where = ("going home" if start >= len(tour) else
+                     f"lane {start + 1}/{len(tour)}" + ("" if start_leg is None else f", leg {start_leg + 1}"))
+            ctx.phase(self.name, "search", f"resumed at {where}: bearings after the last checkpoint are repeated")
         else:
-            ctx.phase(self.name, "search", "coverage lanes")
-            tour = self.coverage_tour()
+            self.budget.mark(self.soc(), 0.0, env.now)
+            soc0 = self.soc()
+            home_ok = math.isfinite(self.budget.route_m(self.here()))
+            if not home_ok:
+                ctx.log(f"{self.name}: home {self.robot.home_xy_m} is not reachable by water: the robot will not be "
+                        f"able to return", level="error", robot=self.name)
+            if soc0 <= self.budget.reserve_soc:
+                self.stop_reason = (f"battery {100 * soc0:.0f}% at the start, at or below the "
+                                    f"{100 * self.budget.reserve_soc:.0f}% reserve")
+                ctx.log(f"{self.name}: {self.stop_reason}: not starting", level="error", robot=self.name)
+                tour = []
+            else:
+                ctx.phase(self.name, "search", "coverage lanes")
+                tour = self.coverage_tour()
         complete = True
-        for i, lane in enumerate(tour):
-            if not self.searchable():
-                ctx.log(f"{self.name}: every tag localized or given up: search ends", robot=self.name)
-                break
-            ctx.telemetry.emit("plan", env.now, robot=self.name, next_xy_m=list(lane.end_xy),
-                               why=f"coverage lane {i + 1}/{len(tour)}")
-            ok = yield from self.drive(lane.start_xy)
-            if ok:
-                ok = yield from self.drive(lane.end_xy)
+        for i in range(start, len(tour)):
+            lane = tour[i]
+            if i == start and start_leg is not None:  # resumed on this lane, mid-leg
+                legs = range(int(start_leg), 2)
+                todo = [_init_from_state(t) for t in state.get("todo") or []]
+                if todo:  # resumed between two localizations: the rest of them first
+                    self.lane = (i, int(start_leg))
+                    if not (yield from self.localize_all(todo)):
+                        complete = False
+                        break
+                    ctx.phase(self.name, "search", "coverage lanes")
+                    self.checkpoint(*self.lane)
+            else:
+                self.checkpoint(i, None)
+                if not self.searchable():
+                    ctx.log(f"{self.name}: every tag localized or given up: search ends", robot=self.name)
+                    break
+                ctx.telemetry.emit("plan", env.now, robot=self.name, next_xy_m=list(lane.end_xy),
+                                   why=f"coverage lane {i + 1}/{len(tour)}")
+                legs = range(2)
+            ok = True
+            for leg in legs:
+                self.lane = (i, leg)
+                ok = yield from self.drive(lane.end_xy if leg else lane.start_xy)
+                if not ok:
+                    break
             if not ok:
                 complete = False
                 break
+        else:
+            if start < len(tour):  # (resumed at this very checkpoint, it is in the journal already)
+                self.checkpoint(len(tour), None)
         self.covering = False
         if self.stop_reason:
             ctx.log(f"{self.name}: stopping: {self.stop_reason}", level="warn", robot=self.name)
@@ -407,5 +545,7 @@ def run(env, robots, ctx):
     """SimPy process: one executive per robot, each on its strip of the lake; a tag is
     localized by the robot that first took it on (``ctx.claims``)."""
     n = len(robots)
+    if ctx.resumed is not None and n > 1:
+        raise ValueError(resume_refusal(ctx.scenario))
     procs = [env.process(_Executive(env, r, ctx, (i, n)).run()) for i, r in enumerate(robots)]
     yield env.all_of(procs)

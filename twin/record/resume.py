@@ -7,7 +7,9 @@ torn last line is ignored), checks it belongs to the scenario and seed, and retu
 records and the last checkpoint. The mission then restarts from that checkpoint: the
 controller gets the journaled measurements (``MissionContext.resumed``) and skips the
 bearings already taken, and the run appends to the same journal after a ``resume``
-record.
+record. A controller whose checkpoints are coarser than its bearings (the executive:
+lanes and localizations) redoes the work after its last checkpoint, so those bearings
+are taken, and journaled, again.
 """
 
 from __future__ import annotations
