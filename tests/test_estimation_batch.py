@@ -8,6 +8,7 @@ import warnings
 
 import numpy as np
 import pytest
+from geometry_tools import ring
 from scipy.stats import binom, chi2
 
 from twin.estimation import (
@@ -25,12 +26,6 @@ from twin.estimation import (
 SIG = math.radians(15.0)
 
 
-def _ring(rng, center, n, r_lo=50.0, r_hi=200.0):
-    ang = rng.uniform(-math.pi, math.pi, n)
-    r = rng.uniform(r_lo, r_hi, n)
-    return np.asarray(center) + np.c_[r * np.cos(ang), r * np.sin(ang)]
-
-
 def _finite(res):
     return np.all(np.isfinite(res.estimate_xy_m)) and np.all(np.isfinite(res.cov_m2)) \
         and np.all(np.isfinite(res.information)) and math.isfinite(res.cost)
@@ -39,7 +34,7 @@ def _finite(res):
 def test_noise_free_solution_is_truth_and_covariance_is_crlb():
     rng = np.random.default_rng(4)
     truth = np.array([-35.0, 60.0])
-    S = _ring(rng, truth, 15)
+    S = ring(rng, truth, 15)
     res = solve_batch(bearing(S, truth), S, SIG)
     assert res.ok and res.status == "converged" and res.rank == 2
     assert np.allclose(res.estimate_xy_m, truth, atol=1e-6)
@@ -51,7 +46,7 @@ def test_start_without_prior_finds_the_same_optimum_as_a_start_at_truth():
     rng = np.random.default_rng(9)
     for _ in range(30):
         truth = rng.uniform(-100, 100, 2)
-        S = _ring(rng, truth, 8)
+        S = ring(rng, truth, 8)
         z = bearing(S, truth) + rng.normal(0, SIG, 8)
         free = solve_batch(z, S, SIG)
         warm = solve_batch(z, S, SIG, x0=truth)
@@ -74,7 +69,7 @@ def test_monte_carlo_unbiased_and_nees_chi_square_consistent():
     errs, bounds, nees_est = [], [], []
     for _ in range(M):
         truth = rng.uniform(-100, 100, 2)
-        S = _ring(rng, truth, N)
+        S = ring(rng, truth, N)
         z = wrap_angle(bearing(S, truth) + rng.normal(0, SIG, N))
         res = solve_batch(z, S, SIG)
         assert res.ok, res.message
@@ -111,7 +106,7 @@ def test_wrapping_rotation_invariance_across_pi():
 def test_ambiguous_bearings_are_invariant_to_which_half_was_reported():
     rng = np.random.default_rng(21)
     truth = np.array([10.0, 20.0])
-    S = _ring(rng, truth, 12)
+    S = ring(rng, truth, 12)
     z = bearing(S, truth) + rng.normal(0, SIG, 12)
     flipped = wrap_angle(z + math.pi * rng.integers(0, 2, 12))
     plain = solve_batch(z, S, SIG)
@@ -186,7 +181,7 @@ def test_likelihood_peak_on_a_sensor_is_reported(no_warnings):
 def test_batch_estimator_interface_and_gate():
     rng = np.random.default_rng(3)
     truth = np.array([5.0, -5.0])
-    S = _ring(rng, truth, 10)
+    S = ring(rng, truth, 10)
     z = bearing(S, truth) + rng.normal(0, SIG, 10)
     est = BatchEstimator(sigma_rad=SIG)
     for zi, si in zip(z, S):

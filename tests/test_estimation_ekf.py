@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from geometry_tools import ring
 
 from twin.estimation import (
     EKF,
@@ -21,18 +22,12 @@ from twin.estimation import (
 SIG = math.radians(15.0)
 
 
-def _ring(rng, center, n, r_lo=50.0, r_hi=200.0):
-    ang = rng.uniform(-math.pi, math.pi, n)
-    r = rng.uniform(r_lo, r_hi, n)
-    return np.asarray(center) + np.c_[r * np.cos(ang), r * np.sin(ang)]
-
-
 def test_ekf_linearized_at_truth_matches_crlb():
     """Noise-free bearings and a prior centred on the truth keep every H_i at x*: the
     posterior information is then P0^-1 + F(S, x*) (Eq 3.12 = 3.19 + prior)."""
     rng = np.random.default_rng(11)
     truth = np.array([40.0, -25.0])
-    S = _ring(rng, truth, 12)
+    S = ring(rng, truth, 12)
     P0 = 50.0**2 * np.eye(2)
     ekf = EKF(truth, P0, sigma_rad=SIG)
     for s in S:
@@ -51,7 +46,7 @@ def test_ekf_linearized_at_truth_matches_crlb():
 def test_information_form_equals_covariance_form():
     rng = np.random.default_rng(2)
     truth = np.array([0.0, 0.0])
-    S = _ring(rng, truth, 6)
+    S = ring(rng, truth, 6)
     P0 = np.array([[400.0, 120.0], [120.0, 900.0]])
     m0 = np.array([20.0, -10.0])
     ekf = EKF(m0, P0, sigma_rad=SIG, gate_nis=None)

@@ -8,25 +8,11 @@ from pathlib import Path
 
 import pytest
 import yaml
+from journal_tools import cli, write_journal
 
-from twin.cli import main
-from twin.record.journal import dumps, read_journal
+from twin.record.journal import read_journal
 
 SCENARIO = Path(__file__).parent / "data" / "executive_short.yaml"
-
-
-def _cli(*argv) -> int:
-    with pytest.raises(SystemExit) as end:
-        main([str(a) for a in argv])
-    return end.value.code
-
-
-def _write(path, records, torn: bool = False) -> None:
-    with open(path, "w") as fh:
-        for r in records:
-            fh.write(dumps(r) + "\n")
-        if torn:
-            fh.write('{"kind":"sample","t_s":12')
 
 
 def _bearings(records):
@@ -36,7 +22,7 @@ def _bearings(records):
 @pytest.fixture(scope="module")
 def full_journal(tmp_path_factory):
     path = tmp_path_factory.mktemp("journal") / "full.jsonl"
-    assert _cli("run", SCENARIO, "--journal", path, "--quiet") == 0
+    assert cli("run", SCENARIO, "--journal", path, "--quiet") == 0
     return read_journal(path)
 
 
@@ -73,9 +59,9 @@ def test_a_resumed_executive_ends_exactly_as_the_uninterrupted_one(tmp_path, ful
                    next(i for i in cps if i > bear[-1]), cps[-1], len(full_journal) - 3})
     for k, cut in enumerate(cuts):
         path = tmp_path / f"cut{k}.jsonl"
-        _write(path, full_journal[:cut + 1], torn=k % 2 == 1)
+        write_journal(path, full_journal[:cut + 1], torn=k % 2 == 1)
         summary = tmp_path / f"cut{k}.json"
-        assert _cli("run", SCENARIO, "--resume", path, "--quiet", "--summary", summary) == 0
+        assert cli("run", SCENARIO, "--resume", path, "--quiet", "--summary", summary) == 0
         recs = read_journal(path)
         at = next(i for i, r in enumerate(recs) if r["kind"] == "resume")
         assert [r["kind"] for r in recs].count("resume") == 1 and recs[-1]["kind"] == "run_end"
@@ -99,10 +85,10 @@ def test_multi_robot_executive_refuses_to_resume(tmp_path, capsys):
     doc = yaml.safe_load(SCENARIO.read_text())
     doc["robots"].append({"name": "boat2", "start": {"x_m": 40, "y_m": 30}})
     scen.write_text(yaml.safe_dump(doc))
-    assert _cli("run", scen, "--journal", path, "--quiet", "--until", "120") == 0
+    assert cli("run", scen, "--journal", path, "--quiet", "--until", "120") == 0
     recs = read_journal(path)
     part = [r for r in recs if r["kind"] != "run_end"]
-    _write(path, part)
-    assert _cli("run", scen, "--resume", path, "--quiet") == 2
+    write_journal(path, part)
+    assert cli("run", scen, "--resume", path, "--quiet") == 2
     assert "single-robot missions only" in capsys.readouterr().err
     assert len(read_journal(path)) == len(part)  # a refused resume leaves the journal alone

@@ -10,12 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import simpy
+from journal_tools import cli, write_journal
 
 from hardware.errors import DeviceError as HwDeviceError
 from hardware.errors import ReceiverSilent, ServoStall
-from twin.cli import main
 from twin.devices import DeviceError, DeviceTimeout
-from twin.record.journal import dumps, read_journal
+from twin.record.journal import read_journal
 from twin.record.resume import ResumeError, load_resume
 from twin.record.telemetry import ListSink, Telemetry
 from twin.scenario import load_scenario
@@ -25,25 +25,11 @@ from twin.world import World
 SCENARIO = Path(__file__).parent / "data" / "hil.yaml"
 
 
-def _cli(*argv) -> int:
-    with pytest.raises(SystemExit) as end:
-        main([str(a) for a in argv])
-    return end.value.code
-
-
 @pytest.fixture(scope="module")
 def full_journal(tmp_path_factory):
     path = tmp_path_factory.mktemp("journal") / "full.jsonl"
-    assert _cli("run", SCENARIO, "--journal", path, "--quiet") == 0
+    assert cli("run", SCENARIO, "--journal", path, "--quiet") == 0
     return read_journal(path)
-
-
-def _write(path, records, torn: bool = False) -> None:
-    with open(path, "w") as fh:
-        for r in records:
-            fh.write(dumps(r) + "\n")
-        if torn:
-            fh.write('{"kind":"sample","t_s":12')
 
 
 def _cuts(records):
@@ -60,9 +46,9 @@ def test_a_resumed_simulation_ends_exactly_as_the_uninterrupted_one(tmp_path, fu
     assert len(cuts) >= 8
     for k, cut in enumerate(cuts):
         path = tmp_path / f"cut{k}.jsonl"
-        _write(path, full_journal[:cut + 1], torn=k % 2 == 0)
+        write_journal(path, full_journal[:cut + 1], torn=k % 2 == 0)
         summary = tmp_path / f"cut{k}.json"
-        assert _cli("run", SCENARIO, "--resume", path, "--quiet", "--summary", summary) == 0
+        assert cli("run", SCENARIO, "--resume", path, "--quiet", "--summary", summary) == 0
         recs = read_journal(path)
         got = [(b["step"], b["tag"], b["z_rad"]) for b in recs if b["kind"] == "bearing"]
         assert got == full_b, (cut, full_journal[cut]["kind"])  # the same bearings, none repeated
@@ -78,18 +64,18 @@ def test_a_resumed_simulation_ends_exactly_as_the_uninterrupted_one(tmp_path, fu
 
 def test_resume_refuses_what_it_cannot_continue(tmp_path, full_journal, capsys):
     done = tmp_path / "done.jsonl"
-    _write(done, full_journal)
-    assert _cli("run", SCENARIO, "--resume", done) == 2
+    write_journal(done, full_journal)
+    assert cli("run", SCENARIO, "--resume", done) == 2
     assert "the run ended" in capsys.readouterr().err
     part = tmp_path / "part.jsonl"
-    _write(part, full_journal[:40])
-    assert _cli("run", SCENARIO, "--resume", part, "--seed", "99") == 2
+    write_journal(part, full_journal[:40])
+    assert cli("run", SCENARIO, "--resume", part, "--seed", "99") == 2
     assert "seed 5, not 'hil-short' seed 99" in capsys.readouterr().err
-    assert _cli("run", SCENARIO, "--resume", part, "--journal", tmp_path / "other.jsonl") == 2
+    assert cli("run", SCENARIO, "--resume", part, "--journal", tmp_path / "other.jsonl") == 2
     assert "appends to that journal" in capsys.readouterr().err
-    assert _cli("run", SCENARIO, "--resume", tmp_path / "none.jsonl") == 2
+    assert cli("run", SCENARIO, "--resume", tmp_path / "none.jsonl") == 2
     with pytest.raises(ResumeError, match="not a run journal"):
-        _write(tmp_path / "bad.jsonl", full_journal[1:5])
+        write_journal(tmp_path / "bad.jsonl", full_journal[1:5])
         load_resume(tmp_path / "bad.jsonl")
     assert len(read_journal(part)) == 40  # a refused resume leaves the journal alone
 
