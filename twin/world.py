@@ -149,7 +149,7 @@ class World:
                 env.process(self._reporter(robot, s.comms.report_period_s))
         ctx = execute(env, self.robots, s, tel, until_s, resumed=resume, truth=self.truth)
         for body in self.bodies.values():
-            body.set_load("_end", 0.0)  # integrate energy up to the end
+            body.integrate()  # energy up to the end
         summary = self.summary(ctx, time.perf_counter() - wall0)
         if tel.enabled:
             tel.emit("run_end", env.now, summary=summary)

@@ -64,7 +64,8 @@ class Body:
         return self.position_at(self.env.now)
 
     # -- power -----------------------------------------------------------------------
-    def _integrate(self) -> None:
+    def integrate(self) -> None:
+        """Charge the battery for the draw since the last change, up to ``env.now``."""
         now = float(self.env.now)
         dt = now - self._t_power
         if dt > 0:
@@ -79,12 +80,12 @@ class Body:
         return sum(self.loads.values())
 
     def set_load(self, name: str, watts: float) -> None:
-        self._integrate()
+        self.integrate()
         self.loads[name] = float(watts)
 
     def time_left_s(self, extra_w: float = 0.0) -> float:
         """Seconds until cut-off at the present draw plus ``extra_w`` (inf when idle-free)."""
-        self._integrate()
+        self.integrate()
         if self.battery.empty:
             return 0.0
         return float(self.battery.time_to_cutoff(self.total_power_w + extra_w))
@@ -105,7 +106,7 @@ class Body:
 
     @property
     def empty(self) -> bool:
-        self._integrate()
+        self.integrate()
         return bool(self.battery.empty)
 
     def distance_m(self) -> float:
