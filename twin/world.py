@@ -55,6 +55,7 @@ class World:
         self.scenario = s = scenario
         self.telemetry = telemetry or Telemetry()
         self.env = env = CountingEnvironment() if env is None else env
+        self.recorder_events = 0  # events of the recording's own pose process (not the world's)
         self.water_polygon = lake_polygon(s)
         self.water = WaterMap(self.water_polygon)
         seed = s.seed
@@ -110,6 +111,9 @@ class World:
         tel = self.telemetry
         link_up: dict = {}
         while True:
+            # one event processed per pass (the process's start, then each timeout): the
+            # summary's ``events`` leaves them out, so it is the same with or without a sink
+            self.recorder_events += 1
             now = self.env.now
             for (a, b), link in self.network.links.items():  # comm links, drawn while up
                 d = self.network.distance(a, b)
@@ -220,7 +224,8 @@ class World:
             "controller": s.mission.controller,
             "sim_time_s": float(env.now),
             "wall_time_s": wall_s,
-            "events": getattr(env, "events_processed", None),
+            "events": None if getattr(env, "events_processed", None) is None
+            else env.events_processed - self.recorder_events,
             "tags_detected": sum(t["detected"] for t in tags.values()),
             "tags_localized": sum(t["localized"] for t in tags.values()),
             "robots": robots,

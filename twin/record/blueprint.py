@@ -91,7 +91,9 @@ def default_blueprint(
             rrb.Vertical(plots, sweep, text, row_shares=[3, 2, 2]),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline=SIM_TIME, play_state="following"),
+        # rerun-sdk 0.45 took the play state out of the blueprint: a live stream is told to
+        # follow on the running viewer instead (RerunRecorder._follow)
+        rrb.TimePanel(timeline=SIM_TIME),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
     )

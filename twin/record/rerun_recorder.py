@@ -60,6 +60,7 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 import uuid
 from collections import defaultdict
@@ -358,6 +359,26 @@ class RerunRecorder:
         elif bp is not None:
             self.recording.send_blueprint(bp)
         self.recording.send_recording_name(f"{start.get('scenario', 'run')} seed {start.get('seed')}")
+        # a recording opens in the viewer of its own minor version: say which one wrote it
+        self.recording.send_property("twin", rr.AnyValues(rerun_sdk_version=rr.__version__,
+                                                          viewer_hint=f"open with rerun {rr.__version__}"))
+        if self.streaming:
+            self._follow()
+
+    def _follow(self) -> None:
+        """Ask the live viewer to follow the incoming data on ``sim_time``. Since rerun-sdk
+        0.45 the play state is a command to a running viewer (``rr.Viewer.set_time``), not
+        part of the blueprint. Best effort, in the background: the run never waits for the
+        viewer and a viewer that does not answer just keeps its own play state."""
+        url = self.connect or f"rerun+http://127.0.0.1:{self.spawn_port}/proxy"
+
+        def follow() -> None:
+            try:
+                rr.Viewer.connect(url).set_time(SIM_TIME, play_state="following")
+            except Exception:  # noqa: BLE001 - an old viewer or a proxy without the control API
+                pass
+
+        threading.Thread(target=follow, name="rerun-follow", daemon=True).start()
 
     def _static(self, path: str, archetype) -> None:
         self.recording.log(path, archetype, static=True)
