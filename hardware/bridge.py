@@ -26,6 +26,13 @@ import simpy.rt
 from .errors import DeviceTimeout
 
 
+# Wall-clock floors of device timeouts. A 2-core machine running a test suite beside other
+# work stalls a thread for a few hundred ms now and then: at a HIL time factor of 0.02 that
+# is tens of env seconds, so a floor below it turns load into false device failures.
+CALL_WALL_S = 1.0  # a device call's answer
+LIVENESS_WALL_S = 2.0  # a stream or heartbeat declared silent, a fix declared stale
+
+
 def realtime_env(factor: float = 1.0, initial_time: float = 0.0) -> simpy.rt.RealtimeEnvironment:
     """The wall-clock environment of a hardware run (``strict=False``: a slow step is
     late, not an error)."""
@@ -66,6 +73,7 @@ class Bridge:
         self.env = env
         self.factor = float(getattr(env, "factor", 1.0))
         self.poll_s = poll_wall_s / self.factor  # env seconds between drains
+        self._unix_minus_mono = time.time() - time.monotonic()  # UNIX epoch - monotonic clock, s
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()
         self._closed = False
         self._workers: list[Worker] = []
@@ -82,19 +90,28 @@ class Bridge:
         return env.env_start + (time.monotonic() - start) / self.factor
 
     def env_time_of_unix(self, t_unix_s: float) -> float:
-        """Env time of a UNIX-epoch timestamp (a device's own wall-clock stamp)."""
-        return self.wall_now_env() - (time.time() - t_unix_s) / self.factor
+        """Env time of a UNIX-epoch timestamp (a device's own wall-clock stamp). A fixed
+        mapping (no clock read): reading the two clocks one after the other would put a
+        thread's preemption between them, 1 ms of it 50 env ms at a time factor of 0.02."""
+        start = getattr(self.env, "real_start", None)
+        if start is None:
+            return float(self.env.now) - (time.time() - t_unix_s) / self.factor
+        return self.env.env_start + (t_unix_s - self._unix_minus_mono - start) / self.factor
 
     def unix_of_env_time(self, t_env_s: float) -> float:
-        return time.time() - (self.wall_now_env() - t_env_s) * self.factor
+        start = getattr(self.env, "real_start", None)
+        if start is None:
+            return time.time() - (float(self.env.now) - t_env_s) * self.factor
+        return start + (t_env_s - self.env.env_start) * self.factor + self._unix_minus_mono
 
     def env_seconds(self, wall_s: float) -> float:
         """Env seconds that ``wall_s`` wall seconds amount to."""
         return wall_s / self.factor
 
-    def timeout_s(self, env_s: float, min_wall_s: float = 0.25) -> float:
+    def timeout_s(self, env_s: float, min_wall_s: float = CALL_WALL_S) -> float:
         """A device timeout in env seconds, never shorter than ``min_wall_s`` of wall time:
-        serial and network latencies do not shrink with a small time factor."""
+        serial and network latencies, and a busy machine's scheduling stalls, do not shrink
+        with a small time factor (only HIL runs faster than real time feel the floor)."""
         return max(env_s, min_wall_s / self.factor)
 
     # -- handoff -----------------------------------------------------------------------
@@ -126,7 +143,7 @@ class Bridge:
     def call(self, worker: Worker, fn: Callable[..., Any], *args: Any, timeout_s: float, what: str) -> simpy.Event:
         """Run ``fn(*args)`` on ``worker``; the event succeeds with its return value, fails
         with the exception it raised, or fails with ``DeviceTimeout`` after ``timeout_s``
-        env seconds (at least 0.25 s of wall time), whichever comes first (a late answer is dropped). The event is
+        env seconds (at least ``CALL_WALL_S`` of wall time), whichever comes first (a late answer is dropped). The event is
         pre-defused: a failure nobody waits for is not fatal to the run."""
         ev = self.env.event()
         ev.defused = True

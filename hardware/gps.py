@@ -10,7 +10,7 @@ system Python, not the project's venv; the protocol is plain JSON lines.
 NMEA (no gpsd): pynmea2 parses GGA (``gps_qual`` 0 = no fix, ``horizontal_dil``) and RMC
 (status ``A``/``V``) lines read with pyserial.
 
-A fix older than ``stale_s`` (env seconds, at least 0.5 s of wall time), a TPV with mode < 2, GGA quality 0 or RMC
+A fix older than ``stale_s`` (env seconds, at least LIVENESS_WALL_S of wall time), a TPV with mode < 2, GGA quality 0 or RMC
 status V all mean "no fix": ``fix()`` returns None.
 """
 
@@ -24,7 +24,7 @@ import time
 from twin.devices import GpsFix
 from twin.scenario.geo import latlon_to_enu
 
-from .bridge import Bridge
+from .bridge import LIVENESS_WALL_S, Bridge
 from .rig import GpsRig, split_address
 
 
@@ -52,7 +52,7 @@ class _FixState:
 
     def fix(self) -> GpsFix | None:
         f = self._fix
-        if not self.has_fix or f is None or self.env.now - f.t_s > self.bridge.timeout_s(self.stale_s, 0.5):
+        if not self.has_fix or f is None or self.env.now - f.t_s > self.bridge.timeout_s(self.stale_s, LIVENESS_WALL_S):
             return None
         return f
 

@@ -29,7 +29,7 @@ import simpy
 from twin.devices import GotoResult, Pose
 from twin.scenario.geo import enu_to_latlon, latlon_to_enu
 
-from .bridge import Bridge
+from .bridge import LIVENESS_WALL_S, Bridge
 from .mavlink_link import ROVER_MODES, MavlinkLink, connect, mavlink
 from .rig import VehicleRig
 
@@ -128,7 +128,7 @@ class MavlinkVehicle:
             yield self.env.timeout(period)
             if not self.link_up or self._last_hb_s is None:
                 continue
-            if self.env.now - self._last_hb_s > self.bridge.timeout_s(self.cfg.link_timeout_s, 0.5):
+            if self.env.now - self._last_hb_s > self.bridge.timeout_s(self.cfg.link_timeout_s, LIVENESS_WALL_S):
                 self.link_up = False
                 self.report("warn", f"{self.name}: no vehicle heartbeat for {self.cfg.link_timeout_s:g} s: "
                                     f"link lost, commanding {self.cfg.hold_mode}")

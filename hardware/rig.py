@@ -104,7 +104,7 @@ class ServoRig:
     stall_s: float = 1.0  # ...for this long
     move_timeout_s: float = 20.0  # a move not finished by then is a stall
     poll_s: float = 0.1  # feedback polling period while moving
-    io_timeout_s: float = 1.0  # one register transaction (env s; at least 0.25 s wall)
+    io_timeout_s: float = 1.0  # one register transaction (env s; at least CALL_WALL_S of wall time)
     packet_timeout_ms: float = 0.0  # floor on the SDK's status-packet wait (0: the SDK's ~34 ms)
 
     def validate(self) -> None:

@@ -32,7 +32,7 @@ import simpy
 
 from twin.devices import Listening, Pulse
 
-from .bridge import Bridge
+from .bridge import LIVENESS_WALL_S, Bridge
 from .errors import ReceiverSilent
 from .rig import ReceiverRig, split_address
 
@@ -154,7 +154,7 @@ class LineReceiver:
         t0 = float(env.now)
         yield env.timeout(dwell_s)
         t1 = float(env.now)
-        silence = self.bridge.timeout_s(self.cfg.silence_s, 0.5)
+        silence = self.bridge.timeout_s(self.cfg.silence_s, LIVENESS_WALL_S)
         deadline = t1 + silence
         while self._last_stamp_env < t1:  # wait for the stream to pass the window's end
             if env.now >= deadline:

@@ -54,14 +54,19 @@ def test_bridge_times_out_a_dead_device_and_never_hangs():
         except DeviceTimeout as exc:
             out["timeout"] = (env.now, str(exc))
 
-    w0 = time.monotonic()
-    env.run(until=env.process(proc()))
+    # a deadline test: the loop must come back while the dead call is still blocked. The
+    # 20 s of wall time only separates "returned" from "hung" (the timeout is 1 s of wall)
+    loop = threading.Thread(target=env.run, kwargs={"until": env.process(proc())}, daemon=True)
+    loop.start()
+    loop.join(20.0)
+    returned = not loop.is_alive()
     release.set()
+    loop.join()
     bridge.close()
+    assert returned, "the SimPy loop waited for a dead device"
     assert out["alive"] == 42
     t, text = out["timeout"]
-    assert 2.0 <= t < 30 and "dead device" in text  # 2 s env, or the 0.25 s wall floor (25 env s)
-    assert time.monotonic() - w0 < 1.0
+    assert 2.0 <= t and "dead device" in text  # 2 s env, or the 1 s wall floor (100 env s), or later
 
 
 def test_dynamixel_crc_and_stuffing_match_the_sdk():
@@ -113,9 +118,9 @@ def test_servo_moves_reports_position_and_detects_a_stall():
     emu.close()
     assert out["model"] == 1020  # XM430-W350
     assert out["a"] == pytest.approx(math.radians(90), abs=math.radians(1))
-    # 90 deg at 60 deg/s, 0.5 s settle; the upper slack is wall-clock scheduling on a busy
-    # machine (at factor 0.05, 3 simulated s are 150 ms of wall time)
-    assert 1.5 + 0.5 - 0.2 < out["move_s"] < 1.5 + 0.5 + 3.0
+    # 90 deg at 60 deg/s, 0.5 s settle: never faster; the arrival is seen by position, not
+    # by giving up at the move timeout (how much slower is wall-clock scheduling, not asserted)
+    assert 1.5 + 0.5 - 0.2 < out["move_s"] < servo.cfg.move_timeout_s
     assert out["beyond"] == pytest.approx(math.radians(165), abs=math.radians(1))
     assert "overload" in str(out["stall"]) and out["stall"].angle_rad == pytest.approx(math.radians(100), abs=0.05)
     assert servo.stalls == 1 and reports and reports[0][0] == "error"

@@ -24,6 +24,7 @@ import socket
 import threading
 
 from hardware.rig import EMULATOR, RIGS_DIR, Rig, load_rig, with_endpoints
+from twin.record.telemetry import Telemetry
 
 from .dynamixel import DynamixelEmulator
 from .mavlink_vehicle import MavlinkVehicleEmulator
@@ -206,13 +207,22 @@ def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=
     """Run ``scenario`` through the real drivers against the emulators; the summary has
     the emulator's truth and a ``hil`` section (time factor, gpsd, fallbacks).
     ``until_s``: mission (world) time; ``resume``: a ``twin.record.resume.ResumePoint``;
-    ``faults``: [(world time, fn(session))]; ``inspect(session)`` runs before the emulators close."""
+    ``faults``: [(when, fn(session))], ``when`` a world time (s) or a predicate on telemetry
+    records (the fault fires, once, on the first record it accepts: a fault tied to what
+    happened, not to how long it took on a busy machine); ``inspect(session)`` runs before
+    the emulators close."""
     from hardware.runtime import run_hardware
 
     with HilSession(scenario, rig, factor, use_gpsd, resume) as session:
         stop = threading.Event()
-        if faults:
-            threading.Thread(target=_fault_loop, args=(session, faults, stop), daemon=True).start()
+        faults = list(faults or [])
+        timed = [f for f in faults if not callable(f[0])]
+        on_record = [f for f in faults if callable(f[0])]
+        if timed:
+            threading.Thread(target=_fault_loop, args=(session, timed, stop), daemon=True).start()
+        if on_record:
+            telemetry = telemetry if telemetry is not None else Telemetry()
+            telemetry.add(_RecordFaults(session, on_record))
         try:
             summary = run_hardware(scenario, session.driver_rig, telemetry=telemetry, until_s=until_s, factor=factor,
                                    resume=resume, truth=session.truth(), origin=session.origin,
@@ -227,6 +237,21 @@ def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=
         if inspect is not None:
             inspect(session)
         return summary
+
+
+class _RecordFaults:
+    """A telemetry sink that injects each fault on the first record its predicate accepts."""
+
+    def __init__(self, session: HilSession, faults) -> None:
+        self.session, self.pending = session, list(faults)
+
+    def write(self, record: dict) -> None:
+        for fault in [f for f in self.pending if f[0](record)]:
+            self.pending.remove(fault)
+            fault[1](self.session)
+
+    def close(self) -> None:
+        pass
 
 
 def _fault_loop(session: HilSession, faults, stop: threading.Event) -> None:
