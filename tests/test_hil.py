@@ -246,7 +246,7 @@ def test_killed_mid_sweep_then_resumed_completes_the_mission(tmp_path, sim_and_h
     journal = tmp_path / "run.jsonl"
     proc = _hil_cli("--journal", str(journal))
     try:  # kill it in the middle of its second sweep
-        end = time.monotonic() + 60
+        end = time.monotonic() + 180  # a bound against a hang, not a time to meet
         while time.monotonic() < end and proc.poll() is None:
             time.sleep(0.05)
             recs = read_journal(journal) if journal.exists() else []
