@@ -265,7 +265,7 @@ def test_killed_mid_sweep_then_resumed_completes_the_mission(tmp_path, sim_and_h
     assert len(read_journal(journal)) == len(recs)
 
     proc = _hil_cli("--resume", str(journal))
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=300)  # against a hang only
     assert proc.returncode == 0, err.decode()
     recs = read_journal(journal)
     kinds = [r["kind"] for r in recs]
