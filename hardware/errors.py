@@ -9,11 +9,16 @@ from __future__ import annotations
 
 from twin.devices import DeviceError, DeviceTimeout
 
-__all__ = ["DeviceError", "DeviceTimeout", "LinkLost", "ServoStall", "ReceiverSilent", "RigError"]
+__all__ = ["DeviceError", "DeviceTimeout", "LinkLost", "VehicleRefused", "ServoStall", "ReceiverSilent", "RigError"]
 
 
 class LinkLost(DeviceError):
     """The device's link is down (no heartbeat, closed port)."""
+
+
+class VehicleRefused(DeviceError):
+    """The autopilot refused a command the mission cannot go on without (arming, GUIDED):
+    the message carries its COMMAND_ACK result and the STATUSTEXT reasons it gave."""
 
 
 class ServoStall(DeviceError):

@@ -13,6 +13,7 @@ says otherwise.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -34,6 +35,11 @@ def _address(value: str, name: str) -> None:
         raise FieldError(name, f"must be HOST:PORT or 'emulator', not {value!r}")
 
 
+def _loopback(address: str) -> bool:
+    host = address.rpartition(":")[0]
+    return host in ("localhost", "::1") or host.startswith("127.")
+
+
 def split_address(value: str) -> tuple[str, int]:
     host, _, port = value.rpartition(":")
     return host, int(port)
@@ -47,8 +53,9 @@ class VehicleRig:
     baud: int = 57600  # serial telemetry radios only
     system_id: int = 1  # the vehicle's MAVLink system id
     component_id: int = 1
-    gcs_system_id: int = 254  # ours
+    gcs_system_id: int = 255  # ours: ArduPilot's GCS failsafe counts only MAV_GCS_SYSID's heartbeats (default 255)
     gcs_component_id: int = 190  # MAV_COMP_ID_MISSIONPLANNER
+    bind_address: str | None = None  # local HOST:PORT of a udpout: link (default 127.0.0.1, any port)
     signing_key_hex: str | None = None  # 64 hex digits (32-byte MAVLink 2 signing key)
     signing_key_file: str | None = None  # file holding the key as hex (keeps it out of the rig)
     heartbeat_period_s: float = 1.0  # our GCS heartbeat
@@ -59,6 +66,12 @@ class VehicleRig:
     command_timeout_s: float = 3.0  # COMMAND_ACK / mode change wait
     hold_mode: str = "HOLD"  # ArduPilot Rover mode on stop and link loss
     geofence_margin_m: float = 2.0  # refuse targets closer than this to the shore
+    ready_timeout_s: float = 60.0  # bring-up: heartbeat, GPS fix, EKF position and home within this
+    # the autopilot's safety parameters, read at bring-up (ArduPilot Rover: GCS failsafe on,
+    # after FS_GCS_TIMEOUT s without our heartbeat, action Hold)
+    autopilot_params: dict[str, float] = field(default_factory=lambda: {
+        "FS_GCS_ENABLE": 1.0, "FS_GCS_TIMEOUT": 5.0, "FS_ACTION": 2.0})
+    apply_params: bool = True  # set differing autopilot_params (PARAM_SET); false: only warn
 
     def validate(self) -> None:
         if self.signing_key_hex is not None:
@@ -70,19 +83,43 @@ class VehicleRig:
                 raise FieldError("signing_key_hex", f"must be 32 bytes (64 hex digits), not {len(key)}")
         if self.signing_key_hex and self.signing_key_file:
             raise FieldError("signing_key_file", "give signing_key_hex or signing_key_file, not both")
+        if self.bind_address is not None:
+            _address(self.bind_address, "bind_address")
+        elif self.connection.startswith("udpout:") and not _loopback(self.connection[len("udpout:"):]):
+            raise FieldError("bind_address", f"{self.connection} is not on this machine: name the local "
+                                             f"address to send from (bind_address: HOST:PORT, PORT 0: any)")
+        for pname, value in self.autopilot_params.items():
+            if not pname or len(pname) > 16 or not pname.replace("_", "").isalnum() or not math.isfinite(value):
+                raise FieldError(f"autopilot_params.{pname}", "must be an autopilot parameter name "
+                                                              "(at most 16 characters) and a finite number")
         for name in ("heartbeat_period_s", "link_timeout_s", "arrive_radius_m", "goto_resend_s",
-                     "goto_timeout_factor", "command_timeout_s"):
+                     "goto_timeout_factor", "command_timeout_s", "ready_timeout_s"):
             if getattr(self, name) <= 0:
                 raise FieldError(name, "must be positive")
 
     def signing_key(self, base: Path) -> bytes | None:
+        """The 32-byte key, or None (unsigned); a key file that cannot be read or does not
+        hold exactly 64 hex digits is a ``ValueError`` naming the file."""
         if self.signing_key_hex:
             return bytes.fromhex(self.signing_key_hex)
         if self.signing_key_file:
-            p = Path(self.signing_key_file)
-            p = p if p.is_absolute() else base / p
-            return bytes.fromhex(p.read_text().strip())
+            p = self.signing_key_path(base)
+            try:
+                text = p.read_text(encoding="ascii").strip()
+                key = bytes.fromhex(text)
+            except OSError as exc:
+                raise ValueError(f"signing_key_file {p}: cannot read: {exc.strerror or exc}") from None
+            except ValueError:
+                raise ValueError(f"signing_key_file {p}: must hold 64 hex digits") from None
+            if len(key) != 32:
+                raise ValueError(f"signing_key_file {p}: must hold a 32-byte key (64 hex digits), "
+                                 f"not {len(key)} bytes")
+            return key
         return None
+
+    def signing_key_path(self, base: Path) -> Path:
+        p = Path(self.signing_key_file)
+        return p if p.is_absolute() else base / p
 
 
 @dataclass

@@ -120,13 +120,15 @@ class HardwareRun:
         self.robots.append(Robot(rr.name, rc.kind, guarded, servo, receiver, gps, radio, battery,
                                  home_xy_m=(rc.start.x_m, rc.start.y_m)))
 
-    def bring_up(self, timeout_s: float = 15.0, gps_timeout_s: float = 5.0) -> None:
-        """Wait for every vehicle's heartbeat and position, set every servo up, and wait
-        (at most ``gps_timeout_s``, then a warning) for a first fix from every GPS."""
+    def bring_up(self, gps_timeout_s: float = 5.0) -> None:
+        """Wait for every vehicle's real position (``MavlinkVehicle.wait_ready``: heartbeat,
+        message rates, failsafe parameters, GPS fix, EKF, home; at most the rig's
+        ``ready_timeout_s``), set every servo up, and wait (at most ``gps_timeout_s``, then
+        a warning) for a first fix from every GPS."""
         env = self.env
         waits = []
         for name, v in self.vehicles.items():
-            waits.append((f"{name} vehicle", v.wait_ready(timeout_s)))
+            waits.append((f"{name} vehicle", v.wait_ready()))
         for name, s in self.servos.items():
             waits.append((f"{name} servo", s.setup()))
         for what, ev in waits:
@@ -135,8 +137,9 @@ class HardwareRun:
             except DeviceError as exc:
                 raise HardwareError(f"{what}: {exc}") from None
             if ok is False:
-                raise HardwareError(f"{what}: no heartbeat/position within {timeout_s:g} s "
-                                    f"({self.rig.robot(what.split()[0]).vehicle.connection})")
+                name = what.split()[0]
+                raise HardwareError(f"{what}: {self.vehicles[name].not_ready_reason} "
+                                    f"({self.rig.robot(name).vehicle.connection})")
         t_end = env.now + self.bridge.timeout_s(gps_timeout_s, 1.0)
         while env.now < t_end and any(r.gps.fix() is None for r in self.robots):
             env.run(until=env.now + self.bridge.poll_s)
@@ -190,13 +193,23 @@ class HardwareRun:
                           truth=truth.snapshot if truth is not None else None)
         except DeviceError as exc:
             aborted = f"{type(exc).__name__}: {exc}"
-            self.report("error", f"mission aborted: {aborted}; holding all vehicles")
-            holds = [v.stop() for v in self.vehicles.values()]
-            env.run(until=env.all_of(holds))
+            self.report("error", f"mission aborted: {aborted}; holding and disarming all vehicles")
+        self.finish()
         summary = self.summary(ctx, time.perf_counter() - wall0, truth, aborted)
         if tel.enabled:
             tel.emit("run_end", env.now, summary=summary)
         return summary
+
+    def finish(self) -> None:
+        """End of mission: every vehicle HOLD, then disarmed; forged or unsigned MAVLink
+        packets counted on a signed link are logged."""
+        env = self.env
+        env.run(until=env.all_of([v.finish() for v in self.vehicles.values()]))
+        for name, v in self.vehicles.items():
+            rej = v.link.rejected()
+            if v.signed and (rej["forged"] or rej["unsigned"]):
+                self.report("warn", f"{name}: MAVLink packets ignored: {rej['forged']} with a wrong signature, "
+                                    f"{rej['unsigned']} unsigned", name)
 
     def _run_start(self, truth: Truth | None) -> dict:
         s = self.scenario
@@ -228,6 +241,7 @@ class HardwareRun:
                 "final_xy_m": truth.robot_xy(robot.name) if truth else [p.x_m, p.y_m],
                 "servo_stalls": self.servos[robot.name].stalls,
                 "vehicle_link_up": self.vehicles[robot.name].link_up,
+                "autopilot": self.vehicles[robot.name].autopilot_summary(),
             }
         tags = {}
         for t in s.tags:

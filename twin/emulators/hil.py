@@ -122,8 +122,9 @@ class HilSession:
             robot = self.world.robots[rr.name]
             robot.wp_radius_m = rr.vehicle.arrive_radius_m  # the autopilot and the GCS agree on "arrived"
             key = rr.vehicle.signing_key(self.rig.base_dir)
+            gcs = rr.vehicle.bind_address if rr.vehicle.bind_address not in (None, EMULATOR) else free_udp_address()
             v = MavlinkVehicleEmulator(self.world, robot, self.origin, signing_key=key,
-                                       system_id=rr.vehicle.system_id)
+                                       system_id=rr.vehicle.system_id, peer=gcs)
             self.vehicles[rr.name] = v
             self._closers.append(v.close)
             s = DynamixelEmulator(self.world.clock, rr.servo.id, robot.servo_model, rr.servo.zero_ticks,
@@ -146,6 +147,7 @@ class HilSession:
                     if addr == EMULATOR else addr
             endpoints[rr.name] = {
                 "vehicle.connection": f"udpout:{v.endpoint}",
+                "vehicle.bind_address": gcs,  # the emulator answers this address only
                 "servo.port": s.device,
                 "receiver.address": rx_addr,
                 "gps.device": g.device,
@@ -232,6 +234,7 @@ def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=
         summary["hil"] = {"time_factor": factor, "gpsd": session.gpsd is not None,
                           "gps_fallback_nmea": session.gps_fallback,
                           "vehicle_messages_in": {n: dict(v.received) for n, v in session.vehicles.items()},
+                          "vehicle_foreign_datagrams": {n: v.foreign for n, v in session.vehicles.items()},
                           "servo_packets": {n: s.packets for n, s in session.servos.items()},
                           "base_messages": session.base.messages}
         if inspect is not None:
