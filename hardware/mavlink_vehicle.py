@@ -9,8 +9,8 @@ Bring-up (``wait_ready``): a HEARTBEAT; MAV_CMD_SET_MESSAGE_INTERVAL for the mes
 use (``MESSAGE_RATES_HZ``); the rig's ``autopilot_params`` (failsafes) read with
 PARAM_REQUEST_READ and set with PARAM_SET when ``apply_params`` (else a warning per
 difference), and MAV_GCS_SYSID compared with our id; then a real position: GPS_RAW_INT
-fix type >= 3, EKF_STATUS_REPORT with an absolute horizontal position, HOME_POSITION and a
-GLOBAL_POSITION_INT off (0, 0). A timeout says which of these is missing, with the
+fix type >= 3, EKF_STATUS_REPORT with an absolute horizontal position, HOME_POSITION, a
+GLOBAL_POSITION_INT off (0, 0) and, where SYS_STATUS reports it, the pre-arm check bit. A timeout says which of these is missing, with the
 autopilot's last STATUSTEXT (and, signing on, whether its messages arrive unsigned).
 
 Every command is a COMMAND_LONG resent until its COMMAND_ACK; the result is checked.
@@ -116,6 +116,7 @@ class MavlinkVehicle:
         self.gps_fix_type = 0
         self.ekf_flags: int | None = None
         self.home: tuple[float, float] | None = None  # lat, lon
+        self.prearm_ok: bool | None = None  # SYS_STATUS pre-arm check bit (None: not reported)
         self.params: dict[str, float] = {}
         self._param_types: dict[str, int] = {}
         self.param_report: dict[str, dict] = {}
@@ -178,6 +179,10 @@ class MavlinkVehicle:
             self.gps_fix_type = msg.fix_type
         elif kind == "EKF_STATUS_REPORT":
             self.ekf_flags = msg.flags
+        elif kind == "SYS_STATUS":
+            prearm = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+            self.prearm_ok = (None if not msg.onboard_control_sensors_present & prearm
+                              else bool(msg.onboard_control_sensors_health & prearm))
         elif kind == "HOME_POSITION":
             self.home = (msg.latitude * 1e-7, msg.longitude * 1e-7)
         elif kind == "PARAM_VALUE":
@@ -229,9 +234,12 @@ class MavlinkVehicle:
         """(answer wait, resend period) in env s; round trips do not shrink with the time factor."""
         return self.bridge.timeout_s(self.cfg.command_timeout_s, 0.5), self.bridge.timeout_s(0.5, 0.05)
 
-    def command(self, command: int, *params: float, send: Callable[[], None] | None = None):
-        """Process: a COMMAND_LONG resent until its COMMAND_ACK; value: the MAV_RESULT, or
+    def command(self, command: int, *params: float, send: Callable[[], None] | None = None) -> simpy.Event:
+        """Event: a COMMAND_LONG resent until its COMMAND_ACK; value: the MAV_RESULT, or
         None without an answer within ``command_timeout_s``."""
+        return self.env.process(self._command(command, params, send))
+
+    def _command(self, command: int, params, send):
         seen = self._ack_count.get(command, 0)
         wait, every = self._timeouts()
         ok = yield self.env.process(self._wait_until(lambda: self._ack_count.get(command, 0) > seen, wait,
@@ -239,7 +247,8 @@ class MavlinkVehicle:
         return self._acks.get(command) if ok else None
 
     def _reasons_since(self, t_s: float) -> str:
-        return "; ".join(text for t, sev, text in self.statustexts if t >= t_s and sev <= mavlink.MAV_SEVERITY_INFO)
+        texts = [text for t, sev, text in self.statustexts if t >= t_s and sev <= mavlink.MAV_SEVERITY_WARNING]
+        return "; ".join(dict.fromkeys(texts))
 
     def _refused(self, what: str, result: int | None, t0: float):
         """Process: wait a moment for the STATUSTEXTs that explain a refusal, then raise."""
@@ -284,6 +293,9 @@ class MavlinkVehicle:
             out.append("HOME_POSITION")
         if self._pose is None:
             out.append("a GLOBAL_POSITION_INT off (0, 0)")
+        if self.prearm_ok is False:
+            reasons = [t for _, _, t in self.statustexts[-10:] if t.startswith("PreArm")]
+            out.append("the autopilot's pre-arm checks (SYS_STATUS)" + (f": {reasons[-1]}" if reasons else ""))
         return out
 
     def wait_ready(self, timeout_s: float | None = None) -> simpy.Event:
@@ -299,7 +311,7 @@ class MavlinkVehicle:
             return False
         for msg_name, hz in MESSAGE_RATES_HZ.items():
             msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{msg_name}")
-            res = yield self.env.process(self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz))
+            res = yield self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz)
             if res != mavlink.MAV_RESULT_ACCEPTED:
                 self.report("warn", f"{self.name}: message interval for {msg_name} not set ({result_name(res)})")
         yield self.env.process(self._check_params())
@@ -323,8 +335,11 @@ class MavlinkVehicle:
             return f"; {rej['forged']} messages with a wrong signature: the autopilot has another key"
         return ""
 
-    def read_param(self, name: str):
-        """Process: PARAM_REQUEST_READ until PARAM_VALUE; value: the value or None."""
+    def read_param(self, name: str) -> simpy.Event:
+        """Event: PARAM_REQUEST_READ until PARAM_VALUE; value: the value or None."""
+        return self.env.process(self._read_param(name))
+
+    def _read_param(self, name: str):
         self.params.pop(name, None)
         wait, every = self._timeouts()
         ok = yield self.env.process(self._wait_until(
@@ -333,8 +348,11 @@ class MavlinkVehicle:
                 self.cfg.system_id, self.cfg.component_id, name.encode(), -1)), every))
         return self.params[name] if ok else None
 
-    def set_param(self, name: str, value: float):
-        """Process: PARAM_SET until PARAM_VALUE echoes ``value``; value: True if it did."""
+    def set_param(self, name: str, value: float) -> simpy.Event:
+        """Event: PARAM_SET until PARAM_VALUE echoes ``value``; value: True if it did."""
+        return self.env.process(self._set_param(name, value))
+
+    def _set_param(self, name: str, value: float):
         ptype = self._param_types.get(name, mavlink.MAV_PARAM_TYPE_REAL32)
         self.params.pop(name, None)
         wait, every = self._timeouts()
@@ -349,7 +367,7 @@ class MavlinkVehicle:
         or warn about each difference. The outcome is in ``param_report``."""
         cfg = self.cfg
         for pname in GCS_SYSID_PARAMS:
-            have = yield self.env.process(self.read_param(pname))
+            have = yield self.read_param(pname)
             if have is not None:
                 self.param_report[pname] = {"value": have, "wanted": cfg.gcs_system_id}
                 if int(have) != cfg.gcs_system_id:
@@ -358,14 +376,14 @@ class MavlinkVehicle:
                                         f"failsafe will not see us (set gcs_system_id or {pname})")
                 break
         for pname, want in cfg.autopilot_params.items():
-            have = yield self.env.process(self.read_param(pname))
+            have = yield self.read_param(pname)
             entry = {"value": have, "wanted": want}
             self.param_report[pname] = entry
             if have is None:
                 self.report("warn", f"{self.name}: autopilot parameter {pname} not found (no PARAM_VALUE)")
             elif abs(have - want) > 1e-4:
                 if cfg.apply_params:
-                    ok = yield self.env.process(self.set_param(pname, want))
+                    ok = yield self.set_param(pname, want)
                     entry["value"], entry["set_from"] = (want if ok else have), have
                     self.report("info" if ok else "warn",
                                 f"{self.name}: autopilot {pname} {have:g} -> {want:g}" if ok else
@@ -384,14 +402,13 @@ class MavlinkVehicle:
         return self.env.process(self._goto(float(x_m), float(y_m)))
 
     def _guided_armed(self):
-        """Process: GUIDED, the scenario's speed, armed; value: "" or why not (link, timeout).
+        """Process: GUIDED and armed; value: "" or why not (link, timeout).
         Raises ``VehicleRefused`` when the autopilot says no."""
         guided = ROVER_MODES["GUIDED"]
         wait, every = self._timeouts()
         if self.mode != guided:
             t0 = self.env.now
-            res = yield self.env.process(self.command(mavlink.MAV_CMD_DO_SET_MODE,
-                                                      send=lambda: self._send_mode("GUIDED")))
+            res = yield self.command(mavlink.MAV_CMD_DO_SET_MODE, send=lambda: self._send_mode("GUIDED"))
             if res is None:
                 return "link lost" if not self.link_up else "timeout: no COMMAND_ACK for GUIDED"
             if res != mavlink.MAV_RESULT_ACCEPTED:
@@ -401,15 +418,9 @@ class MavlinkVehicle:
             if not ok:
                 return "link lost" if not self.link_up else "timeout: GUIDED accepted, but no HEARTBEAT shows it"
             self._speed_sent_for_mode = False
-        if not self._speed_sent_for_mode:
-            res = yield self.env.process(self.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, self.speed_mps, -1))
-            self._speed_sent_for_mode = res == mavlink.MAV_RESULT_ACCEPTED
-            if not self._speed_sent_for_mode:
-                self.report("warn", f"{self.name}: speed {self.speed_mps:g} m/s not set ({result_name(res)}): "
-                                    f"the autopilot drives at its WP_SPEED")
         if not self.armed:
             t0 = self.env.now
-            res = yield self.env.process(self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+            res = yield self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             if res is None:
                 return "link lost" if not self.link_up else "timeout: no COMMAND_ACK for arming"
             if res != mavlink.MAV_RESULT_ACCEPTED:
@@ -418,6 +429,16 @@ class MavlinkVehicle:
             if not ok:
                 return "link lost" if not self.link_up else "timeout: armed, but no HEARTBEAT shows it"
         return ""
+
+    def _send_speed(self):
+        """Process: MAV_CMD_DO_CHANGE_SPEED (ground speed) with the scenario's speed; a
+        refusal is a warning (the autopilot then drives at its WP_SPEED)."""
+        res = yield self.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, self.speed_mps, -1)
+        self._speed_sent_for_mode = res == mavlink.MAV_RESULT_ACCEPTED
+        if not self._speed_sent_for_mode:
+            self.report("warn", f"{self.name}: speed {self.speed_mps:g} m/s not set ({result_name(res)}): "
+                                f"the autopilot drives at its WP_SPEED")
+            self._speed_sent_for_mode = True  # asked once per mode change; said so
 
     def _goto(self, x: float, y: float):
         fence = self.geofence
@@ -475,6 +496,9 @@ class MavlinkVehicle:
                 if self.env.now >= next_send:
                     self._send_target(lat, lon)
                     next_send = self.env.now + cfg.goto_resend_s
+                    if not self._speed_sent_for_mode:  # Rover takes it once GUIDED has a target
+                        yield self.env.process(self._send_speed())
+                        continue
                 yield self._pos_event | self.env.timeout(min(cfg.goto_resend_s, 1.0))
         return GotoResult(True, "", driven)
 
@@ -500,7 +524,7 @@ class MavlinkVehicle:
             held = yield self.env.process(self._hold())
             res = None
             if held and self.armed:
-                res = yield self.env.process(self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0))
+                res = yield self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
                 wait, every = self._timeouts()
                 yield self.env.process(self._wait_until(lambda: not self.armed, wait, lambda: None, every))
             self.end_state = {"mode": mode_name(self.mode), "armed": self.armed, "link_up": self.link_up}

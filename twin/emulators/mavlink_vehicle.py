@@ -14,8 +14,8 @@ with STATUSTEXT "Arm: AHRS: waiting for home"). Then MANUAL, disarmed. Sent, on 
 emulator's simulated clock: HEARTBEAT 1 Hz (base_mode as ArduPilot: custom-mode flag,
 MANUAL_INPUT in MANUAL, GUIDED in GUIDED/RTL, SAFETY_ARMED; system_status STANDBY
 disarmed, ACTIVE armed, CRITICAL in failsafe), GLOBAL_POSITION_INT at ``position_hz``
-(truth + GPS error), GPS_RAW_INT, SYS_STATUS, BATTERY_STATUS, EKF_STATUS_REPORT 1 Hz,
-HOME_POSITION 0.5 Hz, COMMAND_ACK for every COMMAND_LONG, PARAM_VALUE for
+(truth + GPS error), GPS_RAW_INT, SYS_STATUS, BATTERY_STATUS, EKF_STATUS_REPORT 1 Hz (SYS_STATUS with the pre-arm
+check bit healthy once booted), HOME_POSITION 0.5 Hz, COMMAND_ACK for every COMMAND_LONG, PARAM_VALUE for
 PARAM_REQUEST_READ and PARAM_SET (``PARAMS``; unknown names get no answer, as ArduPilot).
 
 Honoured: SET_MODE and MAV_CMD_DO_SET_MODE (HOLD 4, GUIDED 15, RTL 11, MANUAL 0; every
@@ -331,10 +331,11 @@ class MavlinkVehicleEmulator:
         cells = self.robot.cfg.battery.cells_series or 4
         per_cell_mv = int(round(1000 * b.voltage_v / cells))
         volts = [per_cell_mv] * cells + [65535] * (10 - cells)
-        sensors = mavlink.MAV_SYS_STATUS_SENSOR_GPS
+        sensors = mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        healthy = sensors if booted else mavlink.MAV_SYS_STATUS_SENSOR_GPS
         ekf = EKF_READY if booted else mavlink.EKF_UNINITIALIZED
         return [
-            self.conn.mav.sys_status_encode(sensors, sensors, sensors, 200, int(round(1000 * b.voltage_v)),
+            self.conn.mav.sys_status_encode(sensors, sensors, healthy, 200, int(round(1000 * b.voltage_v)),
                                             current_ca, remaining, 0, 0, 0, 0, 0, 0),
             self.conn.mav.battery_status_encode(0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LION,
                                                 32767, volts, current_ca, int(b.energy_used_wh * 36), -1, remaining),
