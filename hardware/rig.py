@@ -66,7 +66,7 @@ class VehicleRig:
     command_timeout_s: float = 3.0  # COMMAND_ACK / mode change wait
     hold_mode: str = "HOLD"  # ArduPilot Rover mode on stop and link loss
     geofence_margin_m: float = 2.0  # refuse targets closer than this to the shore
-    ready_timeout_s: float = 60.0  # bring-up: heartbeat, GPS fix, EKF position and home within this
+    ready_timeout_s: float = 120.0  # bring-up: heartbeat, GPS fix, EKF position and home within this
     # the autopilot's safety parameters, read at bring-up (ArduPilot Rover: GCS failsafe on,
     # after FS_GCS_TIMEOUT s without our heartbeat, action Hold)
     autopilot_params: dict[str, float] = field(default_factory=lambda: {

@@ -7,13 +7,13 @@ MAV_AUTOPILOT_ARDUPILOTMEGA). We bind ``udpin:127.0.0.1:PORT`` and serve one pee
 ``peer`` (HOST:PORT), or the first address that talks to us; datagrams from anyone else
 are counted (``foreign``) and dropped, and nothing is sent to them.
 
-Boot (``boot_s`` simulated seconds from creation, on the device clock): custom mode
-INITIALISING, GLOBAL_POSITION_INT at (0, 0), GPS_RAW_INT without a fix,
-EKF_STATUS_REPORT uninitialised, no HOME_POSITION, and arming refused (COMMAND_ACK FAILED
-with STATUSTEXT "Arm: AHRS: waiting for home"). Then MANUAL, disarmed. Sent, on the
+Boot (``boot_s`` simulated seconds from creation, on the device clock): MANUAL and
+disarmed; GLOBAL_POSITION_INT at (0, 0), GPS_RAW_INT without a fix, EKF_STATUS_REPORT
+uninitialised, no HOME_POSITION, the pre-arm bit unhealthy, and arming refused
+(COMMAND_ACK FAILED with STATUSTEXT "Arm: AHRS: waiting for home"); modes change. Sent, on the
 emulator's simulated clock: HEARTBEAT 1 Hz (base_mode as ArduPilot: custom-mode flag,
 MANUAL_INPUT in MANUAL, GUIDED in GUIDED/RTL, SAFETY_ARMED; system_status STANDBY
-disarmed, ACTIVE armed, CRITICAL in failsafe), GLOBAL_POSITION_INT at ``position_hz``
+in HOLD, ACTIVE in other modes, CRITICAL in failsafe), GLOBAL_POSITION_INT at ``position_hz``
 (truth + GPS error), GPS_RAW_INT, SYS_STATUS, BATTERY_STATUS, EKF_STATUS_REPORT 1 Hz (SYS_STATUS with the pre-arm
 check bit healthy once booted), HOME_POSITION 0.5 Hz, COMMAND_ACK for every COMMAND_LONG, PARAM_VALUE for
 PARAM_REQUEST_READ and PARAM_SET (``PARAMS``; unknown names get no answer, as ArduPilot).
@@ -73,7 +73,7 @@ class MavlinkVehicleEmulator:
         self.params.update(params or {})
         self.boot_s = boot_s
         self._born = self.clock.device_s()
-        self.mode = INITIALISING
+        self.mode = MANUAL
         self.armed = False
         self.failsafe = False
         self.last_gcs_hb: float | None = None
@@ -127,9 +127,8 @@ class MavlinkVehicleEmulator:
 
     # -- state ---------------------------------------------------------------------------------
     def booted(self) -> bool:
-        if self.mode == INITIALISING and self.clock.device_s() - self._born >= self.boot_s:
-            self.mode = MANUAL
-        return self.mode != INITIALISING
+        """The EKF has a position and home is set (``boot_s`` after creation)."""
+        return self.clock.device_s() - self._born >= self.boot_s
 
     def _reset_speed(self) -> None:
         """ArduPilot resets the speed to WP_SPEED on every mode change."""
@@ -141,7 +140,6 @@ class MavlinkVehicleEmulator:
         self.received[kind] = self.received.get(kind, 0) + 1
         t = self.clock()
         with self.world.lock:
-            self.booted()
             if kind == "HEARTBEAT":
                 if msg.get_srcSystem() == int(self.params["MAV_GCS_SYSID"]):
                     self.last_gcs_hb = t
@@ -189,7 +187,7 @@ class MavlinkVehicleEmulator:
         return float(x), float(y)
 
     def _set_mode(self, t: float, mode: int) -> bool:
-        if not self.booted() or mode not in ROVER_MODES.values() or mode == INITIALISING:
+        if mode not in ROVER_MODES.values() or mode == INITIALISING:
             return False
         if int(mode) != self.mode:
             self._reset_speed()
@@ -225,6 +223,8 @@ class MavlinkVehicleEmulator:
         elif cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:
             if msg.param2 > 0:
                 self.robot.speed_mps = min(float(msg.param2), self.robot.limits.max_speed_mps)
+                if self.armed and self.robot.commanded_xy is not None:  # at once, as ArduPilot
+                    self.robot._plan_to(t, *self.robot.commanded_xy)
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             if int(msg.param1) == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT and msg.param2 > 0:
                 self.position_hz = 1e6 / msg.param2
@@ -301,8 +301,8 @@ class MavlinkVehicleEmulator:
             base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
         if self.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        status = (mavlink.MAV_STATE_CRITICAL if self.failsafe else
-                  mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
+        status = (mavlink.MAV_STATE_CRITICAL if self.failsafe else  # as Rover: STANDBY in HOLD, armed or not
+                  mavlink.MAV_STATE_STANDBY if self.mode == HOLD else mavlink.MAV_STATE_ACTIVE)
         return self.conn.mav.heartbeat_encode(kind, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, base, self.mode, status)
 
     def _position(self, t: float, booted: bool):
