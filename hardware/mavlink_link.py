@@ -134,8 +134,10 @@ class MavlinkLink:
         while not self._stop.is_set():
             try:
                 msg = self.conn.recv_match(blocking=True, timeout=0.1)
-            except Exception:  # noqa: BLE001 - a malformed packet or a socket error: the link goes on
+            except OSError:  # a closed or failing port: do not spin
                 time.sleep(0.05)
+                continue
+            except Exception:  # noqa: BLE001 - a forged or malformed packet (MAVError): drop it, go on
                 continue
             if msg is None or msg.get_type() == "BAD_DATA":
                 continue

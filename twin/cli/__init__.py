@@ -21,6 +21,7 @@ SUBCOMMANDS = [
     "twin.cli.sweep",
     "twin.cli.replay",
     "twin.cli.hil",
+    "twin.cli.rig",
 ]
 
 
