@@ -13,6 +13,9 @@ def register(sub) -> None:
     p.add_argument("rig", nargs="?", default=None, help="rig YAML (default: hardware/rigs/emulators.yaml)")
     p.add_argument("--time-factor", type=float, default=1.0, metavar="F",
                    help="wall seconds per simulated second (0.02 runs 50 times faster); default 1")
+    p.add_argument("--vehicle", choices=("emulator", "sitl"), default="emulator",
+                   help="the autopilot: the twin's MAVLink emulator (default) or ArduPilot's Rover SITL "
+                        "(../shared/sitl/ardurover or $TWIN_SITL_DIR; runs at 1/F times real time)")
     p.add_argument("--until", type=float, default=None, metavar="T", help="stop at mission time T seconds")
     p.add_argument("--summary", metavar="FILE.json", help="write the run summary as JSON")
     p.add_argument("--journal", metavar="FILE", help="append every record to a crash-safe journal (JSON lines)")
@@ -31,6 +34,15 @@ def run(args) -> int:
 
     if args.time_factor <= 0:
         raise CliError(f"--time-factor must be positive, not {args.time_factor:g}")
+    if args.vehicle == "sitl":
+        from twin.emulators.hil import SITL_MAX_SPEEDUP
+
+        if args.time_factor < 1.0 / SITL_MAX_SPEEDUP:
+            raise CliError(f"--time-factor {args.time_factor:g} asks SITL for {1 / args.time_factor:g} times real "
+                           f"time; it keeps up with at most {SITL_MAX_SPEEDUP:g} (--time-factor "
+                           f"{1 / SITL_MAX_SPEEDUP:.3g})")
+        if args.resume:
+            raise CliError("--resume does not work with --vehicle sitl (SITL starts at home)")
     scenario = load_from_args(args)
     resume = resume_from_args(args, scenario)
     try:
@@ -47,7 +59,7 @@ def run(args) -> int:
             raise CliError(f"cannot open {args.journal}: {exc}") from None
     try:
         summary = run_hil(scenario, rig, factor=args.time_factor, telemetry=telemetry, until_s=args.until,
-                          resume=resume)
+                          resume=resume, vehicle=args.vehicle)
     except (HardwareError, RigError, FileNotFoundError, ValueError) as exc:
         raise CliError(f"hil: {exc}") from None
     finally:

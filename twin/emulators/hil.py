@@ -2,7 +2,8 @@
 ``hardware/`` in front of them, one scenario and seed.
 
 ``HilSession(scenario, rig, factor)`` starts, per scenario robot, a MAVLink vehicle
-(UDP), a Dynamixel servo (pty), an NMEA GPS (pty) read by one real gpsd, and an RSSI
+(UDP; the twin's emulator, or with ``vehicle="sitl"`` ArduPilot's real Rover SITL whose
+SIMSTATE the other emulators follow), a Dynamixel servo (pty), an NMEA GPS (pty) read by one real gpsd, and an RSSI
 stream (UDP), all over one ``EmuWorld`` clocked at ``factor`` wall seconds per simulated
 second, plus a UDP "base" that takes the robots' messages; ``driver_rig`` is the rig
 with every ``emulator`` field replaced by the real endpoint. ``run_hil`` runs the mission
@@ -33,6 +34,8 @@ from .rssi import RssiEmulator
 from .world import EmuWorld
 
 DEFAULT_RIG = RIGS_DIR / "emulators.yaml"
+VEHICLES = ("emulator", "sitl")
+SITL_MAX_SPEEDUP = 30.0  # what ardurover keeps up with on an idle 2-core machine
 DEFAULT_ORIGIN = (44.9778, -93.2650)  # used when the scenario has no lake.origin
 
 
@@ -85,9 +88,12 @@ class BaseStation:
 
 class HilSession:
     def __init__(self, scenario, rig: Rig | None = None, factor: float = 1.0, use_gpsd: bool | None = None,
-                 resume=None) -> None:
+                 resume=None, vehicle: str = "emulator") -> None:
+        if vehicle not in VEHICLES:
+            raise ValueError(f"vehicle must be one of {', '.join(VEHICLES)}, not {vehicle!r}")
         self.scenario = scenario
         self.factor = factor
+        self.vehicle_kind = vehicle
         self.rig = expand_rig(rig or load_rig(DEFAULT_RIG), scenario)
         o = scenario.lake.origin
         self.origin = (o.lat_deg, o.lon_deg) if o is not None else DEFAULT_ORIGIN
@@ -122,11 +128,26 @@ class HilSession:
             robot = self.world.robots[rr.name]
             robot.wp_radius_m = rr.vehicle.arrive_radius_m  # the autopilot and the GCS agree on "arrived"
             key = rr.vehicle.signing_key(self.rig.base_dir)
-            gcs = rr.vehicle.bind_address if rr.vehicle.bind_address not in (None, EMULATOR) else free_udp_address()
-            v = MavlinkVehicleEmulator(self.world, robot, self.origin, signing_key=key,
-                                       system_id=rr.vehicle.system_id, peer=gcs)
+            if self.vehicle_kind == "sitl":
+                from .sitl_vehicle import SitlVehicle
+
+                v = SitlVehicle(self.world, robot, self.origin, self.factor, self.scenario.robot(rr.name).start)
+                self._closers.append(v.close)
+                if key is not None:  # a fresh SITL has no key: put the rig's on it, as a user would
+                    from hardware.signing import provision
+
+                    provision(dataclasses.replace(rr.vehicle, connection=v.connection, bind_address=None), key,
+                              timeout_s=30.0)
+                vehicle_ep = {"vehicle.connection": v.connection}
+            else:
+                gcs = rr.vehicle.bind_address if rr.vehicle.bind_address not in (None, EMULATOR) \
+                    else free_udp_address()
+                v = MavlinkVehicleEmulator(self.world, robot, self.origin, signing_key=key,
+                                           system_id=rr.vehicle.system_id, peer=gcs)
+                self._closers.append(v.close)
+                vehicle_ep = {"vehicle.connection": f"udpout:{v.endpoint}",
+                              "vehicle.bind_address": gcs}  # the emulator answers this address only
             self.vehicles[rr.name] = v
-            self._closers.append(v.close)
             s = DynamixelEmulator(self.world.clock, rr.servo.id, robot.servo_model, rr.servo.zero_ticks,
                                   rr.servo.direction)
             self.servos[rr.name] = s
@@ -146,8 +167,7 @@ class HilSession:
                 peers[name] = (self.base.address if name == "base" else radio_addr.get(name, addr)) \
                     if addr == EMULATOR else addr
             endpoints[rr.name] = {
-                "vehicle.connection": f"udpout:{v.endpoint}",
-                "vehicle.bind_address": gcs,  # the emulator answers this address only
+                **vehicle_ep,
                 "servo.port": s.device,
                 "receiver.address": rx_addr,
                 "gps.device": g.device,
@@ -205,17 +225,18 @@ class HilSession:
 
 
 def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=None, until_s: float | None = None,
-            resume=None, faults=None, use_gpsd: bool | None = None, inspect=None) -> dict:
+            resume=None, faults=None, use_gpsd: bool | None = None, inspect=None, vehicle: str = "emulator") -> dict:
     """Run ``scenario`` through the real drivers against the emulators; the summary has
     the emulator's truth and a ``hil`` section (time factor, gpsd, fallbacks).
     ``until_s``: mission (world) time; ``resume``: a ``twin.record.resume.ResumePoint``;
     ``faults``: [(when, fn(session))], ``when`` a world time (s) or a predicate on telemetry
     records (the fault fires, once, on the first record it accepts: a fault tied to what
     happened, not to how long it took on a busy machine); ``inspect(session)`` runs before
-    the emulators close."""
+    the emulators close; ``vehicle``: "emulator" (the twin's MAVLink emulator) or "sitl"
+    (ArduPilot's Rover SITL, ``twin.emulators.sitl_vehicle``)."""
     from hardware.runtime import run_hardware
 
-    with HilSession(scenario, rig, factor, use_gpsd, resume) as session:
+    with HilSession(scenario, rig, factor, use_gpsd, resume, vehicle) as session:
         stop = threading.Event()
         faults = list(faults or [])
         timed = [f for f in faults if not callable(f[0])]
@@ -234,7 +255,8 @@ def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=
         summary["hil"] = {"time_factor": factor, "gpsd": session.gpsd is not None,
                           "gps_fallback_nmea": session.gps_fallback,
                           "vehicle_messages_in": {n: dict(v.received) for n, v in session.vehicles.items()},
-                          "vehicle_foreign_datagrams": {n: v.foreign for n, v in session.vehicles.items()},
+                          "vehicle": vehicle,
+                          "vehicle_foreign_datagrams": {n: getattr(v, "foreign", 0) for n, v in session.vehicles.items()},
                           "servo_packets": {n: s.packets for n, s in session.servos.items()},
                           "base_messages": session.base.messages}
         if inspect is not None:
