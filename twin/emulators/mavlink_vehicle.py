@@ -27,7 +27,7 @@ GCS failsafe as ArduPilot's: with FS_GCS_ENABLE, armed, and no HEARTBEAT from sy
 MAV_GCS_SYSID for FS_GCS_TIMEOUT after one was seen: FS_ACTION (2 Hold, 1 RTL), with a
 STATUSTEXT. Signing: with ``signing_key`` every message is signed and unsigned ones are
 dropped. Faults: ``silence()`` stops everything we send (a dead radio or autopilot),
-``resume()`` starts again.
+``resume()`` starts again; ``arming_refusal = "Arm: ..."`` refuses arming with that reason.
 """
 
 from __future__ import annotations
@@ -78,6 +78,7 @@ class MavlinkVehicleEmulator:
         self.failsafe = False
         self.last_gcs_hb: float | None = None
         self.silent = False
+        self.arming_refusal: str | None = None  # fault: arming refused with this STATUSTEXT
         self.received: dict[str, int] = {}
         self.foreign = 0  # datagrams from anyone but the peer
         self.targets: list[tuple[float, float]] = []
@@ -209,9 +210,10 @@ class MavlinkVehicleEmulator:
             if not self._set_mode(t, int(msg.param2)):
                 result = mavlink.MAV_RESULT_FAILED
         elif cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            if msg.param1 >= 0.5 and not self.booted():
+            refusal = "Arm: AHRS: waiting for home" if not self.booted() else self.arming_refusal
+            if msg.param1 >= 0.5 and refusal:
                 result = mavlink.MAV_RESULT_FAILED
-                self._text(mavlink.MAV_SEVERITY_CRITICAL, "Arm: AHRS: waiting for home")
+                self._text(mavlink.MAV_SEVERITY_CRITICAL, refusal)
             elif msg.param1 >= 0.5:
                 self.armed = True
                 if self.mode == GUIDED and self._pending is not None:
