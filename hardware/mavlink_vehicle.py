@@ -204,8 +204,14 @@ class MavlinkVehicle:
     def _watchdog(self):
         """Declare the link lost after ``link_timeout_s`` without a vehicle HEARTBEAT."""
         period = min(0.5, self.cfg.link_timeout_s / 4)
+        forged = 0
         while True:
             yield self.env.timeout(period)
+            rej = self.link.rejected()["forged"]
+            if rej > forged:
+                self.report("warn", f"{self.name}: {rej - forged} MAVLink packet(s) with a wrong signature ignored "
+                                    f"({rej} so far)")
+                forged = rej
             if not self.link_up or self._last_hb_s is None:
                 continue
             if self.env.now - self._last_hb_s > self.bridge.timeout_s(self.cfg.link_timeout_s, LIVENESS_WALL_S):

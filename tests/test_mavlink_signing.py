@@ -99,6 +99,7 @@ def test_forged_packets_to_the_driver_are_ignored_and_counted(world):
         assert v.heartbeats_seen >= seen + 2 and v.link_up  # the genuine stream goes on
         sig = v.autopilot_summary()["signing"]
         assert sig["signed"] and sig["forged"] == 50
+        assert any(lv == "warn" and "wrong signature ignored" in tx for lv, tx in log)
     finally:
         bridge.close()
         emu.close()

@@ -13,13 +13,19 @@ robots:
       baud: 57600
       system_id: 1
       component_id: 1
-      gcs_system_id: 254
-      signing_key_file: mavlink-signing.key   # 64 hex digits; same key set on the autopilot (SIGNING)
+      gcs_system_id: 255           # ArduPilot's GCS failsafe counts only heartbeats from MAV_GCS_SYSID (255)
+      signing_key_file: mavlink-signing.key   # 64 hex digits; put it on the autopilot: twin rig provision-signing
       heartbeat_period_s: 1.0
-      link_timeout_s: 5.0          # ArduPilot FS_GCS_TIMEOUT should be at least this
+      link_timeout_s: 5.0          # no vehicle HEARTBEAT this long: link lost, HOLD
       arrive_radius_m: 3.0         # like WP_RADIUS
       goto_resend_s: 2.0
       hold_mode: HOLD
+      ready_timeout_s: 120         # bring-up: GPS 3D fix, EKF position, home (a cold GPS takes a while)
+      autopilot_params:            # read at bring-up, set if different (apply_params: false only warns)
+        FS_GCS_ENABLE: 1           # GCS failsafe on (ArduPilot's default is off)
+        FS_GCS_TIMEOUT: 5          # s without our heartbeat
+        FS_ACTION: 2               # Hold
+      apply_params: true
     servo:
       port: /dev/serial/by-id/usb-FTDI_USB__-__Serial_Converter-if00-port0   # U2D2
       baud: 57600

@@ -257,6 +257,8 @@ def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=
                           "vehicle_messages_in": {n: dict(v.received) for n, v in session.vehicles.items()},
                           "vehicle": vehicle,
                           "vehicle_foreign_datagrams": {n: getattr(v, "foreign", 0) for n, v in session.vehicles.items()},
+                          "vehicle_forged_packets": {n: v.link.rejected()["forged"] for n, v in session.vehicles.items()
+                                                     if hasattr(v, "link")},
                           "servo_packets": {n: s.packets for n, s in session.servos.items()},
                           "base_messages": session.base.messages}
         if inspect is not None:
