@@ -15,21 +15,18 @@ from twin.emulators.hil import run_hil
 from twin.record.telemetry import ListSink, Telemetry
 from twin.scenario import load_scenario
 
-from hil_rig import patient_rig
-
 FACTOR = 0.05  # SITL at 20 times real time
-SCENARIO = Path(__file__).parent / "data" / "hil.yaml"
+SCENARIO = Path(__file__).parent / "data" / "hil_sitl.yaml"
 
 pytestmark = pytest.mark.skipif(sitl_binary() is None,
                                 reason=f"ArduPilot SITL not found at {sitl_dir() / 'ardurover'} (set TWIN_SITL_DIR)")
 
 
 def test_sitl_hil_the_emulators_follow_ardupilots_boat():
-    rig = patient_rig()
     sink = ListSink()
     pids = []
-    summary = run_hil(load_scenario(SCENARIO), rig, factor=FACTOR, telemetry=Telemetry([sink]), until_s=170.0,
-                      vehicle="sitl", inspect=lambda s: pids.extend(v.pid for v in s.vehicles.values()))
+    summary = run_hil(load_scenario(SCENARIO), factor=FACTOR, telemetry=Telemetry([sink]), vehicle="sitl",
+                      inspect=lambda s: pids.extend(v.pid for v in s.vehicles.values()))
     assert summary["aborted"] is None and summary["hil"]["vehicle"] == "sitl"
     r = summary["robots"]["boat1"]
     assert summary["hil"]["vehicle_messages_in"]["boat1"]["SIMSTATE"] > 100
@@ -39,9 +36,10 @@ def test_sitl_hil_the_emulators_follow_ardupilots_boat():
     # where ArduPilot's EKF says the boat is (GLOBAL_POSITION_INT) vs where its simulator has it (SIMSTATE)
     poses = [p for p in sink.of("pose") if p["est_xy_m"] and p["true_xy_m"]]
     assert len(poses) >= 5 and max(math.dist(p["est_xy_m"], p["true_xy_m"]) for p in poses) < 3.0
-    assert r["distance_m"] > 8.0  # it drove to the first waypoint (10 m east)
+    assert r["distance_m"] > 8.0  # it drove to the waypoint (10 m east)
+    assert summary["tags"]["a"]["detected"]
     b = sink.of("bearing")
-    assert b and b[0]["ok"], b
+    assert b and b[0]["ok"], [(x["ok"], x["reason"], x["n_samples"]) for x in b]
     sx, sy = b[0]["sensor_xy_m"]
     assert math.dist((sx, sy), (110, 80)) <= 3.0 + 2.0  # the arrival radius, and the GPS error
     tag = summary["tags"]["a"]["true_xy_m"]

@@ -9,8 +9,6 @@ from twin.emulators.hil import run_hil
 from twin.record.telemetry import ListSink, Telemetry
 from twin.scenario import load_scenario
 
-from hil_rig import patient_rig
-
 SCENARIO = Path(__file__).parent / "data" / "hil.yaml"
 
 
@@ -25,7 +23,7 @@ def test_refused_arming_ends_the_mission_with_the_autopilots_reason_and_leaves_i
         emu = session.vehicles["boat1"]
         seen.update(mode=emu.mode, armed=emu.armed, received=dict(emu.received))
 
-    summary = run_hil(load_scenario(SCENARIO), patient_rig(), factor=0.05, telemetry=Telemetry([sink]), until_s=300.0,
+    summary = run_hil(load_scenario(SCENARIO), factor=0.05, telemetry=Telemetry([sink]), until_s=300.0,
                       faults=[(0.0, refuse)], inspect=inspect)
     why = summary["aborted"]
     assert why.startswith("VehicleRefused: arming refused by the autopilot (FAILED)")

@@ -36,6 +36,7 @@ from .world import EmuWorld
 DEFAULT_RIG = RIGS_DIR / "emulators.yaml"
 VEHICLES = ("emulator", "sitl")
 SITL_MAX_SPEEDUP = 30.0  # what ardurover keeps up with on an idle 2-core machine
+SITL_READY_S = 600.0  # bring-up wait for SITL (env s)
 DEFAULT_ORIGIN = (44.9778, -93.2650)  # used when the scenario has no lake.origin
 
 
@@ -181,6 +182,10 @@ class HilSession:
             for ep in endpoints.values():
                 ep["gps.gpsd"] = self.gpsd.endpoint
         rig = with_endpoints(self.rig, endpoints)
+        if self.vehicle_kind == "sitl":  # SITL's EKF needs ~50 s of its time, and it lags on a busy machine
+            rig = dataclasses.replace(rig, robots=[dataclasses.replace(r, vehicle=dataclasses.replace(
+                r.vehicle, ready_timeout_s=max(r.vehicle.ready_timeout_s, SITL_READY_S))) for r in rig.robots])
+            rig.source = self.rig.source
         if not with_gpsd:  # no gpsd here: read the NMEA pty directly
             rig = dataclasses.replace(rig, robots=[
                 dataclasses.replace(r, gps=dataclasses.replace(r.gps, source="nmea", gpsd="127.0.0.1:2947"))
