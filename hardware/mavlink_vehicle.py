@@ -1,7 +1,7 @@
 """The vehicle over MAVLink 2 (pymavlink): an ArduPilot Rover, boat frame or any rover.
 
 GCS side of the link, as ArduPilot Rover 4.x behaves on the wire (checked against its
-SITL, ``tests/test_sitl_vehicle.py``). We send HEARTBEAT (MAV_TYPE_GCS) every
+SITL by ``tests/test_vehicle_conformance.py``). We send HEARTBEAT (MAV_TYPE_GCS) every
 ``heartbeat_period_s`` from system ``gcs_system_id`` (255: ArduPilot's MAV_GCS_SYSID, the
 only system whose heartbeats its GCS failsafe counts) and watch the vehicle's HEARTBEAT.
 
@@ -10,24 +10,25 @@ use (``MESSAGE_RATES_HZ``); the rig's ``autopilot_params`` (failsafes) read with
 PARAM_REQUEST_READ and set with PARAM_SET when ``apply_params`` (else a warning per
 difference), and MAV_GCS_SYSID compared with our id; then a real position: GPS_RAW_INT
 fix type >= 3, EKF_STATUS_REPORT with an absolute horizontal position, HOME_POSITION, a
-GLOBAL_POSITION_INT off (0, 0) and, where SYS_STATUS reports it, the pre-arm check bit. A timeout says which of these is missing, with the
-autopilot's last STATUSTEXT (and, signing on, whether its messages arrive unsigned).
+GLOBAL_POSITION_INT off (0, 0) and, where SYS_STATUS reports it, the pre-arm check bit.
+A timeout says which of these is missing, with the autopilot's last STATUSTEXT (and,
+signing on, whether its messages arrive unsigned).
 
 Every command is a COMMAND_LONG resent until its COMMAND_ACK; the result is checked.
-``goto`` puts the vehicle in GUIDED (MAV_CMD_DO_SET_MODE, custom mode 15), sends the
-scenario's speed (MAV_CMD_DO_CHANGE_SPEED; ArduPilot resets it to WP_SPEED on every mode
-change), arms it (MAV_CMD_COMPONENT_ARM_DISARM) and streams
-SET_POSITION_TARGET_GLOBAL_INT (MAV_FRAME_GLOBAL_INT, position-only type mask) until
-GLOBAL_POSITION_INT is within ``arrive_radius_m`` of the target at under 0.2 m/s (or
-within half the radius: a boat keeps station around its target rather than stopping).
-A refused mode change or arming fails the goto with ``VehicleRefused`` carrying the ack
-result and STATUSTEXT reasons: the mission ends with that reason. The autopilot leaving
-GUIDED by itself (its failsafe) or disarming ends the goto with a reason saying so.
-``stop`` commands HOLD (custom mode 4); ``finish`` HOLD then disarm (end of mission).
-No vehicle HEARTBEAT for ``link_timeout_s``: the link is lost, a running ``goto`` ends
-with reason "link lost" and HOLD is commanded; ArduPilot's own GCS failsafe
-(FS_GCS_ENABLE 1, FS_ACTION 2: Hold, after FS_GCS_TIMEOUT without our heartbeat) holds
-the vehicle meanwhile, which is why bring-up sets or checks it.
+``goto`` puts the vehicle in GUIDED (MAV_CMD_DO_SET_MODE, custom mode 15), arms it (MAV_CMD_COMPONENT_ARM_DISARM), streams SET_POSITION_TARGET_GLOBAL_INT
+(MAV_FRAME_GLOBAL_INT, position-only type mask) and, once GUIDED has that target, sends
+the scenario's speed (MAV_CMD_DO_CHANGE_SPEED: Rover refuses it before, and resets it to
+WP_SPEED on every mode change); it has arrived when GLOBAL_POSITION_INT is within
+``arrive_radius_m`` of the target at under 0.2 m/s, or within half the radius (a boat
+keeps station around its target rather than stopping). A refused mode change or arming
+fails the goto with ``VehicleRefused`` carrying the ack result and STATUSTEXT reasons:
+the mission ends with that reason. The autopilot leaving GUIDED by itself (its failsafe)
+or disarming ends the goto with a reason saying so. ``stop`` commands HOLD (custom mode
+4); ``finish`` HOLD then disarm (end of mission). No vehicle HEARTBEAT for
+``link_timeout_s``: the link is lost, a running ``goto`` ends with reason "link lost"
+and HOLD is commanded; ArduPilot's own GCS failsafe (FS_GCS_ENABLE 1, FS_ACTION 2: Hold,
+after FS_GCS_TIMEOUT without our heartbeat) holds the vehicle meanwhile, which is why
+bring-up sets or checks it. Packets with a wrong signature are ignored, logged and counted.
 
 Every STATUSTEXT of severity WARNING or worse goes to the log; the last ones, the
 parameters found and set, the refusals, the end state and the signing rejections are in
@@ -51,7 +52,7 @@ import simpy
 from twin.devices import GotoResult, Pose
 from twin.scenario.geo import enu_to_latlon, latlon_to_enu
 
-from .bridge import LIVENESS_WALL_S, Bridge
+from .bridge import CALL_WALL_S, LIVENESS_WALL_S, Bridge
 from .errors import VehicleRefused
 from .mavlink_link import ROVER_MODES, MavlinkLink, connect, mavlink
 from .rig import VehicleRig
@@ -127,6 +128,8 @@ class MavlinkVehicle:
         self._acks: dict[int, int] = {}
         self._ack_count: dict[int, int] = {}
         self._speed_sent_for_mode = False  # DO_CHANGE_SPEED accepted since the last switch to GUIDED
+        self._mode_sent: int | None = None  # what the last DO_SET_MODE / ARM_DISARM asked for
+        self._arm_sent: bool | None = None
         self._goto_token = 0  # bumped by stop() and by link loss: the running goto ends
         self._goto_end_reason = ""
         if signing_key is not None and len(signing_key) != 32:
@@ -198,6 +201,11 @@ class MavlinkVehicle:
         elif kind == "COMMAND_ACK":
             self._acks[msg.command] = msg.result
             self._ack_count[msg.command] = self._ack_count.get(msg.command, 0) + 1
+            if msg.result == mavlink.MAV_RESULT_ACCEPTED:  # done (the link keeps order: later HEARTBEATs agree)
+                if msg.command == mavlink.MAV_CMD_DO_SET_MODE and self._mode_sent is not None:
+                    self.mode = self._mode_sent
+                elif msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM and self._arm_sent is not None:
+                    self.armed = self._arm_sent
         for fn in self.listeners:
             fn(msg)
 
@@ -228,6 +236,7 @@ class MavlinkVehicle:
 
     def _send_mode(self, mode_name_: str) -> None:
         mode = ROVER_MODES[mode_name_]
+        self._mode_sent = mode
         self._send_long(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
 
     def _send_target(self, lat: float, lon: float) -> None:
@@ -238,7 +247,7 @@ class MavlinkVehicle:
 
     def _timeouts(self) -> tuple[float, float]:
         """(answer wait, resend period) in env s; round trips do not shrink with the time factor."""
-        return self.bridge.timeout_s(self.cfg.command_timeout_s, 0.5), self.bridge.timeout_s(0.5, 0.05)
+        return self.bridge.timeout_s(self.cfg.command_timeout_s, CALL_WALL_S), self.bridge.timeout_s(0.5, 0.05)
 
     def command(self, command: int, *params: float, send: Callable[[], None] | None = None) -> simpy.Event:
         """Event: a COMMAND_LONG resent until its COMMAND_ACK; value: the MAV_RESULT, or
@@ -310,7 +319,7 @@ class MavlinkVehicle:
         return self.env.process(self._bring_up(self.cfg.ready_timeout_s if timeout_s is None else timeout_s))
 
     def _bring_up(self, timeout_s: float):
-        t_end = self.env.now + self.bridge.timeout_s(timeout_s, 2.0)
+        t_end = self.env.now + self.bridge.timeout_s(timeout_s, LIVENESS_WALL_S)
         ok = yield self.env.process(self._wait_until(lambda: self.link_up, t_end - self.env.now, lambda: None, 0.05))
         if not ok:
             self.not_ready_reason = f"no vehicle HEARTBEAT within {timeout_s:g} s{self._signing_hint()}"
@@ -411,7 +420,6 @@ class MavlinkVehicle:
         """Process: GUIDED and armed; value: "" or why not (link, timeout).
         Raises ``VehicleRefused`` when the autopilot says no."""
         guided = ROVER_MODES["GUIDED"]
-        wait, every = self._timeouts()
         if self.mode != guided:
             t0 = self.env.now
             res = yield self.command(mavlink.MAV_CMD_DO_SET_MODE, send=lambda: self._send_mode("GUIDED"))
@@ -419,32 +427,29 @@ class MavlinkVehicle:
                 return "link lost" if not self.link_up else "timeout: no COMMAND_ACK for GUIDED"
             if res != mavlink.MAV_RESULT_ACCEPTED:
                 yield self.env.process(self._refused("mode GUIDED", res, t0))
-            ok = yield self.env.process(self._wait_until(lambda: self.mode == guided, wait,
-                                                         lambda: self._send_mode("GUIDED"), 4 * every))
-            if not ok:
-                return "link lost" if not self.link_up else "timeout: GUIDED accepted, but no HEARTBEAT shows it"
             self._speed_sent_for_mode = False
         if not self.armed:
             t0 = self.env.now
-            res = yield self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            res = yield self.env.process(self._arm(True))
             if res is None:
                 return "link lost" if not self.link_up else "timeout: no COMMAND_ACK for arming"
             if res != mavlink.MAV_RESULT_ACCEPTED:
                 yield self.env.process(self._refused("arming", res, t0))
-            ok = yield self.env.process(self._wait_until(lambda: self.armed, wait, lambda: None, every))
-            if not ok:
-                return "link lost" if not self.link_up else "timeout: armed, but no HEARTBEAT shows it"
         return ""
+
+    def _arm(self, arm: bool):
+        """Process: MAV_CMD_COMPONENT_ARM_DISARM; value: the MAV_RESULT (None: no ack)."""
+        self._arm_sent = arm
+        res = yield self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1 if arm else 0)
+        return res
 
     def _send_speed(self):
         """Process: MAV_CMD_DO_CHANGE_SPEED (ground speed) with the scenario's speed; a
         refusal is a warning (the autopilot then drives at its WP_SPEED)."""
         res = yield self.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, self.speed_mps, -1)
-        self._speed_sent_for_mode = res == mavlink.MAV_RESULT_ACCEPTED
-        if not self._speed_sent_for_mode:
+        if res != mavlink.MAV_RESULT_ACCEPTED:  # asked once per mode change; said so
             self.report("warn", f"{self.name}: speed {self.speed_mps:g} m/s not set ({result_name(res)}): "
                                 f"the autopilot drives at its WP_SPEED")
-            self._speed_sent_for_mode = True  # asked once per mode change; said so
 
     def _goto(self, x: float, y: float):
         fence = self.geofence
@@ -503,8 +508,8 @@ class MavlinkVehicle:
                     self._send_target(lat, lon)
                     next_send = self.env.now + cfg.goto_resend_s
                     if not self._speed_sent_for_mode:  # Rover takes it once GUIDED has a target
-                        yield self.env.process(self._send_speed())
-                        continue
+                        self._speed_sent_for_mode = True  # (asked; the answer is checked beside the drive)
+                        self.env.process(self._send_speed())
                 yield self._pos_event | self.env.timeout(min(cfg.goto_resend_s, 1.0))
         return GotoResult(True, "", driven)
 
@@ -530,9 +535,9 @@ class MavlinkVehicle:
             held = yield self.env.process(self._hold())
             res = None
             if held and self.armed:
-                res = yield self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
-                wait, every = self._timeouts()
-                yield self.env.process(self._wait_until(lambda: not self.armed, wait, lambda: None, every))
+                res = yield self.env.process(self._arm(False))
+            seen, (wait, every) = self.heartbeats_seen, self._timeouts()  # what the vehicle itself says next
+            yield self.env.process(self._wait_until(lambda: self.heartbeats_seen > seen, wait, lambda: None, every))
             self.end_state = {"mode": mode_name(self.mode), "armed": self.armed, "link_up": self.link_up}
             if res is not None and res != mavlink.MAV_RESULT_ACCEPTED:
                 self.end_state["disarm"] = f"refused ({result_name(res)}): {self._reasons_since(t0)}"

@@ -86,6 +86,7 @@ class HardwareRun:
         self.vehicles: dict[str, MavlinkVehicle] = {}
         self.servos: dict[str, DynamixelServo] = {}
         self.guards: dict[str, GuardedVehicle] = {}
+        self._early: list | None = []  # log records of the bring-up, emitted after run_start
         try:
             for rr in rig.robots:
                 self._build(rr)
@@ -94,6 +95,10 @@ class HardwareRun:
             raise
 
     def report(self, level: str, text: str, robot: str | None = None) -> None:
+        """A log record; those of the bring-up wait for the run's first record (``run_start``)."""
+        if self._early is not None:
+            self._early.append((self.env.now, level, text, robot))
+            return
         self.telemetry.emit("log", self.env.now, level=level, text=text, robot=robot)
 
     def _build(self, rr) -> None:
@@ -181,6 +186,10 @@ class HardwareRun:
                 tel.emit("run_start", env.now, **self._run_start(truth))
             else:
                 tel.emit("resume", env.now, **resume.record())
+        early, self._early = self._early or [], None
+        for t, level, text, robot in early:  # (stamped now: a journal's times never go back)
+            self.report(level, f"{text} (at bring-up, {t:.1f} s)" if t < env.now else text, robot)
+        if tel.enabled:
             env.process(self._recorder(record_period_s, truth))
         for robot in self.robots:
             rc = s.robot(robot.name)

@@ -46,7 +46,8 @@ class EmulatorBackend:
         o = scenario.lake.origin
         self.origin = (o.lat_deg, o.lon_deg)
         self.bind = free_udp_address()
-        self.emu = MavlinkVehicleEmulator(self.world, self.robot, self.origin, peer=self.bind, boot_s=20.0)
+        self.emu = MavlinkVehicleEmulator(self.world, self.robot, self.origin, peer=self.bind, boot_s=20.0,
+                                          params={"WP_SPEED": 5.0})  # SITL's defaults
         self.connection = f"udpout:{self.emu.endpoint}"
         self.start_xy = tuple(float(c) for c in self.robot.true_xy(0.0))
         self.world.clock.start()

@@ -28,6 +28,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from hardware.rig import RigError, load_rig
     from hardware.runtime import HardwareError
+    from hardware.signing import ProvisionError
     from twin.emulators.hil import run_hil
     from twin.record.summary import format_summary
     from twin.record.telemetry import Telemetry
@@ -60,7 +61,7 @@ def run(args) -> int:
     try:
         summary = run_hil(scenario, rig, factor=args.time_factor, telemetry=telemetry, until_s=args.until,
                           resume=resume, vehicle=args.vehicle)
-    except (HardwareError, RigError, FileNotFoundError, ValueError) as exc:
+    except (HardwareError, RigError, ProvisionError, FileNotFoundError, ValueError) as exc:
         raise CliError(f"hil: {exc}") from None
     finally:
         telemetry.close()

@@ -3,8 +3,8 @@
 
 ``HilSession(scenario, rig, factor)`` starts, per scenario robot, a MAVLink vehicle
 (UDP; the twin's emulator, or with ``vehicle="sitl"`` ArduPilot's real Rover SITL whose
-SIMSTATE the other emulators follow), a Dynamixel servo (pty), an NMEA GPS (pty) read by one real gpsd, and an RSSI
-stream (UDP), all over one ``EmuWorld`` clocked at ``factor`` wall seconds per simulated
+SIMSTATE the other emulators follow), a Dynamixel servo (pty), an NMEA GPS (pty) read
+by one real gpsd, and an RSSI stream (UDP), all over one ``EmuWorld`` clocked at ``factor`` wall seconds per simulated
 second, plus a UDP "base" that takes the robots' messages; ``driver_rig`` is the rig
 with every ``emulator`` field replaced by the real endpoint. ``run_hil`` runs the mission
 through ``hardware.runtime`` and returns its summary, with the emulator's truth. The

@@ -24,7 +24,8 @@ MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_SET_MESSAGE_INTERVAL (GLOBAL_POSITION_INT's rat
 SET_POSITION_TARGET_GLOBAL_INT in GUIDED (kept while disarmed, driven to once armed),
 MAV_CMD_NAV_RETURN_TO_LAUNCH, SETUP_SIGNING (ignored while armed, with a STATUSTEXT).
 GCS failsafe as ArduPilot's: with FS_GCS_ENABLE, armed, and no HEARTBEAT from system
-MAV_GCS_SYSID for FS_GCS_TIMEOUT after one was seen: FS_ACTION (2 Hold, 1 RTL), with a
+MAV_GCS_SYSID for FS_GCS_TIMEOUT (at least ``LIVENESS_WALL_S`` of wall time) after one
+was seen: FS_ACTION (2 Hold, 1 RTL), with a
 STATUSTEXT. Signing: with ``signing_key`` every message is signed and unsigned ones are
 dropped. Faults: ``silence()`` stops everything we send (a dead radio or autopilot),
 ``resume()`` starts again; ``arming_refusal = "Arm: ..."`` refuses arming with that reason.
@@ -36,6 +37,7 @@ import math
 import socket
 import threading
 
+from hardware.bridge import LIVENESS_WALL_S
 from hardware.mavlink_link import ROVER_MODES, MavlinkLink, connect, mavlink
 from twin.scenario.geo import enu_to_latlon, latlon_to_enu
 
@@ -69,7 +71,9 @@ class MavlinkVehicleEmulator:
         self.system_id = system_id
         self.position_hz = position_hz
         self.params = {k: v for k, (v, _) in PARAMS.items()}
-        self.params["WP_RADIUS"] = robot.wp_radius_m
+        # as a boat set up for the scenario (README: WP_SPEED near the scenario's speed); SITL's
+        # defaults say 5 m/s, which the conformance tests ask for with params={"WP_SPEED": 5}
+        self.params["WP_RADIUS"], self.params["WP_SPEED"] = robot.wp_radius_m, robot.speed_mps
         self.params.update(params or {})
         self.boot_s = boot_s
         self._born = self.clock.device_s()
@@ -279,8 +283,11 @@ class MavlinkVehicleEmulator:
     def _gcs_failsafe(self, t: float):
         """ArduPilot's GCS failsafe (Rover ``failsafe_gcs_check``); a STATUSTEXT or None."""
         p = self.params
+        # FS_GCS_TIMEOUT, but never under the drivers' liveness floor of wall time: at a HIL
+        # time factor of 0.02 its 5 s are 0.1 s, less than a busy machine stalls a thread
+        timeout = max(p["FS_GCS_TIMEOUT"], LIVENESS_WALL_S / self.clock.factor)
         lost = (p["FS_GCS_ENABLE"] >= 1 and self.armed and self.last_gcs_hb is not None
-                and t - self.last_gcs_hb > p["FS_GCS_TIMEOUT"])
+                and t - self.last_gcs_hb > timeout)
         if lost and not self.failsafe:
             self.failsafe = True
             action = int(p["FS_ACTION"])
