@@ -19,8 +19,8 @@ Every command is a COMMAND_LONG resent until its COMMAND_ACK; the result is chec
 (MAV_FRAME_GLOBAL_INT, position-only type mask) and, once GUIDED has that target, sends
 the scenario's speed (MAV_CMD_DO_CHANGE_SPEED: Rover refuses it before, and resets it to
 WP_SPEED on every mode change); it has arrived when GLOBAL_POSITION_INT is within
-``arrive_radius_m`` of the target at under 0.2 m/s, or within half the radius (a boat
-keeps station around its target rather than stopping). A refused mode change or arming
+``arrive_radius_m`` of the target at under 0.2 m/s, or has stayed within it for
+``STATION_KEEPING_S`` (a boat keeps station around its target rather than stopping). A refused mode change or arming
 fails the goto with ``VehicleRefused`` carrying the ack result and STATUSTEXT reasons:
 the mission ends with that reason. The autopilot leaving GUIDED by itself (its failsafe)
 or disarming ends the goto with a reason saying so. ``stop`` commands HOLD (custom mode
@@ -71,6 +71,7 @@ MESSAGE_RATES_HZ = {
 GCS_SYSID_PARAMS = ("MAV_GCS_SYSID", "SYSID_MYGCS")  # ArduPilot 4.7+, before
 EKF_BAD = mavlink.EKF_UNINITIALIZED | mavlink.EKF_GPS_GLITCHING
 STATUSTEXT_KEPT = 20
+STATION_KEEPING_S = 5.0  # inside the arrival radius this long counts as arrived, however it drifts
 
 
 def hdg_cdeg_to_heading_rad(hdg_cdeg: int) -> float | None:
@@ -482,7 +483,7 @@ class MavlinkVehicle:
             dist0 = math.hypot(lx - p0.x_m, ly - p0.y_m) if p0.fix else 0.0
             deadline = self.env.now + cfg.goto_timeout_factor * dist0 / max(self.speed_mps, 0.1) + 60.0
             next_send = self.env.now
-            t_leg = self.env.now
+            t_leg, t_inside = self.env.now, None
             while True:
                 if token != self._goto_token:
                     return GotoResult(False, self._goto_end_reason, driven)
@@ -498,7 +499,12 @@ class MavlinkVehicle:
                     driven += math.hypot(p.x_m - last.x_m, p.y_m - last.y_m)
                 last = p
                 off = math.hypot(lx - p.x_m, ly - p.y_m) if p.fix else math.inf
-                if off <= cfg.arrive_radius_m and (self.ground_speed_mps <= 0.2 or off <= cfg.arrive_radius_m / 2):
+                if off > cfg.arrive_radius_m:
+                    t_inside = None
+                elif t_inside is None:
+                    t_inside = self.env.now
+                if t_inside is not None and (self.ground_speed_mps <= 0.2
+                                             or self.env.now - t_inside >= STATION_KEEPING_S):
                     break
                 if self.env.now >= deadline:
                     self.report("warn", f"{self.name}: goto ({x:.1f}, {y:.1f}) timed out")

@@ -28,7 +28,7 @@ from hardware.rig import EMULATOR, RIGS_DIR, Rig, load_rig, with_endpoints
 from twin.record.telemetry import Telemetry
 
 from .dynamixel import DynamixelEmulator
-from .mavlink_vehicle import MavlinkVehicleEmulator
+from .mavlink_vehicle import MavlinkVehicleEmulator, free_udp_port
 from .nmea import Gpsd, NmeaEmulator
 from .rssi import RssiEmulator
 from .world import EmuWorld
@@ -41,9 +41,7 @@ DEFAULT_ORIGIN = (44.9778, -93.2650)  # used when the scenario has no lake.origi
 
 
 def free_udp_address() -> str:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return f"127.0.0.1:{s.getsockname()[1]}"
+    return f"127.0.0.1:{free_udp_port()}"
 
 
 def expand_rig(rig: Rig, scenario) -> Rig:

@@ -10,25 +10,29 @@ are counted (``foreign``) and dropped, and nothing is sent to them.
 Boot (``boot_s`` simulated seconds from creation, on the device clock): MANUAL and
 disarmed; GLOBAL_POSITION_INT at (0, 0), GPS_RAW_INT without a fix, EKF_STATUS_REPORT
 uninitialised, no HOME_POSITION, the pre-arm bit unhealthy, and arming refused
-(COMMAND_ACK FAILED with STATUSTEXT "Arm: AHRS: waiting for home"); modes change. Sent, on the
-emulator's simulated clock: HEARTBEAT 1 Hz (base_mode as ArduPilot: custom-mode flag,
-MANUAL_INPUT in MANUAL, GUIDED in GUIDED/RTL, SAFETY_ARMED; system_status STANDBY
-in HOLD, ACTIVE in other modes, CRITICAL in failsafe), GLOBAL_POSITION_INT at ``position_hz``
-(truth + GPS error), GPS_RAW_INT, SYS_STATUS, BATTERY_STATUS, EKF_STATUS_REPORT 1 Hz (SYS_STATUS with the pre-arm
-check bit healthy once booted), HOME_POSITION 0.5 Hz, COMMAND_ACK for every COMMAND_LONG, PARAM_VALUE for
-PARAM_REQUEST_READ and PARAM_SET (``PARAMS``; unknown names get no answer, as ArduPilot).
+(COMMAND_ACK FAILED with STATUSTEXT "Arm: AHRS: waiting for home"); modes change.
+
+Sent, on the emulator's simulated clock: HEARTBEAT 1 Hz (base_mode as ArduPilot's:
+custom-mode flag, MANUAL_INPUT in MANUAL, GUIDED in GUIDED/RTL, SAFETY_ARMED;
+system_status STANDBY in HOLD, ACTIVE in other modes, CRITICAL in failsafe),
+GLOBAL_POSITION_INT at ``position_hz`` (truth + GPS error), GPS_RAW_INT, SYS_STATUS (the
+pre-arm check bit healthy once booted), BATTERY_STATUS and EKF_STATUS_REPORT 1 Hz,
+HOME_POSITION 0.5 Hz, COMMAND_ACK for every COMMAND_LONG, PARAM_VALUE for
+PARAM_REQUEST_READ and PARAM_SET (``PARAMS``, WP_SPEED the scenario's speed as a boat
+set up for it; unknown names get no answer, as from ArduPilot).
 
 Honoured: SET_MODE and MAV_CMD_DO_SET_MODE (HOLD 4, GUIDED 15, RTL 11, MANUAL 0; every
 mode change resets the speed to WP_SPEED), MAV_CMD_COMPONENT_ARM_DISARM,
-MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_SET_MESSAGE_INTERVAL (GLOBAL_POSITION_INT's rate),
-SET_POSITION_TARGET_GLOBAL_INT in GUIDED (kept while disarmed, driven to once armed),
-MAV_CMD_NAV_RETURN_TO_LAUNCH, SETUP_SIGNING (ignored while armed, with a STATUSTEXT).
-GCS failsafe as ArduPilot's: with FS_GCS_ENABLE, armed, and no HEARTBEAT from system
-MAV_GCS_SYSID for FS_GCS_TIMEOUT (at least ``LIVENESS_WALL_S`` of wall time) after one
-was seen: FS_ACTION (2 Hold, 1 RTL), with a
-STATUSTEXT. Signing: with ``signing_key`` every message is signed and unsigned ones are
-dropped. Faults: ``silence()`` stops everything we send (a dead radio or autopilot),
-``resume()`` starts again; ``arming_refusal = "Arm: ..."`` refuses arming with that reason.
+MAV_CMD_DO_CHANGE_SPEED (at once), MAV_CMD_SET_MESSAGE_INTERVAL (GLOBAL_POSITION_INT's
+rate), SET_POSITION_TARGET_GLOBAL_INT in GUIDED (kept while disarmed, driven to once
+armed), MAV_CMD_NAV_RETURN_TO_LAUNCH, SETUP_SIGNING (ignored while armed, with a
+STATUSTEXT). GCS failsafe as ArduPilot's: with FS_GCS_ENABLE, armed, and no HEARTBEAT
+from system MAV_GCS_SYSID for FS_GCS_TIMEOUT (at least ``LIVENESS_WALL_S`` of wall time)
+after one was seen: FS_ACTION (2 Hold, 1 RTL), with a STATUSTEXT. Signing: with
+``signing_key`` every message is signed and unsigned ones are dropped (signatures
+checked before the stream's timestamp, ``hardware.mavlink_link``). Faults: ``silence()``
+stops everything we send (a dead radio or autopilot), ``resume()`` starts again;
+``arming_refusal = "Arm: ..."`` refuses arming with that reason.
 """
 
 from __future__ import annotations
