@@ -232,8 +232,12 @@ class MavlinkVehicleEmulator:
                 self.robot.hold(t)
         elif cmd == mavlink.MAV_CMD_DO_CHANGE_SPEED:
             if msg.param2 > 0:
-                self.robot.speed_mps = min(float(msg.param2), self.robot.limits.max_speed_mps)
-                if self.armed and self.robot.commanded_xy is not None:  # at once, as ArduPilot
+                speed = min(float(msg.param2), self.robot.limits.max_speed_mps)
+                plan = self.robot.body.plan
+                moving = plan is not None and t < plan.t_end and self.robot.commanded_xy is not None
+                changed = abs(speed - self.robot.speed_mps) > 1e-9
+                self.robot.speed_mps = speed
+                if changed and moving:  # at once, as ArduPilot
                     self.robot._plan_to(t, *self.robot.commanded_xy)
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             if int(msg.param1) == mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT and msg.param2 > 0:
