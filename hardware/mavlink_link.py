@@ -17,6 +17,7 @@ before its first send; pymavlink would otherwise bind 0.0.0.0 on that send.
 from __future__ import annotations
 
 import hashlib
+import hmac
 import os
 import threading
 import time
@@ -54,7 +55,7 @@ def verified_check_signature(mav):
         h = hashlib.new("sha256")
         h.update(signing.secret_key)
         h.update(msgbuf[:-6])
-        if h.digest()[:6] != bytes(msgbuf[-6:]):
+        if not hmac.compare_digest(h.digest()[:6], bytes(msgbuf[-6:])):
             mav.forged_count += 1
             return False
         tlow, thigh = unpack(msgbuf[-12:-6])
