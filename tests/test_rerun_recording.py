@@ -16,7 +16,9 @@ from rerun.chunk import RrdReader
 from rrd_content import component, content, rows
 from synthetic_telemetry import synthetic_run
 from twin.record.journal import JournalWriter, dumps
-from twin.record.rerun_recorder import RerunRecorder, ellipse_outline, recording_id_for
+from twin.record.rerun_estimates import ellipse_outline
+from twin.record.rerun_names import MAX_LABEL
+from twin.record.rerun_recorder import RerunRecorder, recording_id_for
 from twin.record.replay import replay_journal
 
 RERUN = Path(sys.executable).with_name("rerun")
@@ -125,7 +127,11 @@ def test_local_view_content(recorded, run_records):
     gps = component(rr_rows["local/robots/boat1/gps_error"], "strips")
     pose = next(r for r in run_records if r["kind"] == "pose")
     assert np.asarray(gps[0][0]) == pytest.approx(np.array([pose["true_xy_m"], pose["est_xy_m"]]), abs=1e-3)
-    assert rr_rows["local"][0]["Transform3D:scale"] == [[1.0, -1.0, 1.0]]  # north up
+    # true metres: no transform flips or scales the data (north up is the view's setup)
+    assert not any(k.startswith("Transform3D") for rows_ in rr_rows.values() for r in rows_ for k in r)
+    assert component(rr_rows["local/tags/a/truth"], "positions") == [[[300.0, 150.0]]]
+    assert component(rr_rows["local/robots/boat1/home"] + [dict(r, static=False) for r in rr_rows["local/robots/boat1/home"]],
+                     "positions")[0] == [[20.0, 20.0]]
     for entity in ("local/lake", "local/lake/islands", "local/tags/a/truth", "local/robots/boat1/home",
                    "local/paths/boat1/lanes", "local/circles/boat1/a/local_search", "local/robots/boat1/plan",
                    "local/robots/boat1/plan/next", "local/detections/boat1", "local/robots/boat1/track/true"):
@@ -138,9 +144,31 @@ def test_local_view_content(recorded, run_records):
 def test_sweep_plots_rssi_against_servo_angle(recorded, run_records):
     _, rr_rows, _ = recorded
     first = [r for r in run_records if r["kind"] == "sample" and r["sweep_id"] == 1]
-    heard = [(math.degrees(r["servo_rad"]), r["rssi_dbm"]) for r in first if r["rssi_dbm"] is not None]
-    curve = component(rr_rows["sweep/boat1"], "strips")[0][0]
-    assert np.asarray(curve) == pytest.approx(np.array(heard), abs=1e-3)
+    heard = np.array([(math.degrees(r["servo_rad"]), r["rssi_dbm"]) for r in first if r["rssi_dbm"] is not None])
+    samples = component(rr_rows["sweep/boat1/samples"], "positions")
+    assert np.asarray(samples[0]) == pytest.approx(heard, abs=1e-3)  # (servo deg, dBm), true values
+    bearings = [r for r in run_records if r["kind"] == "bearing"]
+    assert len(samples) == len(bearings)  # one sweep a bearing attempt
+    # the fit: a curve over the sweep's servo range, through the samples (cos 2 theta + noise)
+    fit = np.asarray(component(rr_rows["sweep/boat1/fit"], "strips")[0][0])
+    assert fit[0, 0] == pytest.approx(heard[0, 0]) and fit[-1, 0] == pytest.approx(heard[-1, 0])
+    assert np.interp(heard[:, 0], fit[:, 0], fit[:, 1]) == pytest.approx(heard[:, 1], abs=4.0)
+    # both candidates at the servo angles of z and z + pi; the chosen peak on the used one
+    b = bearings[0]
+    assert b["ok"]
+    offset = first[0]["bearing_world_rad"] - first[0]["servo_rad"]
+    lines = component(rr_rows["sweep/boat1/candidates"], "strips")[0]
+    labels = component(rr_rows["sweep/boat1/candidates"], "labels")[0]
+    servo = [math.degrees(r["servo_rad"]) for r in first]
+    assert len(lines) == 2 and sorted(labels) == ["z", "z+pi"]
+    for ((s0, _), (s1, _)), text in zip(lines, labels):
+        assert s0 == s1 and min(servo) <= s0 <= max(servo)  # a vertical line inside the sweep
+        z = b["z_rad"] if text == "z" else b["z_twin_rad"]
+        assert math.cos(math.radians(s0) + offset - z) == pytest.approx(1.0)  # at that bearing's servo angle
+    peak = component(rr_rows["sweep/boat1/peak"], "positions")[0][0]
+    used = math.degrees(b["used_rad"] - offset)
+    assert math.cos(math.radians(peak[0] - used)) == pytest.approx(1.0)
+    assert heard[:, 1].min() < peak[1] < heard[:, 1].max() + 3
     rssi = component(rr_rows["plots/rssi/boat1"], "scalars")
     assert len(rssi) == sum(r["kind"] == "sample" and r["rssi_dbm"] is not None for r in run_records)
 
@@ -307,3 +335,13 @@ def test_a_journal_of_two_runs_replays_as_two_recordings(tmp_path):
     assert content(tmp_path / "out-2.rrd") == content(record(two, tmp_path / "two.rrd"))
     ids = {RrdReader(tmp_path / f).recordings()[0].recording_id for f in ("out.rrd", "out-2.rrd")}
     assert len(ids) == 2
+
+
+def test_every_label_is_short(recorded):
+    _, rr_rows, _ = recorded
+    labels = [text for rows_ in rr_rows.values() for r in rows_ for k, v in r.items()
+              if k.endswith(":labels") and v for text in v]
+    assert labels and any(t == "boat1" for t in labels)
+    assert max(map(len, labels)) <= MAX_LABEL, max(labels, key=len)
+    texts = [t[0] for t in component(rr_rows["log/boat1"], "text")]
+    assert any(len(t) > MAX_LABEL for t in texts)  # long texts are in the log instead

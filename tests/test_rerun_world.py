@@ -100,7 +100,10 @@ def test_map_view_of_the_default_lake(tmp_path):
     east = (lon + 93.0577) * 111_320 * math.cos(math.radians(44.9931))
     north = (lat - 44.9931) * 111_132
     assert [east, north] == pytest.approx(start["est_xy_m"], abs=1.0)
-    assert len(rr_rows["map/tags/carp01/truth"]) == 1
+    assert len(component(rr_rows["map/tags/carp01/truth"], "positions")) == 1  # a fixed tag: one position
+    # known positions read as themselves in the local view: true metres, x east, y north
+    assert component(rr_rows["local/tags/carp01/truth"], "positions") == [[[905.0, 585.0]]]
+    assert component(rr_rows["local/tags/carp14/truth"], "positions") == [[[1130.0, 480.0]]]
     delivered = component(rr_rows["plots/comms/delivered"], "scalars")
     lost = component(rr_rows.get("plots/comms/lost", []), "scalars")
     assert summary["messages"]["sent"] > 0
@@ -117,3 +120,25 @@ def test_twin_run_cli_writes_recording_and_journal(tmp_path):
     assert journal[0]["kind"] == "run_start" and journal[-1]["kind"] == "run_end"
     assert len(component(rows(tmp_path / "cli.rrd")["local/robots/boat1/estimated"], "positions")) == sum(
         r["kind"] == "pose" for r in journal)
+
+
+def test_a_moving_tag_is_drawn_at_every_motion_step(tmp_path):
+    scenario = load_scenario(ROOT / "scenarios" / "default.yaml")
+    step_s = next(t for t in scenario.tags if t.name == "carp13").motion.step_s
+    summary, records = recorded_run(scenario, tmp_path / "d.rrd", until_s=1200)
+    rr_rows = rows(tmp_path / "d.rrd")
+    moves = [r for r in records if r["kind"] == "tag"]
+    assert {r["tag"] for r in moves} == {"carp13"}  # the only moving tag
+    last_tick = max(r["t_s"] for r in records if r["kind"] == "pose")
+    assert [r["t_s"] for r in moves] == [k * step_s for k in range(1, int(last_tick // step_s) + 1)]
+    for entity in ("local/tags/carp13/truth", "map/tags/carp13/truth"):
+        truth = component(rr_rows[entity], "positions")
+        assert len(truth) == 1 + len(moves) > 10  # the start, then every motion step
+    truth = np.asarray([p[0] for p in component(rr_rows["local/tags/carp13/truth"], "positions")])
+    assert truth[0] == pytest.approx([330.0, 300.0])
+    assert truth[1:] == pytest.approx(np.asarray([r["true_xy_m"] for r in moves]), abs=1e-3)
+    assert np.ptp(truth, axis=0).max() > 1.0  # it did move
+    end = np.asarray(summary["tags"]["carp13"]["true_xy_end_m"])  # the fish's position at the end
+    assert np.hypot(*(truth[-1] - end)) <= 0.03 * 4 * step_s  # within a step's walk
+    track = component(rr_rows["local/tags/carp13/truth/track"], "strips")
+    assert len(track) == len(moves) and track[-1][0][1] == pytest.approx(truth[-1], abs=1e-3)

@@ -110,6 +110,8 @@ class World:
         """Poses and battery for the recording (only with a telemetry sink attached)."""
         tel = self.telemetry
         link_up: dict = {}
+        moving = [(t.name, fish) for t, _, fish in self.tags if fish.model != "fixed"]
+        next_step = {name: max(1, math.ceil(self.env.now / fish.step_s)) for name, fish in moving}
         while True:
             # one event processed per pass (the process's start, then each timeout): the
             # summary's ``events`` leaves them out, so it is the same with or without a sink
@@ -121,6 +123,11 @@ class World:
                 if link_up.get((a, b)) != up:
                     link_up[(a, b)] = up
                     tel.emit("link", now, a=a, b=b, up=up, distance_m=d)
+            for name, fish in moving:  # a moving tag's truth at each motion step passed
+                while next_step[name] * fish.step_s <= now:
+                    k_t = next_step[name] * fish.step_s
+                    tel.emit("tag", k_t, tag=name, true_xy_m=fish.position_at(k_t).tolist())
+                    next_step[name] += 1
             for robot in self.robots:
                 body = self.bodies[robot.name]
                 pose = robot.vehicle.pose()

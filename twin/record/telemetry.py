@@ -12,6 +12,8 @@ Record kinds and their fields (all positions local ENU metres, angles rad CCW fr
                frequency_mhz, true_xy_m (None on hardware)}]), robots ([{name, kind,
                home_xy_m}]), precision_m (target), duration_s
 ``pose``       robot, true_xy_m (None on hardware), est_xy_m, heading_rad, fix (bool)
+``tag``        tag, true_xy_m: a moving tag's true position at one of its motion steps
+               (t_s = the step's time; simulation only, not for fixed tags)
 ``battery``    robot, soc, voltage_v, power_w, energy_used_wh
 ``sample``     robot, sweep_id, frequency_mhz, servo_rad, bearing_world_rad, rssi_dbm
                (None when nothing heard), n_pulses
@@ -49,7 +51,7 @@ from __future__ import annotations
 from typing import Any, Callable, Protocol
 
 KINDS = frozenset(
-    "run_start pose battery sample bearing estimate detection message link phase plan path circle log checkpoint "
+    "run_start pose tag battery sample bearing estimate detection message link phase plan path circle log checkpoint "
     "resume run_end".split()
 )
 
