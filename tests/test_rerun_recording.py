@@ -345,3 +345,22 @@ def test_every_label_is_short(recorded):
     assert max(map(len, labels)) <= MAX_LABEL, max(labels, key=len)
     texts = [t[0] for t in component(rr_rows["log/boat1"], "text")]
     assert any(len(t) > MAX_LABEL for t in texts)  # long texts are in the log instead
+
+
+def test_north_up_and_plot_axes_are_view_setup(recorded):
+    """The local view and the sweep put +x right and +y up (ViewCoordinates RUB) with
+    rulers: the view's setup, read back from the recording's blueprint."""
+    path, _, _ = recorded
+    (store,) = RrdReader(path).blueprints()
+    bp = rows(path, store=store)
+    views = {r["ViewBlueprint:display_name"][0]: entity for entity, rs in bp.items() for r in rs
+             if r.get("ViewBlueprint:class_identifier") == ["2D"]}
+    assert len(views) == 2
+    for view, frame, names in ((views["Local: east, north (m)"], "tf#/local", ["east (m)", "north (m)"]),
+                               (views["Last sweep: RSSI vs servo angle"], "tf#/sweep", ["servo (deg)", "RSSI (dBm)"])):
+        info = bp[f"{view}/SpatialInformation"][-1]
+        assert info["SpatialInformation:axes"] == [[3, 1, 6]]  # Right, Up, Back
+        assert info["SpatialInformation:target_frame"] == [frame]
+        rulers = bp[f"{view}/Rulers"][-1]
+        assert rulers["Rulers:visible"] == [True]
+        assert [rulers["Rulers:name_x"][0], rulers["Rulers:name_y"][0]] == names

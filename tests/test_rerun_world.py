@@ -13,6 +13,7 @@ from rerun.chunk import RrdReader
 
 from rrd_content import component, content, rows
 from twin.record.journal import JournalWriter, read_journal
+from twin.record.rerun_names import MAX_LABEL
 from twin.record.rerun_recorder import RerunRecorder
 from twin.record.replay import replay_journal
 from twin.record.telemetry import ListSink, Telemetry
@@ -66,6 +67,12 @@ def test_bearing_rays_battery_and_ellipses_match_the_summary(small):
     assert "local/paths/boat1/route" in rr_rows and "log/boat1" in rr_rows
     summary_text = rr_rows["summary"][0]["TextDocument:text"][0]
     assert "small" in summary_text
+
+
+def test_every_label_of_a_run_is_short(small):
+    *_, rr_rows = small
+    labels = [t for rs in rr_rows.values() for r in rs for k, v in r.items() if k.endswith(":labels") and v for t in v]
+    assert "boat1" in labels and max(map(len, labels)) <= MAX_LABEL, max(labels, key=len)
 
 
 def test_same_file_and_seed_same_recording(small, tmp_path):
