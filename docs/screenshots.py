@@ -1,12 +1,13 @@
 """Screenshots of a recording in the real Rerun viewer at chosen points of ``sim_time``.
 
-    python docs/screenshots.py run.rrd --at 0.2h 2.4h end --out docs/ [--size 1600x1000] [--width 1200]
+    python docs/screenshots.py run.rrd --at start=0.4h mid end --out docs/ [--size 1600x1000] [--width 1200]
 
 Starts a headless viewer from this Python's environment (``rerun --headless``, driven by
 ``rr.Viewer``:
 needs a graphics stack, e.g. Mesa's lavapipe: ``apt-get install mesa-vulkan-drivers``),
 opens the file on the default layout, pauses at each time and saves
-``OUT/viewer-<label>.png``, scaled to ``--width`` pixels (Pillow) to keep the files small.
+``OUT/viewer-<NAME>.png``, scaled to ``--width`` pixels and a 256-colour palette (Pillow)
+to keep the files small.
 Run it without a network (``unshare -n``) to see what a user sees offline: the map has
 no tiles then. The viewer listens on a free port on 127.0.0.1 and quits at the end.
 """
@@ -53,7 +54,8 @@ def _end_s(rrd: Path) -> float:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("rrd", type=Path)
-    ap.add_argument("--at", nargs="+", default=["0.1h", "mid", "end"], help="times: 600, 10min, 2.4h, mid, end")
+    ap.add_argument("--at", nargs="+", default=["start=0.4h", "mid", "end"],
+                    help="[NAME=]TIME, TIME one of 600, 10min, 2.4h, mid, end (the file is viewer-NAME.png)")
     ap.add_argument("--out", type=Path, default=Path("docs"))
     ap.add_argument("--size", default="1600x1000", help="viewer window, logical points")
     ap.add_argument("--width", type=int, default=1200, help="width of the saved PNG (0: as taken)")
@@ -62,7 +64,10 @@ def main(argv=None) -> int:
     import rerun as rr
 
     end = _end_s(args.rrd)
-    times = [(t, end / 2 if t == "mid" else _seconds(t, end)) for t in args.at]
+    times = []
+    for at in args.at:
+        name, _, t = at.rpartition("=")
+        times.append((name or t.replace(".", "_"), end / 2 if t == "mid" else _seconds(t, end)))
     args.out.mkdir(parents=True, exist_ok=True)
     exe = Path(sys.executable).with_name("rerun")
     port = _free_port()
@@ -85,14 +90,15 @@ def main(argv=None) -> int:
         for name, t_s in times:
             viewer.set_time("sim_time", duration=t_s, play_state="paused")
             time.sleep(args.settle_s)
-            path = (args.out / f"viewer-{name.replace('.', '_')}.png").resolve()
+            path = (args.out / f"viewer-{name}.png").resolve()
             viewer.save_screenshot(str(path))
             if args.width:
                 from PIL import Image
 
                 with Image.open(path) as im:
-                    im.convert("RGB").resize((args.width, round(im.height * args.width / im.width)),
-                                             Image.LANCZOS).save(path, optimize=True)
+                    small = im.convert("RGB").resize((args.width, round(im.height * args.width / im.width)),
+                                                     Image.LANCZOS)
+                small.quantize(colors=256, method=Image.Quantize.FASTOCTREE).save(path, optimize=True)  # ~1/4 the size
             print(f"{path}: sim_time {t_s / 3600:.2f} h")
     finally:
         if viewer is not None:

@@ -38,11 +38,12 @@ def _plot2d(origin: str, name: str, x_name: str, y_name: str, **kw) -> rrb.Spati
                              rulers=rrb.Rulers(True, name_x=x_name, name_y=y_name), **kw)
 
 
-def map_zoom(bounds_xy_m, origin_lat_deg: float, pixels: float = 600.0) -> float:
-    """Web-mercator zoom that fits the lake's extent in about ``pixels``: metres per pixel
-    at zoom z are 156543 cos(lat) / 2^z."""
-    extent_m = max(bounds_xy_m[2] - bounds_xy_m[0], bounds_xy_m[3] - bounds_xy_m[1], 50.0)
-    return float(np.clip(np.floor(np.log2(156543.0 * np.cos(np.radians(origin_lat_deg)) * pixels / extent_m)), 1, 19))
+def map_zoom(bounds_xy_m, origin_lat_deg: float, width_px: float = 800.0, height_px: float = 230.0) -> float:
+    """Web-mercator zoom that fits the lake's extent in about ``width_px`` x ``height_px``
+    (the default layout's map panel): metres per pixel at zoom z are 156543 cos(lat) / 2^z."""
+    ex, ey = max(bounds_xy_m[2] - bounds_xy_m[0], 50.0), max(bounds_xy_m[3] - bounds_xy_m[1], 50.0)
+    m_per_px = 156543.0 * np.cos(np.radians(origin_lat_deg))
+    return float(np.clip(min(np.log2(m_per_px * width_px / ex), np.log2(m_per_px * height_px / ey)), 1, 19))
 
 
 def default_blueprint(

@@ -11,8 +11,6 @@ them, with 1-sigma ellipses.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 import rerun as rr
@@ -31,12 +29,6 @@ def ellipse_outline(mean_xy, cov, n: int = ELLIPSE_POINTS, k_sigma: float = 1.0)
     a[-1] = 0.0
     unit = np.stack([np.cos(a), np.sin(a)], -1) * (k_sigma * np.sqrt(np.clip(w, 0.0, None)))
     return np.asarray(mean_xy, dtype=float) + unit @ v.T
-
-
-def uncertainty_m(cov) -> float:
-    """1-sigma length of the major axis (as ``twin.runtime.uncertainty_m``)."""
-    w = np.linalg.eigvalsh(np.asarray(cov, dtype=float))
-    return float(math.sqrt(max(w[-1], 0.0)))
 
 
 class Estimates:

@@ -12,8 +12,9 @@ import math
 
 import rerun as rr
 
+from twin.runtime import uncertainty_m
+
 from .rerun_canvas import same_angle
-from .rerun_estimates import uncertainty_m
 from .rerun_names import SUMMARY, log
 
 LEVELS = {"info": "INFO", "warn": "WARN", "warning": "WARN", "error": "ERROR", "debug": "DEBUG"}

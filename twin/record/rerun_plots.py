@@ -17,8 +17,9 @@ import numpy as np
 
 import rerun as rr
 
+from twin.runtime import uncertainty_m
+
 from . import rerun_colors as colors
-from .rerun_estimates import uncertainty_m
 from .rerun_names import PLOTS, part
 
 BATTERY = ("soc", "voltage_v", "power_w")

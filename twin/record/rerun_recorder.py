@@ -34,7 +34,7 @@ import rerun as rr
 
 from . import rerun_colors as colors
 from .rerun_canvas import Canvas, Scene
-from .rerun_estimates import Estimates, ellipse_outline, uncertainty_m  # noqa: F401 - public helpers
+from .rerun_estimates import Estimates
 from .rerun_log import Log
 from .rerun_map import Map
 from .rerun_names import APPLICATION_ID, SIM_TIME
