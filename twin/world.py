@@ -107,7 +107,7 @@ class World:
             robot.radio.send("base", {"pose": (pose.x_m, pose.y_m), "soc": robot.battery.state().soc}, topic="status")
 
     def _recorder(self, period_s: float):
-        """Poses and battery for the recording (only with a telemetry sink attached)."""
+        """Poses, battery and moving tags' truth for the recording (only with a telemetry sink attached)."""
         tel = self.telemetry
         link_up: dict = {}
         moving = [(t.name, fish) for t, _, fish in self.tags if fish.model != "fixed"]
