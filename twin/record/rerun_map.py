@@ -2,8 +2,6 @@
 
     local/lake, local/lake/islands   LineStrips2D    static: shore and islands (local metres)
     local/base                       Points2D        static, when run_start has base_xy_m
-    map                              AnnotationContext static: a class per tag and robot,
-                                                     whose label names it on hover
     map/lake                         GeoLineStrings  static: outline, islands
     map/tags/{t}/truth               GeoPoints       at the start, and per motion step
     map/tags/{t}/estimate            GeoPoints       per estimate
@@ -13,7 +11,7 @@
 
 The map view draws OpenStreetMap tiles when the viewer is online; offline it shows the
 lake outline on an empty background. ``GeoPoints`` carry no text labels (rerun-sdk
-0.46): names show on hover, from the annotation context.
+0.46): a point's entity path (``map/tags/carp07/truth``) names it on hover.
 """
 
 from __future__ import annotations
@@ -27,9 +25,6 @@ from .rerun_canvas import Track, ui
 from .rerun_estimates import ellipse_outline
 from .rerun_names import LOCAL, MAP, map_robot, map_tag
 
-ROBOT_CLASS0 = 1000  # class ids: tags 1.., robots 1000..
-
-
 def ring(pts) -> np.ndarray:
     pts = np.asarray(pts, dtype=float).reshape(-1, 2)
     return np.vstack([pts, pts[:1]]) if len(pts) else pts
@@ -40,7 +35,6 @@ class Map:
         self.canvas, self.scene = canvas, canvas.scene
         self.track_step_m = track_step_m
         self._tracks: dict[str, Track] = {}
-        self._class: dict[str, int] = {}
 
     def on_run_start(self, r: dict, t: float, wall) -> None:
         c, scene = self.canvas, self.scene
@@ -57,26 +51,19 @@ class Map:
         if len(outline[0]):
             c.static(f"{MAP}/lake", rr.GeoLineStrings(lat_lon=[c.latlon(x) for x in outline + islands],
                                                        colors=[colors.LAKE], radii=[ui(2.0)]))
-        classes = []
-        for i, info in enumerate(r.get("tags", [])):
+        for info in r.get("tags", []):
             name = info["name"]
-            self._class[name] = i + 1
-            classes.append((i + 1, name, scene.tag_color[name]))
-            c.style(map_tag(name), rr.GeoPoints.from_fields(colors=[scene.tag_color[name]], radii=[ui(4.0)], class_ids=[i + 1]))
+            c.style(map_tag(name), rr.GeoPoints.from_fields(colors=[scene.tag_color[name]], radii=[ui(4.0)]))
             if info.get("true_xy_m") is not None:
                 c.col(map_tag(name), rr.GeoPoints).row(t, wall, positions=[info["true_xy_m"]])
-            c.style(map_tag(name, "estimate"), rr.GeoPoints.from_fields(colors=[scene.tag_color[name]], radii=[ui(5.0)],
-                                                                        class_ids=[i + 1]))
+            c.style(map_tag(name, "estimate"), rr.GeoPoints.from_fields(colors=[scene.tag_color[name]], radii=[ui(5.0)]))
             c.style(map_tag(name, "estimate/ellipse"), rr.GeoLineStrings.from_fields(colors=[scene.tag_color[name]],
                                                                                      radii=[ui(1.0)]))
-        for i, info in enumerate(r.get("robots", [])):
-            name, cid = info["name"], ROBOT_CLASS0 + i
-            classes.append((cid, name, scene.robot_color[name]))
-            c.style(map_robot(name), rr.GeoPoints.from_fields(colors=[scene.robot_color[name]], radii=[ui(6.0)],
-                                                              class_ids=[cid]))
+        for info in r.get("robots", []):
+            name = info["name"]
+            c.style(map_robot(name), rr.GeoPoints.from_fields(colors=[scene.robot_color[name]], radii=[ui(6.0)]))
             c.style(map_robot(name, "track"), rr.GeoLineStrings.from_fields(colors=[scene.robot_color[name]],
                                                                             radii=[ui(1.5)]))
-        c.static(MAP, rr.AnnotationContext(classes))
 
     def on_pose(self, r: dict, t: float, wall) -> None:
         if self.scene.origin is None:
