@@ -72,6 +72,7 @@ class MissionContext:
         self.settings = scenario.mission.settings
         self.duration_s = scenario.mission.duration_s
         self.outcomes = {t.name: TagOutcome(t.name, t.frequency_mhz) for t in self.tags}
+        self.localizations: list[dict] = []  # one ``localization`` record per beta-cautious run (summary)
         self.bearings: dict[str, int] = {r.name: 0 for r in robots}
         self.failed_bearings: dict[str, int] = {r.name: 0 for r in robots}
         self.returned_home: dict[str, bool | None] = {r.name: None for r in robots}
@@ -181,7 +182,10 @@ class MissionContext:
                 out.estimate_xy_m, out.cov_m2 = list(rec["mean_xy_m"]), rec["cov_m2"]
                 out.n_bearings, out.method = rec["n_bearings"], rec["method"]
                 u = uncertainty_m(np.asarray(rec["cov_m2"], dtype=float))
-                if u <= self.precision_m:
+                if rec.get("untrusted"):
+                    if not out.localized:
+                        out.reason = f"not localized: {rec['untrusted']}"
+                elif u <= self.precision_m:
                     if not out.localized:
                         out.localized, out.time_to_localize_s = True, float(rec["t_s"])
                     out.reason = "localized"
@@ -192,9 +196,11 @@ class MissionContext:
             if kind in ("sample", "bearing") and isinstance(rec.get("sweep_id"), int):
                 self._sweep_id = max(self._sweep_id, rec["sweep_id"])
 
-    def record_estimate(self, tag: TagInfo, mean_xy_m, cov_m2, n_bearings: int, method: str) -> TagOutcome:
+    def record_estimate(self, tag: TagInfo, mean_xy_m, cov_m2, n_bearings: int, method: str,
+                        untrusted: str | None = None) -> TagOutcome:
         """Store the latest estimate of a tag; it is localized once its 1-sigma major axis
-        (``uncertainty_m``) is at most the mission's ``precision_m``."""
+        (``uncertainty_m``) is at most the mission's ``precision_m`` and the controller
+        trusts it (``untrusted``: why not, e.g. a fix inconsistent with its bearings)."""
         out = self.outcomes[tag.name]
         out.detected = True
         out.estimate_xy_m = [float(mean_xy_m[0]), float(mean_xy_m[1])]
@@ -203,7 +209,10 @@ class MissionContext:
         out.n_bearings = n_bearings
         out.method = method
         out.estimate_t_s = float(self.env.now)
-        if uncertainty_m(cov) <= self.precision_m:
+        if untrusted is not None:
+            if not out.localized:
+                out.reason = f"not localized: {untrusted}"
+        elif uncertainty_m(cov) <= self.precision_m:
             if not out.localized:
                 out.localized = True
                 out.time_to_localize_s = float(self.env.now)
@@ -211,7 +220,8 @@ class MissionContext:
         elif not out.localized:
             out.reason = f"uncertainty {uncertainty_m(cov):.1f} m above the {self.precision_m:g} m target"
         self.telemetry.emit("estimate", self.env.now, tag=tag.name, mean_xy_m=out.estimate_xy_m, cov_m2=out.cov_m2,
-                            n_bearings=n_bearings, method=method, target_m=self.precision_m)
+                            n_bearings=n_bearings, method=method, target_m=self.precision_m,
+                            **({} if untrusted is None else {"untrusted": untrusted}))
         return out
 
 

@@ -206,16 +206,22 @@ class World:
             out = ctx.outcomes[t.name]
             # a moving fish is judged where it was when the estimate was made
             true_xy = fish.position_at(env.now if out.estimate_t_s is None else out.estimate_t_s)
-            err = None if out.estimate_xy_m is None else float(np.hypot(*(np.asarray(out.estimate_xy_m) - true_xy)))
+            err = nees = None
+            if out.estimate_xy_m is not None:
+                e = np.asarray(out.estimate_xy_m, dtype=float) - true_xy
+                err = float(np.hypot(*e))
+                nees = _nees(e, out.cov_m2)
             tags[t.name] = {
                 "frequency_mhz": t.frequency_mhz,
                 "true_xy_m": true_xy.tolist(),
+                "true_xy_at_estimate_m": None if out.estimate_t_s is None else true_xy.tolist(),
                 "true_xy_end_m": fish.position_at(env.now).tolist(),
                 "estimate_t_s": out.estimate_t_s,
                 "estimate_xy_m": out.estimate_xy_m,
                 "cov_m2": out.cov_m2,
                 "uncertainty_m": None if out.cov_m2 is None else uncertainty_m(np.asarray(out.cov_m2)),
                 "error_m": err,
+                "nees": nees,
                 "detected": out.detected,
                 "localized": out.localized,
                 "time_to_localize_s": out.time_to_localize_s,
@@ -237,10 +243,23 @@ class World:
             "tags_localized": sum(t["localized"] for t in tags.values()),
             "robots": robots,
             "tags": tags,
+            "localization": [dict(r) for r in ctx.localizations],
             "messages": {"sent": counts["sent"], "delivered": counts["delivered"], "dropped": counts["dropped"],
                          "by_reason": {k[9:]: v for k, v in sorted(counts.items()) if k.startswith("dropped: ")}},
             "log": ctx.events[-50:],
         }
+
+
+def _nees(error_xy_m: np.ndarray, cov_m2) -> float | None:
+    """e' P^-1 e of an estimate's error against its covariance (chi-square(2) when the
+    covariance is honest); None without a usable covariance."""
+    if cov_m2 is None:
+        return None
+    P = np.asarray(cov_m2, dtype=float)
+    det = P[0, 0] * P[1, 1] - P[0, 1] * P[1, 0]
+    if not det > 0.0:
+        return None
+    return float(error_xy_m @ np.linalg.solve(P, error_xy_m))
 
 
 def run(scenario: Scenario, *, telemetry: Telemetry | None = None, until_s: float | None = None,

@@ -13,6 +13,7 @@ from .base import (
     make_estimator,
 )
 from .batch import BatchEstimator, BatchResult, solve_batch
+from .consistent import ConsistentFix, Mode, consistent_fix
 from .ekf import EKF, ekf_update
 from .fisher import (
     EllipseAxes,
@@ -50,6 +51,7 @@ __all__ = [
     "DEFAULT_GATE_NIS", "DEFAULT_SIGMA_RAD", "ESTIMATOR_NAMES", "UNOBSERVED_VAR_M2",
     "Bearing", "BearingEstimator", "UpdateResult", "make_estimator",
     "BatchEstimator", "BatchResult", "solve_batch",
+    "ConsistentFix", "Mode", "consistent_fix",
     "EKF", "ekf_update",
     "GaussianSumFilter", "Hypothesis", "MultiHypothesisEKF",
     "EllipseAxes", "confidence_scale", "crlb", "ellipse_area", "ellipse_axes",

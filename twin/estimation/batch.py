@@ -76,7 +76,10 @@ class BatchResult:
     full-rank fix.  ``at_sensor``: the iteration ran onto a sensor's own position,
     the singular point of the bearing likelihood (rare, few noisy bearings).
     ``cost`` is J at the estimate (chi-square with n - 2 degrees of freedom when the
-    model holds); ``residuals_rad`` the wrapped residuals z_i - h(s_i, x_hat).
+    model holds, n with a prior); ``residuals_rad`` the wrapped residuals
+    z_i - h(s_i, x_hat); ``sigma_used_rad`` each bearing's standard deviation as the
+    solve weighted it (with the sensor position error at the solution's range);
+    ``min_range_m`` the distance from the estimate to the nearest sensor.
     """
 
     estimate_xy_m: np.ndarray
@@ -89,6 +92,8 @@ class BatchResult:
     n: int
     message: str
     residuals_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sigma_used_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    min_range_m: float = math.inf
 
     @property
     def ok(self) -> bool:
@@ -276,6 +281,10 @@ def solve_batch(
     tol_sigma: float = 1e-6,
     rank_rtol: float = 1e-9,
     max_range_factor: float = 1e4,
+    position_sigma_m=0.0,
+    position_corr=None,
+    common_sigma_rad: float = 0.0,
+    start_at_x0: bool = False,
 ) -> BatchResult:
     """Maximum-likelihood target position from N bearings (Eq 3.13-3.14).
 
@@ -287,6 +296,19 @@ def solve_batch(
     or ``max_iter`` is reached.  An iterate farther than ``max_range_factor`` times the
     sensors' spread (at least 1 m) from their centroid stops the solve as
     ``diverged``.  Never raises for geometry; raises ValueError for malformed input.
+
+    Sensor position error: ``position_sigma_m`` (scalar or (N,), m per axis, e.g. the
+    GPS's 2.5 m) adds sigma_pos^2 / r_i^2 to bearing i's variance, r_i the range from
+    its sensor to the current iterate.  The weights are re-evaluated at each solution
+    and the solve repeated (iteratively reweighted, at most ``_REWEIGHT_PASSES``
+    passes), so a bearing taken next to the fix carries at most 1 / sigma_pos^2 of
+    information, never the 1/r^2 growth of a perfectly placed sensor.
+    ``position_corr`` (N, N): the correlation of the sensor position errors between
+    bearings (e.g. exp(-|t_i - t_j| / tau) of a Gauss-Markov GPS) and
+    ``common_sigma_rad`` a bearing error common to all (a compass bias); with either,
+    the covariance is the sandwich F^-1 H' W R W H F^-1 of the diagonally weighted
+    solution under the full residual covariance R (the errors do not average away).
+    ``start_at_x0``: start only at ``x0`` (to follow one mode of an ambiguous set).
     """
     z = np.asarray(z_rad, dtype=float).reshape(-1)
     S = np.asarray(sensors_xy_m, dtype=float)
@@ -314,8 +336,12 @@ def solve_batch(
 
     sx = np.ascontiguousarray(S[:, 0])
     sy = np.ascontiguousarray(S[:, 1])
-    w = 1.0 / (sig * sig)
-    prob = _Problem(z, sx, sy, w, amb, prior)
+    sp = np.broadcast_to(np.asarray(position_sigma_m, dtype=float), (n,))
+    if not (np.all(sp >= 0.0) and np.all(np.isfinite(sp))):
+        raise ValueError("position_sigma_m must be >= 0 and finite")
+    var0 = sig * sig
+    with_pos = bool(np.any(sp > 0.0))
+    sp2 = sp * sp
 
     cx, cy = float(np.mean(sx)), float(np.mean(sy))
     spread = max(float(np.max(np.hypot(sx - cx, sy - cy))), 1.0)
@@ -323,15 +349,24 @@ def solve_batch(
     if prior is not None:
         max_range += math.hypot(prior[0][0] - cx, prior[0][1] - cy)
 
+    def weights_at(xa: float, xb: float) -> np.ndarray:
+        if not with_pos:
+            return 1.0 / var0
+        r2 = np.maximum((xa - sx) ** 2 + (xb - sy) ** 2, MIN_RANGE2_M2)
+        return 1.0 / (var0 + sp2 / r2)
+
     cands: list[tuple[float, float]] = []
     if x0 is not None:
         p = np.asarray(x0, dtype=float).reshape(-1)
         if p.shape != (2,) or not np.all(np.isfinite(p)):
             raise ValueError("x0 must be a finite point (x_m, y_m)")
         cands.append((float(p[0]), float(p[1])))
-    if prior is not None:
-        cands.append((float(prior[0][0]), float(prior[0][1])))
-    cands.extend(_start_candidates(z, sx, sy, w, amb))
+    elif start_at_x0:
+        raise ValueError("start_at_x0 needs x0")
+    if not start_at_x0:
+        if prior is not None:
+            cands.append((float(prior[0][0]), float(prior[0][1])))
+        cands.extend(_start_candidates(z, sx, sy, 1.0 / var0, amb))
     # keep starts within range and off the sensors (a bearing is undefined on its
     # own sensor: all rays from one spot "intersect" there)
     off = 1e-6 * spread
@@ -341,11 +376,81 @@ def solve_batch(
         cands.append(_degenerate_start(z, sx, sy, amb))
     best = None
     for c in cands:
-        J = prob.cost(*c)
+        J = _Problem(z, sx, sy, weights_at(*c), amb, prior).cost(*c)
         if best is None or J < best[0]:
             best = (J, c)
     xa, xb = best[1]
 
+    it = 0
+    for _ in range(_REWEIGHT_PASSES if with_pos else 1):
+        w = weights_at(xa, xb)
+        prob = _Problem(z, sx, sy, w, amb, prior)
+        xa0, xb0 = xa, xb
+        xa, xb, J, F00, F01, F11, status, k = _gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range)
+        it += k
+        if status != STATUS_CONVERGED or not with_pos:
+            break
+        w_new = weights_at(xa, xb)
+        if float(np.max(np.abs(w_new - w) / w)) < _REWEIGHT_RTOL and math.hypot(xa - xa0, xb - xb0) < 1e-2:
+            break
+    # information and cost with the weights at the solution
+    w = weights_at(xa, xb)
+    prob = _Problem(z, sx, sy, w, amb, prior)
+    J, F00, F01, F11 = prob.linearize(xa, xb)[:4]
+
+    info = np.array([[F00, F01], [F01, F11]])
+    rank = information_rank(info, rank_rtol)
+    cov = covariance_from_information(info, rank_rtol)
+    if rank == 2 and (position_corr is not None or common_sigma_rad > 0.0):
+        cov = _sandwich(cov, prob, xa, xb, var0, sp2, position_corr, float(common_sigma_rad))
+    ranges = np.hypot(xa - sx, xb - sy)
+    near = int(np.argmin(ranges))
+    if n > 1 and ranges[near] < AT_SENSOR_RTOL * float(np.median(ranges)):
+        status = STATUS_AT_SENSOR
+    elif rank < 2 and status != STATUS_DIVERGED:
+        status = STATUS_DEGENERATE
+    messages = {
+        STATUS_CONVERGED: f"converged after {it} iterations",
+        STATUS_MAX_ITER: f"not converged after {max_iter} iterations",
+        STATUS_DEGENERATE: (
+            "degenerate geometry: the bearings do not fix a point (rank-"
+            f"{rank} information; one bearing, parallel bearings or sensors collinear "
+            "with the target); the position along the bearing line is arbitrary"
+        ),
+        STATUS_AT_SENSOR: (
+            f"the likelihood peaks on the sensor position of bearing {near} "
+            "where its own bearing is undefined; the fix is not usable"
+        ),
+        STATUS_DIVERGED: (
+            "diverged: the likelihood keeps increasing away from the sensors "
+            "(nearly parallel bearings)"
+        ),
+    }
+    return BatchResult(
+        estimate_xy_m=np.array([xa, xb]),
+        cov_m2=cov,
+        information=info,
+        status=status,
+        rank=rank,
+        iterations=it,
+        cost=J,
+        n=n,
+        message=messages[status],
+        residuals_rad=prob.residuals(xa, xb),
+        sigma_used_rad=np.sqrt(1.0 / w),
+        min_range_m=float(ranges[near]),
+    )
+
+
+#: Iteratively reweighted passes of ``solve_batch`` with a sensor position error.
+_REWEIGHT_PASSES = 3
+_REWEIGHT_RTOL = 1e-2
+
+
+def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma: float, cx: float, cy: float,
+                  max_range: float):
+    """Levenberg-Marquardt-damped Gauss-Newton/Newton iteration (Eq 3.13) from (xa, xb).
+    Returns (xa, xb, J, F00, F01, F11, status, iterations)."""
     J, F00, F01, F11, g0, g1, T00, T01 = prob.linearize(xa, xb)
     mu = 1e-3
     status = STATUS_MAX_ITER
@@ -389,45 +494,29 @@ def solve_batch(
                 # no descent step exists: a stationary point (or numerically flat)
                 status = STATUS_CONVERGED
                 break
+    return xa, xb, J, F00, F01, F11, status, it
 
-    info = np.array([[F00, F01], [F01, F11]])
-    rank = information_rank(info, rank_rtol)
-    cov = covariance_from_information(info, rank_rtol)
-    ranges = np.hypot(xa - sx, xb - sy)
-    near = int(np.argmin(ranges))
-    if n > 1 and ranges[near] < AT_SENSOR_RTOL * float(np.median(ranges)):
-        status = STATUS_AT_SENSOR
-    elif rank < 2 and status != STATUS_DIVERGED:
-        status = STATUS_DEGENERATE
-    messages = {
-        STATUS_CONVERGED: f"converged after {it} iterations",
-        STATUS_MAX_ITER: f"not converged after {max_iter} iterations",
-        STATUS_DEGENERATE: (
-            "degenerate geometry: the bearings do not fix a point (rank-"
-            f"{rank} information; one bearing, parallel bearings or sensors collinear "
-            "with the target); the position along the bearing line is arbitrary"
-        ),
-        STATUS_AT_SENSOR: (
-            f"the likelihood peaks on the sensor position of bearing {near} "
-            "where its own bearing is undefined; the fix is not usable"
-        ),
-        STATUS_DIVERGED: (
-            "diverged: the likelihood keeps increasing away from the sensors "
-            "(nearly parallel bearings)"
-        ),
-    }
-    return BatchResult(
-        estimate_xy_m=np.array([xa, xb]),
-        cov_m2=cov,
-        information=info,
-        status=status,
-        rank=rank,
-        iterations=it,
-        cost=J,
-        n=n,
-        message=messages[status],
-        residuals_rad=prob.residuals(xa, xb),
-    )
+
+def _sandwich(cov, prob: _Problem, xa: float, xb: float, var0, sp2, corr, common_sigma_rad: float) -> np.ndarray:
+    """Covariance of the diagonally weighted estimate under the full residual covariance
+    R = diag(sigma_i^2) + sigma_pos_i sigma_pos_j corr_ij (H_i . H_j) + sigma_c^2:
+    F^-1 (H' W R W H + prior information) F^-1, m^2."""
+    dx = xa - prob.sx
+    dy = xb - prob.sy
+    r2 = np.maximum(dx * dx + dy * dy, MIN_RANGE2_M2)
+    H = np.stack([-dy / r2, dx / r2], axis=1)
+    sp = np.sqrt(sp2)
+    C = np.eye(len(r2)) if corr is None else np.asarray(corr, dtype=float)
+    if C.shape != (len(r2), len(r2)):
+        raise ValueError("position_corr must be (N, N)")
+    R = np.diag(var0) + np.outer(sp, sp) * C * (H @ H.T) + common_sigma_rad ** 2
+    WH = prob.w[:, None] * H
+    M = WH.T @ R @ WH
+    if prob.prior is not None:
+        l00, l01, l11 = prob.L
+        M = M + np.array([[l00, l01], [l01, l11]])
+    out = cov @ M @ cov
+    return 0.5 * (out + out.T)
 
 
 class BatchEstimator:
@@ -450,8 +539,12 @@ class BatchEstimator:
         gate_nis: float | None = None,
         max_iter: int = 50,
         tol_sigma: float = 1e-6,
+        position_sigma_m: float = 0.0,
     ):
         self._prior = check_prior(prior_mean, prior_cov)
+        self.position_sigma_m = float(position_sigma_m)
+        if not (self.position_sigma_m >= 0.0 and math.isfinite(self.position_sigma_m)):
+            raise ValueError("position_sigma_m must be >= 0 and finite")
         self.sigma_rad = float(sigma_rad)
         if not self.sigma_rad > 0.0:
             raise ValueError("sigma_rad must be positive")
@@ -505,7 +598,7 @@ class BatchEstimator:
                 z, S.reshape(n, 2), sig, ambiguous=amb, x0=x0,
                 prior_mean=None if prior is None else prior[0],
                 prior_cov=None if prior is None else prior[1],
-                max_iter=self.max_iter, tol_sigma=self.tol_sigma,
+                max_iter=self.max_iter, tol_sigma=self.tol_sigma, position_sigma_m=self.position_sigma_m,
             )
             self._last = self._result
         return self._result

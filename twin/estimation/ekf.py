@@ -37,6 +37,8 @@ from .base import (
 from .measurement import MIN_RANGE2_M2, TWO_PI, Bearing
 
 _PI = math.pi
+#: Passes of an update with a sensor position error (variance re-evaluated at the result).
+_POSITION_PASSES = 3
 _HALF_PI = 0.5 * math.pi
 _atan2 = math.atan2
 _floor = math.floor
@@ -91,6 +93,15 @@ class EKF:
     ``prior_mean`` (2,) m and ``prior_cov`` (2, 2) m^2 (or a scalar variance); without
     them the filter initializes from the batch MLE of its first bearings.
     ``sigma_rad`` is the default bearing noise; ``gate_nis`` the NIS gate (None: off).
+    ``position_sigma_m`` (m per axis): the sensor position error, sigma_pos^2 / r^2 added
+    to the bearing variance with r the range from the sensor to the *updated* estimate
+    (the update is repeated ``_POSITION_PASSES`` times), so a bearing taken next to the
+    tag does not claim the 1/r^2 information of a perfectly placed sensor.
+
+    The gate and ambiguous bearings: the forward half's innovation is at most pi/2, so
+    the gate can only fire when sqrt(S) < pi / (2 sqrt(gate_nis)) (0.48 rad at the
+    default gate); at the Eq 5.7 range S = sigma_beta^2 and no bearing is ever gated.
+    Wrong halves and gross errors are caught by ``consistent_fix`` instead.
     """
 
     name = "ekf"
@@ -101,8 +112,12 @@ class EKF:
         prior_cov=None,
         sigma_rad: float = DEFAULT_SIGMA_RAD,
         gate_nis: float | None = DEFAULT_GATE_NIS,
+        position_sigma_m: float = 0.0,
     ):
         prior = check_prior(prior_mean, prior_cov)
+        self.position_sigma_m = float(position_sigma_m)
+        if not (self.position_sigma_m >= 0.0 and math.isfinite(self.position_sigma_m)):
+            raise ValueError("position_sigma_m must be >= 0 and finite")
         self.sigma_rad = float(sigma_rad)
         if not (self.sigma_rad > 0.0 and math.isfinite(self.sigma_rad)):
             raise ValueError("sigma_rad must be positive and finite")
@@ -139,8 +154,16 @@ class EKF:
             s0, s1 = sensor_xy(sensor_xy_m)
         if not (z - z == 0.0 and s0 - s0 == 0.0 and s1 - s1 == 0.0 and sig > 0.0):
             raise ValueError("bearing, sensor position and sigma must be finite, sigma > 0")
-        out = _update_floats(self._x0, self._x1, self._p00, self._p01, self._p11,
-                             z, s0, s1, sig * sig, ambiguous)
+        var = sig * sig
+        out = _update_floats(self._x0, self._x1, self._p00, self._p01, self._p11, z, s0, s1, var, ambiguous)
+        if self.position_sigma_m > 0.0 and out is not None:
+            # the sensor position error at the range of the updated estimate, not the prior's
+            for _ in range(_POSITION_PASSES - 1):
+                r2 = max((out[0] - s0) ** 2 + (out[1] - s1) ** 2, MIN_RANGE2_M2)
+                var = sig * sig + self.position_sigma_m ** 2 / r2
+                out = _update_floats(self._x0, self._x1, self._p00, self._p01, self._p11, z, s0, s1, var,
+                                     ambiguous)
+            sig = math.sqrt(var)
         if out is None:
             b = Bearing(z, s0, s1, sig, bool(ambiguous))
             reason = "rejected: sensor at the estimate, bearing undefined"
@@ -172,7 +195,8 @@ class EKF:
         self.measurements.append(b)
         ms = self.measurements
         res = solve_batch([m.z_rad for m in ms], [(m.x_m, m.y_m) for m in ms],
-                          [m.sigma_rad for m in ms], ambiguous=[m.ambiguous for m in ms])
+                          [m.sigma_rad for m in ms], ambiguous=[m.ambiguous for m in ms],
+                          position_sigma_m=self.position_sigma_m)
         self._guess = (float(res.estimate_xy_m[0]), float(res.estimate_xy_m[1]))
         if not res.ok:
             return UpdateResult(True, f"buffered: {len(ms)} bearing(s), waiting for a "

@@ -65,6 +65,10 @@ class Hypothesis:
     z_used_rad: tuple[float, ...]
 
 
+#: Passes of an update with a sensor position error (variance re-evaluated at the result).
+_POSITION_PASSES = 3
+
+
 def _wrap(a: np.ndarray) -> np.ndarray:
     return a - TWO_PI * np.floor((a + math.pi) / TWO_PI)
 
@@ -127,6 +131,9 @@ class MultiHypothesisEKF:
     ``gate_nis`` rejects a bearing only if it is implausible for every child
     hypothesis (smallest NIS above the gate).  ``max_hypotheses``, ``prune_weight``
     and ``merge_nis`` control reduction (see the module docstring).
+    ``position_sigma_m`` (m per axis): the sensor position error, sigma_pos^2 / r^2 added
+    to each child's bearing variance at its range, re-evaluated at the updated mean
+    (``_POSITION_PASSES`` passes).
     """
 
     name = "mhekf"
@@ -140,8 +147,12 @@ class MultiHypothesisEKF:
         max_hypotheses: int | None = 4096,
         prune_weight: float = 0.0,
         merge_nis: float | None = None,
+        position_sigma_m: float = 0.0,
     ):
         prior = check_prior(prior_mean, prior_cov)
+        self.position_sigma_m = float(position_sigma_m)
+        if not (self.position_sigma_m >= 0.0 and math.isfinite(self.position_sigma_m)):
+            raise ValueError("position_sigma_m must be >= 0 and finite")
         self.sigma_rad = float(sigma_rad)
         if not (self.sigma_rad > 0.0 and math.isfinite(self.sigma_rad)):
             raise ValueError("sigma_rad must be positive and finite")
@@ -223,9 +234,13 @@ class MultiHypothesisEKF:
         else:
             zc = np.full(M, _wrap(np.array(b.z_rad)))
             parent = np.arange(M)
-        mean, c00, c01, c11, logl, y, S = _ray_update(
-            m[parent], self._p00[parent], self._p01[parent], self._p11[parent],
-            zc, b.x_m, b.y_m, b.sigma_rad ** 2)
+        var = b.sigma_rad ** 2
+        mp, q00, q01, q11 = m[parent], self._p00[parent], self._p01[parent], self._p11[parent]
+        for _ in range(_POSITION_PASSES if self.position_sigma_m > 0.0 else 1):
+            mean, c00, c01, c11, logl, y, S = _ray_update(mp, q00, q01, q11, zc, b.x_m, b.y_m, var)
+            if self.position_sigma_m > 0.0:  # sensor position error at each child's updated range
+                r2 = np.maximum((mean[:, 0] - b.x_m) ** 2 + (mean[:, 1] - b.y_m) ** 2, MIN_RANGE2_M2)
+                var = b.sigma_rad ** 2 + self.position_sigma_m ** 2 / r2
         nis = y * y / S
         if self.gate_nis is not None and float(nis.min()) > self.gate_nis:
             j = int(np.argmin(nis))
@@ -326,7 +341,8 @@ class MultiHypothesisEKF:
         self.measurements.append(b)
         ms = self.measurements
         res = solve_batch([m.z_rad for m in ms], [(m.x_m, m.y_m) for m in ms],
-                          [m.sigma_rad for m in ms], ambiguous=[m.ambiguous for m in ms])
+                          [m.sigma_rad for m in ms], ambiguous=[m.ambiguous for m in ms],
+                          position_sigma_m=self.position_sigma_m)
         self._guess = res.estimate_xy_m.copy()
         if not res.ok:
             return UpdateResult(True, f"buffered: {len(ms)} bearing(s), waiting for a "

@@ -39,14 +39,19 @@ from twin.missions.beta_cautious_core import next_measurement_location, stop_rea
 class BetaCautiousParams:
     beta: float = 0.1  # P(target behind the sensor) per bearing (Lemma 5.1); thesis 0.1
     gamma: float | None = None  # stop at gamma * sigma_0; None: at the mission's precision_m
-    sigma_rad: float = math.pi / 12  # bearing noise the EKF assumes (thesis: 15 deg)
+    sigma_rad: float = math.pi / 12  # bearing noise sigma_s the estimators assume (thesis: 15 deg)
     max_measurements: int = 12
     max_failed: int = 3  # consecutive failed bearings before giving up
     max_range_fraction: float = 0.8  # of the estimated sensing radius
-    min_range_m: float = 10.0  # never plan closer to the mean than this
-    gate_nis: float | None = 10.827566170662733  # estimator innovation gate (chi2(1) 99.9%)
+    min_range_m: float = 10.0  # stand-off: never plan closer to the estimate than this
+    gate_nis: float | None = 10.827566170662733  # EKF innovation gate (chi2(1) 99.9%), final_fix "ekf" only
     position_sigma_m: float = 2.5  # per-axis error of the sensor position (GPS, thesis 7.2.2)
-    final_fix: str = "batch"  # "batch": re-linearized MAP over all bearings (Eq 3.13-3.14); "ekf"
+    position_tau_s: float = 60.0  # its Gauss-Markov correlation time (thesis 7.2.2)
+    common_sigma_rad: float = math.radians(2.0)  # a bearing error shared by all bearings (compass bias)
+    alpha: float = 0.01  # chi-square test of the fix's residual: inconsistent below this p-value
+    resolve_prob: float = 0.99  # the best mode's share of the posterior before a fix counts as resolved
+    max_reject: int = 2  # bearings a fix may drop as inconsistent
+    final_fix: str = "batch"  # "batch": consistent MAP over all bearings (Eq 3.13-3.14); "ekf": Algorithm 5.1 as is
 
     def validate(self) -> None:
         from twin.scenario.errors import FieldError
@@ -63,6 +68,16 @@ class BetaCautiousParams:
             raise FieldError("max_range_fraction", "must be in (0, 1]")
         if self.position_sigma_m < 0:
             raise FieldError("position_sigma_m", "must be >= 0")
+        if self.position_tau_s <= 0:
+            raise FieldError("position_tau_s", "must be positive")
+        if self.common_sigma_rad < 0:
+            raise FieldError("common_sigma_rad", "must be >= 0")
+        if not 0.0 < self.alpha < 1.0:
+            raise FieldError("alpha", "must be in (0, 1)")
+        if not 0.5 <= self.resolve_prob < 1.0:
+            raise FieldError("resolve_prob", "must be in [0.5, 1)")
+        if self.max_reject < 0:
+            raise FieldError("max_reject", "must be >= 0")
         if self.final_fix not in ("batch", "ekf"):
             raise FieldError("final_fix", "must be 'batch' or 'ekf'")
 
@@ -73,25 +88,26 @@ class LocalizeResult:
 
     tag: str
     status: str  # "localized", "discarded", "max_measurements", "failed_bearings", "aborted: ..."
-    n_bearings: int  # accepted by the estimator
+    n_bearings: int  # in the final fix
     n_failed: int
-    n_gated: int
+    n_gated: int  # taken but left out of the fix (gated, or rejected as inconsistent)
     time_s: float
     travel_m: float
     d_s0_s1_m: float
     sigma0_m: float
     target_sigma_m: float
     final_sigma_m: float
-    bound_s: float | None  # Theorem 5.1 (None when the target is not below sigma_0)
+    bound_s: float | None  # Theorem 5.1 at ``localization["bound_inputs"]`` + t_m per failed bearing
     bound_n: int | None
     t_m_s: float | None  # mean bearing time used in the bound
     mean_xy_m: tuple[float, float] | None = None
     cov_m2: list[list[float]] | None = None
     moved: list[dict] = field(default_factory=list)  # planned -> used location and why
+    localization: dict = field(default_factory=dict)  # the summary's record (``theorem_5_1_record``)
 
     @property
     def bound_ok(self) -> bool | None:
-        return None if self.bound_s is None else self.time_s <= self.bound_s
+        return self.localization.get("within_bound")
 
     def describe(self) -> str:
         b = "" if self.bound_s is None else (f"; {self.time_s:.0f} s vs Theorem 5.1 bound {self.bound_s:.0f} s"
@@ -106,9 +122,73 @@ def _sigma_major(cov) -> float:
 
 def _sigma_eff(params: BetaCautiousParams, sensor_xy, mean) -> float:
     """Bearing noise with the sensor position error folded in: sqrt(sigma_s^2 +
-    sigma_pos^2 / r^2), r the range to the estimate (at least ``min_range_m``), rad."""
-    r = max(math.dist(sensor_xy, (float(mean[0]), float(mean[1]))), params.min_range_m)
-    return math.sqrt(params.sigma_rad**2 + (params.position_sigma_m / r) ** 2)
+    sigma_pos^2 / r^2), r the range from the sensor to ``mean`` (m), rad."""
+    r2 = max(math.dist(sensor_xy, (float(mean[0]), float(mean[1]))) ** 2, 1e-12)
+    return math.sqrt(params.sigma_rad**2 + params.position_sigma_m**2 / r2)
+
+
+def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, sigma_rad: float, d_s0_s1_m: float,
+                       t_m_s: float | None, speed_mps: float, n_bearings: int, n_failed: int, time_s: float,
+                       travel_m: float, drive_s: float, status: str, facts: dict) -> dict:
+    """The summary's ``localization`` record of one beta-cautious run.
+
+    ``bound_s`` is Theorem 5.1 (``twin.bounds.beta_cautious_bounds(**bound_inputs).T_upper_s``,
+    i.e. ``twin bounds beta-cautious`` at ``bound_inputs``) plus ``t_m_s`` for every failed
+    bearing.  In ``bound_inputs``: ``gamma`` = target / sigma_0, ``sigma_rad`` the bearing
+    sigma the fix used (RMS over its bearings, sensor position error included),
+    ``r0_m`` the distance driven to the first measurement location (the D(s_0, s_1) that
+    ``twin bounds`` takes hat r_0 for), ``t_m_s`` the mean time of every bearing taken.
+    ``facts`` (counts: rejected, unresolved, capped, off_water, standoff) explain a run
+    over its bound in ``why_over``."""
+    rec = {"bearings": int(n_bearings), "bearings_failed": int(n_failed), "time_s": float(time_s), "status": status,
+           "bound_s": None, "within_bound": None, "why_over": None, "bound_inputs": None}
+    if t_m_s is None:
+        rec["why_over"] = "no bearing was taken: no bound"
+        return rec
+    gamma = target_sigma_m / sigma0_m if sigma0_m > 0 else 1.0
+    inputs = {"beta": float(beta), "gamma": float(gamma), "sigma_rad": float(sigma_rad), "sigma0_m": float(sigma0_m),
+              "r0_m": float(d_s0_s1_m), "t_m_s": float(t_m_s), "speed_mps": float(speed_mps)}
+    rec["bound_inputs"] = inputs
+    if not 0.0 < gamma < 1.0:
+        rec["why_over"] = f"the prior (sigma_0 = {sigma0_m:.1f} m) already met the target: Theorem 5.1 does not apply"
+        return rec
+    if not sigma_rad < B.sigma_beta_rad(beta):
+        rec["why_over"] = (f"the bearing sigma used ({math.degrees(sigma_rad):.1f} deg) is not below sigma_beta "
+                           f"({math.degrees(B.sigma_beta_rad(beta)):.1f} deg): Theorem 5.1 does not apply")
+        return rec
+    b = B.beta_cautious_bounds(**inputs)
+    bound = b.T_upper_s + n_failed * t_m_s
+    rec["bound_s"] = float(bound)
+    rec["bound_n"] = int(b.N)
+    within = time_s <= bound * (1.0 + 1e-12)
+    rec["within_bound"] = bool(within)
+    if within:
+        return rec
+    why = []
+    n_taken = n_bearings + facts.get("rejected", 0)
+    if n_taken > b.N:
+        extra = [f"{facts[k]} {txt}" for k, txt in (("rejected", "left out as inconsistent with the fix"),
+                                                     ("unresolved", "taken while both halves were open"))
+                 if facts.get(k)]
+        why.append(f"{n_taken} bearings against Lemma 5.3's N = {b.N}" + (f" ({', '.join(extra)})" if extra else ""))
+    allowed = b.D_upper_m
+    if travel_m > allowed:
+        extra = [f"{facts[k]} {txt}" for k, txt in (("off_water", "location(s) moved onto the water"),
+                                                     ("capped", "range(s) capped at the sensing radius"),
+                                                     ("standoff", "range(s) raised to the stand-off"),
+                                                     ("retries", "retried closer after a failed bearing"))
+                 if facts.get(k)]
+        why.append(f"drove {travel_m:.0f} m against C_dist sigma_0 + D(s0,s1) = {allowed:.0f} m"
+                   + (f" ({', '.join(extra)})" if extra else ""))
+    slow = drive_s - travel_m / speed_mps
+    if slow > 1.0:
+        why.append(f"driving took {drive_s:.0f} s, {slow:.0f} s more than distance / cruise speed (turns, "
+                   f"acceleration, routing)")
+    if status != "localized":
+        why.append(f"stopped: {status}")
+    rec["why_over"] = "; ".join(why) or (f"{time_s:.0f} s against {bound:.0f} s: bearings took longer than "
+                                         f"{n_taken + n_failed} x t_m")
+    return rec
 
 
 def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousParams, water,
@@ -122,13 +202,19 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
 
     The sensor position error (``position_sigma_m``, GPS) is part of the model: it adds
     sigma_pos^2 I to the covariance the range constraint sees (so S <= sigma_beta^2 still
-    holds, Lemma 5.1) and sigma_pos^2 / r^2 to each bearing's variance. With
-    ``final_fix="batch"`` the reported fix is the MAP over the prior and all bearings
-    (``twin.estimation.solve_batch``, re-linearized, started at the EKF's estimate), and
-    each step's EKF update starts from that fix: an iterated EKF, so an early
-    linearization far from the target does not steer the later measurement locations;
-    the stop rule applies to the fix."""
-    from twin.estimation import make_estimator, solve_batch
+    holds, Lemma 5.1) and sigma_pos^2 / r^2 to each bearing's variance, r the range to the
+    current iterate of the fix.
+
+    With ``final_fix="batch"`` (the default) the fix is ``twin.estimation.consistent_fix``
+    of the prior and every bearing: each mode of the ambiguous set is found (the
+    ``mission.estimator`` filter, run alongside, supplies start points; the MH-EKF and
+    GSF their hypotheses), the residual is tested against chi-square and up to
+    ``max_reject`` inconsistent bearings are dropped.  The next location is planned from
+    the moment-matched mixture of the modes while the halves are unresolved, never
+    closer than ``min_range_m`` to the estimate, and the tag is declared localized only
+    when the fix is within ``precision_m`` (or gamma sigma_0), consistent and resolved.
+    ``final_fix="ekf"`` is Algorithm 5.1 as printed: the EKF plans and stops."""
+    from twin.estimation import consistent_fix, make_estimator
 
     if bearing_fn is None:
         from twin.bearing import BearingParams, measure_bearing
@@ -144,45 +230,58 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     sigma0 = _sigma_major(P0)
     precision = None if params.gamma is not None else ctx.precision_m
     target = target_sigma_m(P0, params.gamma if params.gamma is not None else 0.5, precision)
-    est_kw = {} if ctx.estimator == "batch" else {"gate_nis": params.gate_nis}
-
-    def new_filter(mean, cov):
-        return make_estimator(ctx.estimator, prior_mean=mean, prior_cov=cov, sigma_rad=params.sigma_rad, **est_kw)
-
-    est = new_filter(m0, P0)
-    relinearize = params.final_fix == "batch"
+    consistent = params.final_fix == "batch"
+    est_kw = {} if ctx.estimator == "batch" or consistent else {"gate_nis": params.gate_nis}
+    est = make_estimator(ctx.estimator, prior_mean=m0, prior_cov=P0, sigma_rad=params.sigma_rad,
+                         position_sigma_m=params.position_sigma_m, **est_kw)
     pos_var = params.position_sigma_m**2 * np.eye(2)
-    zs, sensors, sigmas = [], [], []
+    zs, sensors, times = [], [], []
     fix_mean, fix_cov, fix_method = m0, P0, "prior"
+    plan_mean, plan_cov = m0, P0
+    cf = None
+    trusted = True  # the fix is consistent with its bearings and its halves are resolved
     n_ok = n_failed = n_gated = streak = 0
-    travel = 0.0
+    facts = {"rejected": 0, "unresolved": 0, "capped": 0, "off_water": 0, "standoff": 0, "retries": 0}
+    travel = drive_s = 0.0
     d01 = None
     durations: list[float] = []
+    sig_used: list[float] = []
     moved: list[dict] = []
     shrink = 1.0
     status = "localized"
     name = robot.name
-    while not stop_reached(fix_cov, target):
+    while not (trusted and stop_reached(fix_cov, target)):
         if n_ok + n_gated >= params.max_measurements:
             status = "max_measurements"
             break
         pose = robot.vehicle.pose()
         here = (pose.x_m, pose.y_m)
-        mean = np.asarray(fix_mean, dtype=float)
-        xy, info = next_measurement_location(mean, np.asarray(fix_cov) + pos_var, here, params.beta, params.sigma_rad)
+        mean = np.asarray(plan_mean, dtype=float)
+        xy, info = next_measurement_location(mean, np.asarray(plan_cov) + pos_var, here, params.beta, params.sigma_rad)
         why = f"beta-cautious {tag.name}: r = {info.range_m:.0f} m (Eq 5.7), closer candidate"
+        if not trusted:
+            why += f"; planned from {len(cf.modes)} hypotheses" if cf is not None and not cf.resolved else \
+                "; planned from the mixture of a fix inconsistent with its bearings"
         r = info.range_m
-        r_new = max(r * shrink, params.min_range_m)
+        r_new = r * shrink
+        if r_new < params.min_range_m:
+            r_new = params.min_range_m
+            if r < params.min_range_m:
+                facts["standoff"] += 1
+                why += f"; stand-off {params.min_range_m:.0f} m from the estimate"
         if sensing_radius_m is not None and r_new > params.max_range_fraction * sensing_radius_m:
             r_new = max(params.max_range_fraction * sensing_radius_m, params.min_range_m)
+            facts["capped"] += 1
             why += f"; range capped at {r_new:.0f} m (sensing radius {sensing_radius_m:.0f} m)"
         if r_new != r and r > 0:
             xy = mean + (xy - mean) * (r_new / r)
             if shrink < 1.0:
+                facts["retries"] += 1
                 why += f"; moved in to {r_new:.0f} m after a failed bearing"
         planned = (float(xy[0]), float(xy[1]))
         goal = water.nearest_water_point(planned, from_xy=here)
         if math.dist(goal, planned) > 0.5:
+            facts["off_water"] += 1
             why += f"; planned point off the water, moved {math.dist(goal, planned):.0f} m to the nearest reachable water"
             moved.append({"planned_xy_m": list(planned), "used_xy_m": list(goal), "why": "off the water"})
             ctx.log(f"{name}: {tag.name}: measurement location ({planned[0]:.0f}, {planned[1]:.0f}) is off the water; "
@@ -193,7 +292,9 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
                 status = f"aborted: {stop}"
                 break
         ctx.telemetry.emit("plan", env.now, robot=name, next_xy_m=list(goal), why=why)
+        t_drive = env.now
         res = yield robot.vehicle.goto(*goal)
+        drive_s += env.now - t_drive
         travel += res.distance_m
         if d01 is None:
             d01 = res.distance_m
@@ -203,18 +304,21 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
         result = yield env.process(bearing_fn(env, robot, tag.frequency_mhz))
         durations.append(result.duration_s)
         used = None
+        accepted = False
         if result.ok:
             sxy = (result.sensor_pose.x_m, result.sensor_pose.y_m)
-            if relinearize:  # the filter step starts from the re-linearized fix
-                est = new_filter(np.asarray(fix_mean, dtype=float), np.asarray(fix_cov, dtype=float))
-            sig = _sigma_eff(params, sxy, est.estimate())
-            upd = est.update(result.z_rad, sxy, sigma_rad=sig, ambiguous=True)
+            was_open = not trusted
+            upd = est.update(result.z_rad, sxy, ambiguous=True)  # the filter adds the position error itself
             used = upd.z_used_rad
-            if upd.accepted:
-                n_ok += 1
+            if consistent or upd.accepted:
+                accepted = True
+                # the sigma this bearing got: at the range of the filter's updated estimate
+                sig = _sigma_eff(params, sxy, est.estimate())
                 zs.append(result.z_rad)
                 sensors.append(sxy)
-                sigmas.append(sig)
+                times.append(float(getattr(result.sensor_pose, "t_s", env.now)))
+                sig_used.append(sig)
+                facts["unresolved"] += int(was_open)
             else:
                 n_gated += 1
                 ctx.log(f"{name}: {tag.name}: bearing gated ({upd.reason})", level="warn", robot=name)
@@ -223,15 +327,42 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
             n_failed += 1
             streak += 1
             shrink *= 0.5
-        ctx.record_bearing(robot, tag, result, used_rad=used)
-        if result.ok and est.ready and upd.accepted:
+        if accepted and consistent:
+            x0s = [fix_mean, est.estimate()]
+            hyp = getattr(est, "hypotheses", None)
+            if hyp is not None:
+                x0s += [h.mean_xy_m for h in hyp()[:3]]
+            cf = consistent_fix(zs, np.array(sensors), params.sigma_rad, prior_mean=m0, prior_cov=P0,
+                                position_sigma_m=params.position_sigma_m, times_s=times,
+                                position_tau_s=params.position_tau_s, common_sigma_rad=params.common_sigma_rad,
+                                x0s=x0s, alpha=params.alpha, resolve_prob=params.resolve_prob,
+                                max_reject=params.max_reject)
+            for note in cf.notes:
+                ctx.log(f"{name}: {tag.name}: {note}", level="warn", robot=name)
+            n_ok, n_gated_fix = len(cf.kept), len(cf.rejected)
+            fix_mean, fix_cov = cf.result.estimate_xy_m, cf.result.cov_m2
+            trusted = cf.ok
+            plan_mean, plan_cov = (fix_mean, fix_cov) if trusted else (cf.mixture_mean_xy_m, cf.mixture_cov_m2)
+            used = _half_towards(result.z_rad, sxy, fix_mean)
+            fix_method = f"{est.name} beta-cautious, consistent batch MAP"
+            why_not = None
+            if not cf.result.ok:
+                why_not = f"the batch fix is not usable ({cf.result.status})"
+            elif not cf.consistent:
+                why_not = (f"the fix is inconsistent with its bearings (residual p = {cf.p_value:.2g} after "
+                           f"{len(cf.rejected)} rejected)")
+            elif not cf.resolved:
+                why_not = f"the bearing halves are not resolved ({len(cf.modes)} hypotheses, best " \
+                          f"{100 * cf.modes[0].weight:.0f} %)"
+            rep_cov = fix_cov if trusted else np.asarray(plan_cov)
+            ctx.record_estimate(tag, fix_mean, rep_cov, n_ok, fix_method, untrusted=why_not)
+            n_gated = n_gated_fix  # bearings left out of the fix
+        elif accepted:
+            n_ok += 1
             fix_mean, fix_cov, fix_method = est.estimate(), est.covariance(), f"{est.name} beta-cautious"
-            if relinearize:
-                b = solve_batch(zs, np.array(sensors), np.array(sigmas), ambiguous=True, x0=est.estimate(),
-                                prior_mean=m0, prior_cov=P0)
-                if b.ok:
-                    fix_mean, fix_cov, fix_method = b.estimate_xy_m, b.cov_m2, f"{est.name} beta-cautious, batch MAP"
-            ctx.record_estimate(tag, fix_mean, fix_cov, len(zs), fix_method)
+            plan_mean, plan_cov = fix_mean, fix_cov
+            ctx.record_estimate(tag, fix_mean, fix_cov, n_ok, fix_method)
+        ctx.record_bearing(robot, tag, result, used_rad=used)
         if streak >= params.max_failed:
             status = "discarded" if n_ok == 0 else "failed_bearings"
             break
@@ -239,13 +370,26 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
         ctx.record_estimate(tag, fix_mean, fix_cov, 0, "prior")
     elapsed = env.now - t0
     final = _sigma_major(fix_cov)
-    bound = bn = tm = None
-    if durations:
-        tm = float(np.mean(durations))
-    if target < sigma0 and tm is not None:
-        g = target / sigma0
-        bn = B.n_measurements(params.beta, g, params.sigma_rad)
-        bound = bn * tm + (B.c_dist(params.beta, g, params.sigma_rad) * sigma0 + (d01 or 0.0)) / speed_mps
+    tm = float(np.mean(durations)) if durations else None
+    if cf is not None:  # the sigma the fix used for its bearings, at the fix
+        sig_fix = cf.result.sigma_used_rad
+        sigma_used = float(np.sqrt(np.mean(sig_fix**2))) if sig_fix.size else params.sigma_rad
+    else:
+        sigma_used = float(np.sqrt(np.mean(np.square(sig_used)))) if sig_used else params.sigma_rad
+    facts["rejected"] = n_gated
+    rec = theorem_5_1_record(beta=params.beta, sigma0_m=sigma0, target_sigma_m=target, sigma_rad=sigma_used,
+                             d_s0_s1_m=d01 or 0.0, t_m_s=tm, speed_mps=speed_mps, n_bearings=n_ok,
+                             n_failed=n_failed, time_s=float(elapsed),
+                             travel_m=travel, drive_s=drive_s, status=status, facts=facts)
+    rec["tag"] = tag.name
     return LocalizeResult(tag.name, status, n_ok, n_failed, n_gated, float(elapsed), travel, d01 or 0.0, sigma0,
-                          target, final, bound, bn, tm, (float(fix_mean[0]), float(fix_mean[1])),
-                          np.asarray(fix_cov).tolist(), moved)
+                          target, final, rec["bound_s"], rec.get("bound_n"), tm,
+                          (float(fix_mean[0]), float(fix_mean[1])), np.asarray(fix_cov).tolist(), moved, rec)
+
+
+def _half_towards(z_rad: float, sensor_xy, target_xy) -> float:
+    """The half of the ambiguous bearing {z, z + pi} that points from ``sensor_xy``
+    towards ``target_xy`` (the half a fix there used), rad."""
+    zhat = math.atan2(float(target_xy[1]) - sensor_xy[1], float(target_xy[0]) - sensor_xy[0])
+    d = math.remainder(z_rad - zhat, 2.0 * math.pi)
+    return math.remainder(z_rad + (math.pi if abs(d) > 0.5 * math.pi else 0.0), 2.0 * math.pi)

@@ -177,6 +177,7 @@ class _Executive:
             "outcomes": {k: dataclasses.asdict(o) for k, o in ctx.outcomes.items()},
             "bearings": ctx.bearings[self.name], "failed_bearings": ctx.failed_bearings[self.name],
             "failures": dict(ctx.failures[self.name]), "n_events": len(ctx.events),
+            "localizations": [dict(r) for r in ctx.localizations],
             "budget": {"A": b._A.tolist(), "y": b._y.tolist(), "samples": b.samples,
                        "mark": None if b._mark is None else list(b._mark)},
             "odometer_m": self.odo.odometer_m,
@@ -204,6 +205,7 @@ class _Executive:
         ctx.failed_bearings[self.name] = int(st["failed_bearings"])
         ctx.failures[self.name] = dict(st["failures"])
         del ctx.events[int(st["n_events"]):]
+        ctx.localizations[:] = [dict(r) for r in st.get("localizations", [])]
         bs = st["budget"]
         b._A, b._y = np.array(bs["A"], dtype=float), np.array(bs["y"], dtype=float)
         b._mark = None if bs["mark"] is None else tuple(float(v) for v in bs["mark"])
@@ -417,9 +419,11 @@ class _Executive:
                                          self.plan_water, ti.sensing_radius_m, can_continue, speed_mps=self.speed))
         self.learn()
         self.runs.append(res)
+        ctx.localizations.append(dict(res.localization, robot=self.name))
         out = ctx.outcomes[tag.name]
+        rec = res.localization
         bound = "" if res.bound_s is None else (f"; {res.time_s:.0f} s, Theorem 5.1 bound {res.bound_s:.0f} s"
-                                                f" ({'within' if res.bound_ok else 'over'})")
+                                                f" ({'within' if res.bound_ok else 'over: ' + rec['why_over']})")
         moved = f"; {len(res.moved)} location(s) moved onto the water" if res.moved else ""
         if out.localized:
             out.reason = f"localized: {res.n_bearings} bearings{bound}{moved}"

@@ -22,7 +22,8 @@ Record kinds and their fields (all positions local ENU metres, angles rad CCW fr
                true_sensor_xy_m (None on hardware), duration_s, n_samples, step (the
                controller's plan step, e.g. the scripted waypoint index, or None),
                checkpoint ({state, truth} as in ``checkpoint``: the bearing is one; optional)
-``estimate``   tag, mean_xy_m, cov_m2 ([[a, b], [b, c]]), n_bearings, method, target_m
+``estimate``   tag, mean_xy_m, cov_m2 ([[a, b], [b, c]]), n_bearings, method, target_m,
+               untrusted (why the controller does not trust the fix; only when it does not)
 ``detection``  robot, tag, frequency_mhz, rssi_dbm, xy_m
 ``message``    src, dst, delivered (bool), reason, latency_s, distance_m, topic
 ``link``       a, b, up (bool), distance_m

@@ -1,0 +1,118 @@
+"""Consistent fixes (issue 12): a planted wrong-half bearing and a gross error are caught,
+and a fix next to a measurement spot has an honest covariance (sensor position error)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from twin.estimation import EKF, consistent_fix, solve_batch
+
+SIG = math.radians(15.0)
+CHI2_2_999 = 13.815510557964274
+CHI2_2_95 = 5.991464547107979
+
+
+def _true_bearings(target, sensors, rng, sigma=SIG):
+    t = np.asarray(target, dtype=float)
+    S = np.asarray(sensors, dtype=float)
+    return np.arctan2(t[1] - S[:, 1], t[0] - S[:, 0]) + rng.normal(0.0, sigma, len(S))
+
+
+def _nees(est, cov, truth):
+    e = np.asarray(est) - np.asarray(truth)
+    return float(e @ np.linalg.solve(cov, e))
+
+
+def test_a_planted_wrong_half_bearing_is_caught():
+    """The first spot lies between the prior mean and the tag: the EKF takes the half
+    pointing back at its prior (the wrong one); the consistent fix uses the true half."""
+    m0, P0 = np.zeros(2), 30.0**2 * np.eye(2)
+    truth = np.array([55.0, 8.0])
+    S = np.array([[33.0, 0.0], [55.0, 40.0], [90.0, 8.0], [55.0, -30.0]])
+    rng = np.random.default_rng(5)
+    z = _true_bearings(truth, S, rng) % math.pi  # reported modulo pi: the symmetric loop
+    ekf = EKF(m0, P0, sigma_rad=SIG, gate_nis=None)
+    first = ekf.update(z[0], S[0], ambiguous=True)
+    true_dir = math.atan2(truth[1] - S[0, 1], truth[0] - S[0, 0])
+    assert abs(math.remainder(first.z_used_rad - true_dir, 2 * math.pi)) > math.pi / 2  # the plant works
+    fix = consistent_fix(z, S, SIG, prior_mean=m0, prior_cov=P0, x0s=[ekf.estimate()])
+    assert fix.ok and fix.rejected == []
+    x = fix.result.estimate_xy_m
+    assert _nees(x, fix.result.cov_m2, truth) < CHI2_2_999
+    used = math.atan2(x[1] - S[0, 1], x[0] - S[0, 0])
+    assert abs(math.remainder(used - true_dir, 2 * math.pi)) < math.pi / 2  # the fix is on the true side
+
+
+def test_a_gross_error_is_rejected_and_without_rejection_the_fix_is_inconsistent():
+    truth = np.array([10.0, -5.0])
+    ang = np.radians(np.arange(0, 360, 45))
+    S = truth + 40.0 * np.c_[np.cos(ang), np.sin(ang)]
+    rng = np.random.default_rng(11)
+    z = _true_bearings(truth, S, rng)
+    z[3] += math.radians(70.0)  # multipath: 70 deg off
+    prior = dict(prior_mean=[0.0, 0.0], prior_cov=60.0**2 * np.eye(2))
+    kept = consistent_fix(z, S, SIG, ambiguous=True, max_reject=0, **prior)
+    assert not kept.consistent and not kept.ok and kept.p_value < 0.01
+    fix = consistent_fix(z, S, SIG, ambiguous=True, **prior)
+    assert fix.rejected == [3] and fix.consistent and fix.ok
+    assert 3 not in fix.kept and len(fix.kept) == len(z) - 1
+    assert _nees(fix.result.estimate_xy_m, fix.result.cov_m2, truth) < CHI2_2_999
+
+
+def test_unresolved_halves_are_not_a_fix_and_the_mixture_covers_both():
+    """Two bearing lines from nearly the same spot cross at the sensor on both sides: a
+    weak prior centred on the spot leaves two modes of equal weight."""
+    m0, P0 = np.array([0.0, 0.0]), 40.0**2 * np.eye(2)
+    S = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    z = np.array([0.0, 0.0, 0.0])  # three bearings along the x axis: target east or west
+    fix = consistent_fix(z, S, SIG, prior_mean=m0, prior_cov=P0, x0s=[(30.0, 0.0), (-30.0, 0.0)])
+    assert len(fix.modes) >= 2 and not fix.resolved and not fix.ok
+    xs = sorted(m.result.estimate_xy_m[0] for m in fix.modes[:2])
+    assert xs[0] < -5.0 and xs[1] > 5.0
+    # the planning prior spans both hypotheses
+    assert fix.mixture_cov_m2[0, 0] > max(m.result.cov_m2[0, 0] for m in fix.modes[:2])
+
+
+def test_a_fix_next_to_a_measurement_spot_has_an_honest_covariance():
+    """GPS error 2.5 m per axis on every spot, one spot 5 cm from the tag: with the
+    position error modelled the NEES follows chi-square(2); without it the fix claims
+    centimetres and the NEES explodes."""
+    truth = np.array([0.0, 0.0])
+    S_true = np.array([[0.05, 0.0], [30.0, 5.0], [-10.0, 28.0], [-20.0, -25.0], [15.0, -30.0]])
+    prior = dict(prior_mean=[3.0, -2.0], prior_cov=20.0**2 * np.eye(2))
+    rng = np.random.default_rng(2026)
+    honest, naive, minor = [], [], []
+    for _ in range(300):
+        z = _true_bearings(truth, S_true, rng)
+        S = S_true + rng.normal(0.0, 2.5, S_true.shape)  # where the GPS says the spots were
+        r = solve_batch(z, S, SIG, ambiguous=True, position_sigma_m=2.5, **prior)
+        honest.append(_nees(r.estimate_xy_m, r.cov_m2, truth))
+        minor.append(math.sqrt(np.linalg.eigvalsh(r.cov_m2)[0]))
+        n = solve_batch(z, S, SIG, ambiguous=True, **prior)
+        naive.append(_nees(n.estimate_xy_m, n.cov_m2, truth))
+    honest, naive = np.array(honest), np.array(naive)
+    assert np.mean(honest > CHI2_2_999) <= 0.02 and np.mean(honest > CHI2_2_95) <= 0.10
+    assert np.mean(naive > CHI2_2_999) > 0.2  # the 1/r^2 information of the 5 cm spot lies
+    assert min(minor) > 0.5  # never centimetre precision
+
+
+def test_the_fix_reports_the_sigma_it_used_per_bearing():
+    S = np.array([[20.0, 0.0], [0.0, 20.0], [3.0, 0.0]])
+    z = _true_bearings((0.0, 0.0), S, np.random.default_rng(1))
+    r = solve_batch(z, S, SIG, ambiguous=True, position_sigma_m=2.5)
+    x = r.estimate_xy_m
+    rng_ = np.hypot(x[0] - S[:, 0], x[1] - S[:, 1])
+    assert np.allclose(r.sigma_used_rad, np.sqrt(SIG**2 + 2.5**2 / rng_**2), rtol=1e-2)
+    assert r.min_range_m == min(rng_)
+
+
+def test_correlated_position_errors_inflate_the_covariance():
+    S = np.array([[30.0, 0.0], [30.0, 4.0], [0.0, 30.0], [4.0, 30.0]])
+    z = _true_bearings((0.0, 0.0), S, np.random.default_rng(3))
+    kw = dict(ambiguous=True, position_sigma_m=2.5, prior_mean=[0, 0], prior_cov=50.0**2 * np.eye(2))
+    free = solve_batch(z, S, SIG, **kw)
+    corr = solve_batch(z, S, SIG, position_corr=np.full((4, 4), 0.9) + 0.1 * np.eye(4), **kw)
+    assert np.allclose(free.estimate_xy_m, corr.estimate_xy_m)
+    assert np.trace(corr.cov_m2) > 1.05 * np.trace(free.cov_m2)
