@@ -129,3 +129,47 @@ def test_share_lanes_splits_the_sweep_lines_into_strips():
     lengths = [sum(l.length_m for l in sh) for sh in shares]
     assert max(lengths) - min(lengths) <= 160.0  # balanced to about one lane
     assert share_lanes(lanes, 0, 1) == lanes
+
+
+def test_the_summary_bound_is_twin_bounds_at_the_recorded_inputs(tmp_path):
+    """Every beta-cautious run's ``bound_s`` is `twin bounds beta-cautious` at its
+    ``bound_inputs`` plus t_m per failed bearing; a run over its bound says why."""
+    import json
+
+    from twin.cli import main
+
+    _, summary, _ = _default()
+    runs = summary["localization"]
+    assert runs and all(r["tag"] in summary["tags"] for r in runs)
+    checked = 0
+    for i, r in enumerate(runs):
+        if r["bound_s"] is None:
+            assert r["within_bound"] is None and r["why_over"]
+            continue
+        b = r["bound_inputs"]
+        out = tmp_path / f"b{i}.json"
+        args = ["bounds", "beta-cautious", "--json", str(out)]
+        for k in ("beta", "gamma", "sigma_rad", "sigma0_m", "r0_m", "t_m_s", "speed_mps"):
+            args += [f"--{k.replace('_m_s', '-m-s').replace('_', '-')}", repr(b[k])]
+        with pytest.raises(SystemExit) as ex:
+            main(args)
+        assert ex.value.code == 0
+        T = json.loads(out.read_text())["T_upper_s"]
+        assert r["bound_s"] == pytest.approx(T + r["bearings_failed"] * b["t_m_s"], rel=1e-12)
+        assert r["within_bound"] == (r["time_s"] <= r["bound_s"])
+        assert r["within_bound"] or r["why_over"]
+        checked += 1
+    assert checked >= 5
+
+
+def test_the_summary_gives_each_fix_its_nees_against_the_truth():
+    _, summary, _ = _default()
+    fixes = [t for t in summary["tags"].values() if t["localized"]]
+    for t in fixes:
+        e = np.subtract(t["estimate_xy_m"], t["true_xy_at_estimate_m"])
+        assert t["nees"] == pytest.approx(float(e @ np.linalg.solve(np.asarray(t["cov_m2"]), e)))
+    # an honest 2-D covariance: chi-square(2) puts 0.1 % above 13.8
+    assert sum(t["nees"] > 13.8 for t in fixes) <= 1
+    for t in summary["tags"].values():
+        if t["estimate_xy_m"] is None:
+            assert t["nees"] is None and t["true_xy_at_estimate_m"] is None
