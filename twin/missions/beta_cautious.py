@@ -135,7 +135,7 @@ def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, s
     ``bound_s`` is Theorem 5.1 (``twin.bounds.beta_cautious_bounds(**bound_inputs).T_upper_s``,
     i.e. ``twin bounds beta-cautious`` at ``bound_inputs``) plus ``t_m_s`` for every failed
     bearing.  In ``bound_inputs``: ``gamma`` = target / sigma_0, ``sigma_rad`` the bearing
-    sigma the fix used (RMS over its bearings, sensor position error included),
+    sigma the fix used (the largest over its bearings, sensor position error included),
     ``r0_m`` the distance driven to the first measurement location (the D(s_0, s_1) that
     ``twin bounds`` takes hat r_0 for), ``t_m_s`` the mean time of every bearing taken.
     ``facts`` (counts: rejected, unresolved, capped, off_water, standoff) explain a run
@@ -371,11 +371,14 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     elapsed = env.now - t0
     final = _sigma_major(fix_cov)
     tm = float(np.mean(durations)) if durations else None
-    if cf is not None:  # the sigma the fix used for its bearings, at the fix
+    # the largest bearing sigma the fix used (position error at the fix's range): every
+    # bearing's Lemma 5.2 variance factor is at most sigma^2 / sigma_beta^2 of it, so N and
+    # C_dist at this sigma bound the run
+    if cf is not None:
         sig_fix = cf.result.sigma_used_rad
-        sigma_used = float(np.sqrt(np.mean(sig_fix**2))) if sig_fix.size else params.sigma_rad
+        sigma_used = float(np.max(sig_fix)) if sig_fix.size else params.sigma_rad
     else:
-        sigma_used = float(np.sqrt(np.mean(np.square(sig_used)))) if sig_used else params.sigma_rad
+        sigma_used = float(np.max(sig_used)) if sig_used else params.sigma_rad
     facts["rejected"] = n_gated
     rec = theorem_5_1_record(beta=params.beta, sigma0_m=sigma0, target_sigma_m=target, sigma_rad=sigma_used,
                              d_s0_s1_m=d01 or 0.0, t_m_s=tm, speed_mps=speed_mps, n_bearings=n_ok,
