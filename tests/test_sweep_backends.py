@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from sweep_fake import fake_run
-from twin.sweep import (DaskBackend, LocalPool, ResultStore, SlurmOptions, make_plan, run_seed, run_sweep,
-                        slurm_job_script, without)
+from twin.sweep import DaskBackend, LocalPool, ResultStore, SlurmOptions, make_plan, run_seed, run_sweep, without
+from twin.sweep.slurm import job_script, make_cluster
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = str(ROOT / "scenarios" / "default.yaml")
@@ -88,10 +88,14 @@ def test_a_run_that_raises_is_recorded_with_its_message(tmp_path):
     assert all(r["status"] == "ok" and r["error"] is None for r in rows if r not in failed)
 
 
-def test_slurm_job_script_follows_the_options():
-    script = slurm_job_script(SlurmOptions(queue="short", account="carp", cores=8, memory="16GB",
-                                           walltime="02:30:00", jobs=3, host="127.0.0.1",
-                                           extra=["--qos=low"]))
+def test_slurm_job_script_follows_the_options(tmp_path):
+    cluster = make_cluster(SlurmOptions(queue="short", account="carp", cores=8, memory="16GB",
+                                        walltime="02:30:00", jobs=3, host="127.0.0.1", extra=["--qos=low"],
+                                        log_directory=str(tmp_path / "logs")))
+    try:
+        script = job_script(cluster)
+    finally:
+        cluster.close()
     lines = script.splitlines()
     assert "#SBATCH -p short" in lines
     assert "#SBATCH -A carp" in lines
@@ -102,6 +106,8 @@ def test_slurm_job_script_follows_the_options():
     assert "export OMP_NUM_THREADS=1" in lines
     worker = next(l for l in lines if "dask_worker" in l)
     assert "--nworkers 8" in worker and "--nthreads 1" in worker and "tcp://127.0.0.1:" in worker
+    assert "--name twin-sweep-0" in worker  # the first job's name, as submitted
+    assert f"#SBATCH -e {tmp_path}/logs/twin-sweep-%J.err" in lines
 
 
 def test_a_cached_point_loads_as_a_full_load():

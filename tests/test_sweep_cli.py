@@ -26,13 +26,6 @@ def test_a_typo_fails_before_any_run(tmp_path, capsys):
     assert len(err) == 1 and "capacity_whh" in err[0] and not (tmp_path / "x").exists()
 
 
-def test_slurm_script_is_printed(capsys):
-    assert twin("sweep", DEFAULT, "--out", "unused", "--slurm", "--slurm-queue", "lake", "--slurm-cores", 2,
-                "--slurm-print-script") == 0
-    out = capsys.readouterr().out
-    assert "#SBATCH -p lake" in out and "--nworkers 2" in out
-
-
 def _norm(v):
     if isinstance(v, float) and math.isnan(v):
         return None

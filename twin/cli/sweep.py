@@ -32,7 +32,8 @@ def register(sub) -> None:
     g.add_argument("--slurm", action="store_true", help="a SLURM cluster through dask-jobqueue")
     g.add_argument("--slurm-queue", metavar="PARTITION")
     g.add_argument("--slurm-account", metavar="ACCOUNT")
-    g.add_argument("--slurm-cores", type=int, default=4, metavar="N", help="cores (= workers) per job (4)")
+    g.add_argument("--slurm-cores", type=int, metavar="N",
+                   help="cores (= workers) per job (default 4, fewer if the partition's nodes have fewer)")
     g.add_argument("--slurm-memory", default="4GB", metavar="MEM", help="memory per job (4GB)")
     g.add_argument("--slurm-walltime", default="01:00:00", metavar="HH:MM:SS")
     g.add_argument("--slurm-jobs", type=int, default=1, metavar="N", help="batch jobs to submit (1)")
@@ -40,7 +41,13 @@ def register(sub) -> None:
                    help="another #SBATCH directive, e.g. --slurm-extra=--qos=short (repeatable)")
     g.add_argument("--slurm-host", metavar="HOST", help="address the scheduler binds to (reachable from nodes)")
     g.add_argument("--slurm-interface", metavar="IFACE", help="network interface for scheduler and workers")
-    g.add_argument("--slurm-print-script", action="store_true", help="print the job script and exit")
+    g.add_argument("--slurm-python", metavar="PATH",
+                   help="the workers' python as the nodes see it (default: this one; a venv on a shared filesystem)")
+    g.add_argument("--slurm-retries", type=int, default=3, metavar="N",
+                   help="lost jobs (walltime, node failure) replaced in all, if a chunk finished meanwhile (3)")
+    g.add_argument("--slurm-poll", type=float, default=5.0, metavar="S", help="seconds between squeue checks (5)")
+    g.add_argument("--slurm-print-script", action="store_true",
+                   help="print the script of the first job as it would be submitted, and exit")
     o = p.add_argument_group("output")
     o.add_argument("--chunk", type=int, metavar="K", help="runs per task (default: automatic)")
     o.add_argument("--confidence", type=float, default=0.95, help="interval level (0.95)")
@@ -49,17 +56,32 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _slurm_options(args):
+    from twin.sweep import SlurmOptions
+
+    if args.slurm_cores is not None and args.slurm_cores < 1:
+        raise CliError("--slurm-cores must be at least 1")
+    if args.slurm_jobs < 1:
+        raise CliError("--slurm-jobs must be at least 1")
+    if args.slurm_poll <= 0:
+        raise CliError("--slurm-poll must be positive")
+    return SlurmOptions(queue=args.slurm_queue, account=args.slurm_account, cores=args.slurm_cores,
+                        memory=args.slurm_memory, walltime=args.slurm_walltime, jobs=args.slurm_jobs,
+                        host=args.slurm_host, interface=args.slurm_interface, extra=args.slurm_extra,
+                        python=args.slurm_python or sys.executable, retries=max(0, args.slurm_retries),
+                        poll_s=args.slurm_poll, log_directory=str(Path(args.out).absolute() / "slurm"))
+
+
 def _backend(args):
-    from twin.sweep import DaskBackend, LocalPool, SlurmOptions
+    from twin.sweep import DaskBackend, LocalPool
 
     chosen = sum(bool(x) for x in (args.dask, args.scheduler, args.slurm))
     if chosen > 1:
         raise CliError("give at most one of --dask, --scheduler and --slurm")
     if args.slurm:
-        opts = SlurmOptions(queue=args.slurm_queue, account=args.slurm_account, cores=args.slurm_cores,
-                            memory=args.slurm_memory, walltime=args.slurm_walltime, jobs=args.slurm_jobs,
-                            host=args.slurm_host, interface=args.slurm_interface, extra=args.slurm_extra)
-        return DaskBackend(slurm=opts), f"SLURM ({args.slurm_jobs} job(s) x {args.slurm_cores} workers)"
+        opts = _slurm_options(args)
+        cores = opts.cores or "up to 4"
+        return DaskBackend(slurm=opts), f"SLURM ({args.slurm_jobs} job(s) x {cores} workers)"
     if args.scheduler:
         return DaskBackend(address=args.scheduler), f"Dask scheduler {args.scheduler}"
     if args.dask:
@@ -71,19 +93,20 @@ def _backend(args):
 
 @guarded
 def run(args) -> int:
-    from twin.sweep import ResultStore, SweepError, check_points, make_plan, run_sweep
+    from twin.sweep import BackendStartError, ResultStore, SweepError, check_points, make_plan, run_sweep
+    from twin.sweep.engine import signals_interrupt
     from twin.sweep.plots import make_plots
     from twin.sweep.report import format_table, point_table, write_csv
 
     if not 0 < args.confidence < 1:
         raise CliError("--confidence must be between 0 and 1")
     if args.slurm_print_script:
-        from twin.sweep import SlurmOptions, slurm_job_script
+        from twin.sweep import slurm_job_script
 
-        print(slurm_job_script(SlurmOptions(
-            queue=args.slurm_queue, account=args.slurm_account, cores=args.slurm_cores, memory=args.slurm_memory,
-            walltime=args.slurm_walltime, jobs=args.slurm_jobs, host=args.slurm_host or "127.0.0.1",
-            interface=args.slurm_interface, extra=args.slurm_extra)))
+        try:
+            print(slurm_job_script(_slurm_options(args)))
+        except BackendStartError as exc:
+            raise CliError(str(exc)) from None
         return 0
     try:
         plan = make_plan(args.scenario, args.sets, args.runs, sample=args.sample, seeding=args.seeding)
@@ -100,9 +123,10 @@ def run(args) -> int:
     print(f"run 0 of point 0 alone: {repro_command(plan.files[plan.point_file[0]], first.seed, first.overrides)}",
           file=sys.stderr)
     try:
-        outcome = run_sweep(plan, args.out, backend, resume=args.resume, retry_failed=args.retry_failed,
-                            chunk=args.chunk, progress=not args.no_progress)
-    except SweepError as exc:
+        with signals_interrupt():
+            outcome = run_sweep(plan, args.out, backend, resume=args.resume, retry_failed=args.retry_failed,
+                                chunk=args.chunk, progress=not args.no_progress)
+    except (SweepError, BackendStartError) as exc:
         raise CliError(str(exc)) from None
     if outcome.skipped:
         print(f"resumed: {outcome.skipped} run(s) already recorded", file=sys.stderr)
@@ -121,7 +145,11 @@ def run(args) -> int:
     for row in outcome.failures[:5]:
         print(f"failed: point {row['point']} run {row['run']}: {row['error']}\n  repeat: {row['repro']}",
               file=sys.stderr)
+    if outcome.stopped:
+        print(f"stopped: {outcome.stopped}", file=sys.stderr)
+        print("what finished is kept: finish with the same command and --resume", file=sys.stderr)
+        return 3
     if outcome.interrupted:
         print("interrupted: finish with the same command and --resume", file=sys.stderr)
-        return 130
+        return 128 + outcome.signum
     return 1 if outcome.failed else 0

@@ -9,8 +9,12 @@ part of its result. Runs are seeded, so results are the same whatever the backen
   set up. A chunk whose worker dies is retried twice in a new pool, then reported lost.
 - ``DaskBackend(workers=n)``: a ``LocalCluster`` of n one-thread worker processes;
   ``DaskBackend(address=...)``: an existing scheduler; ``DaskBackend(slurm=SlurmOptions)``:
-  a ``dask_jobqueue.SLURMCluster`` of ``jobs`` batch jobs. The scheduler binds to
-  ``host`` (127.0.0.1 for local clusters).
+  a ``dask_jobqueue.SLURMCluster`` of ``jobs`` batch jobs, watched by ``slurm.SlurmWatch``
+  (``map`` raises ``BackendError`` when no job can finish the sweep). A local scheduler
+  binds to ``host`` (127.0.0.1).
+
+``workers`` is the real worker count once the backend is entered (a cluster's size is
+known only then). Leaving the backend cancels what is still queued or running.
 """
 
 from __future__ import annotations
@@ -20,11 +24,10 @@ import os
 import sys
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator
 
 # one BLAS/OpenMP thread per worker process: workers are the parallelism
-_SINGLE_THREAD_ENV = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+SINGLE_THREAD_ENV = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
 def _mp_context():
@@ -56,7 +59,7 @@ class LocalPool:
             self._pool = None
 
     def _new_pool(self) -> ProcessPoolExecutor:
-        for k, v in _SINGLE_THREAD_ENV.items():
+        for k, v in SINGLE_THREAD_ENV.items():
             os.environ.setdefault(k, v)
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=_mp_context())
 
@@ -85,58 +88,12 @@ class LocalPool:
                 self._close()
 
 
-@dataclass
-class SlurmOptions:
-    """``dask_jobqueue.SLURMCluster`` settings: one worker process per core."""
-
-    queue: str | None = None
-    account: str | None = None
-    cores: int = 1
-    memory: str = "2GB"
-    walltime: str = "01:00:00"
-    jobs: int = 1
-    host: str | None = None  # scheduler address; None: dask-jobqueue's choice
-    interface: str | None = None
-    extra: list[str] = field(default_factory=list)  # more #SBATCH directives
-    local_directory: str | None = None
-    python: str = sys.executable
-
-    def cluster_kwargs(self) -> dict[str, Any]:
-        kw: dict[str, Any] = dict(
-            cores=self.cores,
-            processes=self.cores,
-            memory=self.memory,
-            walltime=self.walltime,
-            queue=self.queue,
-            account=self.account,
-            job_extra_directives=list(self.extra),
-            python=self.python,
-            job_script_prologue=[f"export {k}={v}" for k, v in _SINGLE_THREAD_ENV.items()],
-            job_name="twin-sweep",
-        )
-        if self.local_directory:
-            kw["local_directory"] = self.local_directory
-        if self.interface:
-            kw["interface"] = self.interface
-        if self.host:
-            kw["scheduler_options"] = {"host": self.host}
-        return kw
+class BackendError(RuntimeError):
+    """The backend cannot go on (its cluster lost the sweep): what finished is kept."""
 
 
-def slurm_cluster(options: SlurmOptions):
-    """A ``SLURMCluster`` (no job submitted until it is scaled)."""
-    from dask_jobqueue import SLURMCluster
-
-    return SLURMCluster(**options.cluster_kwargs())
-
-
-def slurm_job_script(options: SlurmOptions) -> str:
-    """The batch script dask-jobqueue would submit for these options."""
-    cluster = slurm_cluster(options)
-    try:
-        return cluster.job_script()
-    finally:
-        cluster.close()
+class BackendStartError(BackendError):
+    """The backend cannot start as asked: nothing was run."""
 
 
 class DaskBackend:
@@ -150,8 +107,21 @@ class DaskBackend:
         self.workers = max(1, workers or os.cpu_count() or 1)
         self.cluster = None
         self.client = None
+        self.watch = None  # SlurmWatch on SLURM
 
     def __enter__(self) -> "DaskBackend":
+        from .engine import missing_folders, remove_empty
+
+        made = missing_folders(self.slurm.log_directory if self.slurm else None)
+        try:
+            self._start()
+        except BaseException:
+            self.__exit__(*sys.exc_info())
+            remove_empty(made)
+            raise
+        return self
+
+    def _start(self) -> None:
         from distributed import Client, LocalCluster
 
         if self.address:
@@ -159,17 +129,25 @@ class DaskBackend:
             n = sum(self.client.nthreads().values())
             self.workers = max(1, n)
         elif self.slurm:
-            self.cluster = slurm_cluster(self.slurm)
+            from .slurm import SlurmWatch, check_partition, make_cluster
+
+            self.slurm = check_partition(self.slurm)
+            self.cluster = make_cluster(self.slurm)
+            self.watch = SlurmWatch(self.cluster, self.slurm)
             self.cluster.scale(jobs=self.slurm.jobs)
+            ids = self.watch.submitted()
+            self.watch.notify(f"SLURM job(s) {', '.join(ids)} submitted ({self.slurm.cores} workers each)"
+                              + (f"; logs in {self.slurm.log_directory}" if self.slurm.log_directory else ""))
             self.client = Client(self.cluster)
             self.workers = self.slurm.jobs * self.slurm.cores
         else:
             self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                         host=self.host, dashboard_address=None)
             self.client = Client(self.cluster)
-        return self
 
     def __exit__(self, *exc: Any) -> None:
+        if self.watch is not None:
+            self.watch.cancel()  # first, so that no job stays queued even if closing the cluster fails
         if self.client is not None:
             self.client.close()
         if self.cluster is not None:
@@ -181,14 +159,24 @@ class DaskBackend:
         tasks = list(tasks)
         futures = self.client.map(fn, tasks, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
+        pending = as_completed(futures)
+        done = 0
         try:
-            for fut in as_completed(futures):
+            while not pending.is_empty():
+                if not pending.has_ready():
+                    if self.watch is not None:
+                        self.watch.check(done)  # raises when no job can finish the sweep
+                    with pending.thread_condition:
+                        pending.thread_condition.wait(timeout=0.2)
+                    continue
+                fut = next(pending)
                 task = tasks[index[fut.key]]
                 if fut.status == "error":
                     yield task, fut.exception()
                 else:
                     yield task, fut.result()
                 fut.release()
+                done += 1
         finally:
             for f in futures:
                 f.cancel()

@@ -7,15 +7,19 @@ differs (more ``runs`` is allowed: seeds do not depend on the total).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from .backends import BackendError, BackendStartError
 from .grid import Axis, grid_points, parse_set, sample_points
 from .results import ResultStore
 from .runner import Job, RunFn, Task, execute, failed_row
@@ -24,6 +28,33 @@ from .seeds import run_seed
 
 class SweepError(RuntimeError):
     """A sweep that cannot start (bad plan, folder in use)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A signal that stops the sweep as Ctrl-C does (SIGTERM, SIGHUP)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def signals_interrupt(signums=(signal.SIGTERM, signal.SIGHUP)):
+    """Within: these signals raise ``Interrupted`` in the main thread, so a sweep killed by
+    a CI timeout or a closed login shell cancels its jobs and keeps what finished."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Interrupted(signum)
+
+    previous = {s: signal.signal(s, handler) for s in signums}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 @dataclass
@@ -141,6 +172,8 @@ class SweepOutcome:
     failed: int = 0
     wall_s: float = 0.0
     interrupted: bool = False
+    signum: int = 0  # the signal that interrupted it (SIGINT for Ctrl-C)
+    stopped: str | None = None  # why the backend could not go on (runs left undone)
     failures: list[dict[str, Any]] = field(default_factory=list)
 
 
@@ -170,30 +203,31 @@ def run_sweep(plan: Plan, out: str | Path, backend, *, resume: bool = False, ret
             diff = _same_plan(json.loads(manifest_path.read_text()), manifest)
             if diff:
                 raise SweepError(f"{out} holds a different sweep ({diff} differ): choose another --out")
-    Path(out).mkdir(parents=True, exist_ok=True)
-    manifest_path.write_text(json.dumps(manifest, indent=1, default=str) + "\n")
-
+    made = missing_folders(out)
     done = store.done()
     jobs = plan.jobs()
     todo = [(fi, j) for fi, j in jobs
             if (j.point, j.run) not in done or (retry_failed and done[(j.point, j.run)] != "ok")]
     result = SweepOutcome(total=len(jobs), skipped=len(jobs) - len(todo))
-    tasks: list[Task] = []
-    i = 0
-    for k in chunk_sizes(len(todo), backend.workers, chunk):
-        piece = todo[i : i + k]
-        i += k
-        for fi in sorted({f for f, _ in piece}):  # a task holds one scenario file
-            mine = tuple(j for f, j in piece if f == fi)
-            tasks.append(Task(plan.files[fi], plan.texts[fi], mine, run_fn))
 
     from tqdm import tqdm
 
-    bar = tqdm(total=len(todo), unit="run", disable=not progress, file=sys.stderr, dynamic_ncols=True,
-               desc="sweep", postfix="failed 0")
+    bar = None
     start = time.perf_counter()
     try:
-        with backend:
+        with backend:  # a cluster starts here, and only then is its size known
+            Path(out).mkdir(parents=True, exist_ok=True)
+            manifest_path.write_text(json.dumps(manifest, indent=1, default=str) + "\n")
+            tasks: list[Task] = []
+            i = 0
+            for k in chunk_sizes(len(todo), backend.workers, chunk):
+                piece = todo[i : i + k]
+                i += k
+                for fi in sorted({f for f, _ in piece}):  # a task holds one scenario file
+                    mine = tuple(j for f, j in piece if f == fi)
+                    tasks.append(Task(plan.files[fi], plan.texts[fi], mine, run_fn))
+            bar = tqdm(total=len(todo), unit="run", disable=not progress, file=sys.stderr, dynamic_ncols=True,
+                       desc="sweep", postfix="failed 0")
             for n_chunk, (task, rows) in enumerate(backend.map(execute, tasks)):
                 if isinstance(rows, BaseException):
                     msg = f"chunk lost: {type(rows).__name__}: {rows}"
@@ -207,10 +241,36 @@ def run_sweep(plan: Plan, out: str | Path, backend, *, resume: bool = False, ret
                 bar.set_postfix_str(f"failed {result.failed}")
                 if on_chunk is not None:
                     on_chunk(n_chunk)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         result.interrupted = True
+        result.signum = getattr(exc, "signum", signal.SIGINT)
+    except BackendStartError:
+        remove_empty(made)  # nothing ran: leave no folder behind
+        raise
+    except BackendError as exc:
+        result.stopped = str(exc)
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
         result.wall_s = time.perf_counter() - start
     store.consolidate()
     return result
+
+
+def missing_folders(path: str | Path | None) -> list[Path]:
+    """``path`` and those of its parents that do not exist yet, deepest first."""
+    out: list[Path] = []
+    d = Path(path).absolute() if path else None
+    while d is not None and not d.exists():
+        out.append(d)
+        d = d.parent if d.parent != d else None
+    return out
+
+
+def remove_empty(folders: list[Path]) -> None:
+    """Remove these folders (deepest first) while they are empty: what a refused start made."""
+    for d in folders:
+        try:
+            d.rmdir()
+        except OSError:
+            return
