@@ -150,7 +150,7 @@ def one_error(err: str) -> str:
 def test_slurm_rows_equal_the_local_pools_and_the_printed_script_is_the_submitted_one(slurm, cases, tmp_path):
     sets = ["battery.capacity_wh=150,500", "mission.duration_s=1800"]
     plan = make_plan([DEFAULT], sets, 2)
-    run_sweep(plan, tmp_path / "pool", LocalPool(2), progress=False)
+    run_sweep(plan, tmp_path / "pool", LocalPool(1), progress=False)
     logs = tmp_path / "slurm" / "slurm"
     opts = SlurmOptions(cores=2, host="127.0.0.1", log_directory=str(logs), poll_s=POLL_S)
     backend = DaskBackend(slurm=opts)

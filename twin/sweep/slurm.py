@@ -14,6 +14,7 @@ Dask tools submit), and only the SLURM client commands for the state of the jobs
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import signal
@@ -97,7 +98,10 @@ def _command(argv: list[str], timeout_s: float = 60) -> subprocess.CompletedProc
     if shutil.which(argv[0]) is None:
         raise SlurmSubmitError(f"--slurm: {argv[0]} not found: run the sweep where the SLURM client commands "
                                "(sbatch, squeue, sinfo) work, e.g. on the cluster's login node")
-    return subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s)
+    try:
+        return subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        return subprocess.CompletedProcess(argv, 124, "", f"{argv[0]}: no answer within {timeout_s:.0f} s")
 
 
 def _last_line(text: str) -> str:
@@ -202,16 +206,18 @@ class JobState:
     exit_code: str = ""
 
 
-def job_states(ids: list[str]) -> dict[str, JobState]:
-    """The state of each job: ``squeue`` for queued and running ones, ``scontrol`` or
-    ``sacct`` for ended ones (``GONE`` when none of them knows it)."""
+def job_states(ids: list[str]) -> dict[str, JobState] | None:
+    """The state of each job: ``squeue`` for queued, running and recently ended ones,
+    ``scontrol`` or ``sacct`` for older ones (``GONE`` when none of them knows it).
+    None when ``squeue`` does not answer (the controller busy or restarting): ask again later."""
+    proc = _command(["squeue", "-h", "-t", "all", "-u", str(os.getuid()), "-o", "%i|%T|%r"], 30)
+    if proc.returncode:
+        return None
     states: dict[str, JobState] = {}
-    proc = _command(["squeue", "-h", "-t", "all", "-o", "%i|%T|%r", "-j", ",".join(ids)], 30)
-    if proc.returncode == 0:
-        for line in proc.stdout.splitlines():
-            jid, state, reason = (line.strip().split("|") + ["", ""])[:3]
-            if jid in ids:
-                states[jid] = JobState(state.split()[0], "" if reason == "None" else reason)
+    for line in proc.stdout.splitlines():
+        jid, state, reason = (line.strip().split("|") + ["", ""])[:3]
+        if jid in ids:
+            states[jid] = JobState(state.split()[0], "" if reason == "None" else reason)
     for jid in ids:
         if jid not in states or states[jid].state in ENDED:
             states[jid] = _ended_state(jid, states.get(jid))
@@ -246,9 +252,10 @@ def log_tail(log_directory: str | None, jid: str) -> str:
             lines = [l.strip() for l in path.read_text(errors="replace").splitlines() if l.strip()]
         except OSError:
             continue
+        slurmstepd = [l for l in lines if "***" in l]  # "*** JOB 5 ... CANCELLED ... DUE TO TIME LIMIT ***"
         telling = [l for l in lines if _TELLING.search(l)]
-        if telling or lines:
-            return f"{path}: {(telling or lines)[-1]}"
+        if lines:
+            return f"{path}: {(slurmstepd or telling or lines)[-1]}"
     return ""
 
 
@@ -273,6 +280,7 @@ class SlurmWatch:
         self.replaced = 0
         self.last = -float("inf")
         self.pending_said: dict[str, str] = {}
+        self.squeue_failed = False
 
     def job_ids(self) -> list[str]:
         """Every job this sweep submitted (ended ones too)."""
@@ -313,6 +321,12 @@ class SlurmWatch:
         if not live:
             return
         states = job_states(live)
+        if states is None:
+            if not self.squeue_failed:
+                self.notify("waiting: squeue does not answer; asking again")
+            self.squeue_failed = True
+            return
+        self.squeue_failed = False
         for jid, st in states.items():
             if st.state == "PENDING":
                 if st.reason in NEVER_STARTS or _PER_JOB_LIMIT.match(st.reason):
