@@ -114,11 +114,26 @@ def _signal(signum):
     return act
 
 
+def running_job(case: Case) -> str | None:
+    for line in case.cluster.run("scontrol", "-o", "show", "job").splitlines():
+        if f"StdOut={case.out}/slurm/" in line and "JobState=RUNNING" in line:  # this case's job
+            return line.split()[0].split("=")[1]
+    return None
+
+
 def _scancel(case: Case) -> None:
-    if case.wait_first_chunk():
-        for line in case.cluster.run("scontrol", "-o", "show", "job").splitlines():
-            if f"StdOut={case.out}/slurm/" in line and "JobState=RUNNING" in line:  # this case's job
-                case.cluster.run("scancel", line.split()[0].split("=")[1])
+    if case.wait_first_chunk() and (jid := running_job(case)):
+        case.cluster.run("scancel", jid)
+
+
+def _crash(case: Case) -> None:
+    """Kill every process of the job, as a node that fails would."""
+    if case.wait_first_chunk() and (jid := running_job(case)):
+        for line in case.cluster.run("scontrol", "listpids", jid).splitlines()[1:]:
+            try:
+                os.kill(int(line.split()[0]), signal.SIGKILL)
+            except (ProcessLookupError, ValueError):
+                pass
 
 
 @pytest.fixture(scope="module")
@@ -127,6 +142,7 @@ def cases(slurm, tmp_path_factory):
     return {
         "walltime": Case(slurm, root / "walltime", "--slurm-walltime", "00:01:00", sleep_s=600),
         "scancel": Case(slurm, root / "scancel", action=_scancel),
+        "crash": Case(slurm, root / "crash", action=_crash),
         "sigint": Case(slurm, root / "sigint", sleep_s=3, action=_signal(signal.SIGINT)),
         "sigterm": Case(slurm, root / "sigterm", sleep_s=3, action=_signal(signal.SIGTERM)),
     }
@@ -245,6 +261,16 @@ def test_slurm_scancel_midway_then_resume_gives_every_row_once(slurm, cases, tmp
     plan = make_plan([TINY], FAKE_SETS + ["sleep_s=1.0"], FAKE_RUNS)
     run_sweep(plan, tmp_path / "pool", LocalPool(2), run_fn=fake_run, progress=False)
     assert canon(ResultStore(case.out).read()) == canon(ResultStore(tmp_path / "pool").read())
+
+
+def test_slurm_a_job_lost_after_some_chunks_is_replaced_and_the_sweep_completes(slurm, cases):
+    case = cases["crash"]
+    code, err, _ = case.result(3 * STARTUP_S + 2 * FAKE_RUNS + 10 * POLL_S)
+    assert code == 0, err
+    (lost, new) = case.job_ids()
+    assert re.search(rf"SLURM job {lost} FAILED .*with runs left: submitting a replacement \(1 of at most 3\)", err)
+    assert len(ResultStore(case.out).done()) == 2 * FAKE_RUNS
+    assert_no_job_left(slurm, case)
 
 
 @pytest.mark.parametrize("name, code", [("sigint", 130), ("sigterm", 143)])

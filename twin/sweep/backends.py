@@ -135,9 +135,7 @@ class DaskBackend:
             self.cluster = make_cluster(self.slurm)
             self.watch = SlurmWatch(self.cluster, self.slurm)
             self.cluster.scale(jobs=self.slurm.jobs)
-            ids = self.watch.submitted()
-            self.watch.notify(f"SLURM job(s) {', '.join(ids)} submitted ({self.slurm.cores} workers each)"
-                              + (f"; logs in {self.slurm.log_directory}" if self.slurm.log_directory else ""))
+            self.watch.submitted()
             self.client = Client(self.cluster)
             self.workers = self.slurm.jobs * self.slurm.cores
         else:

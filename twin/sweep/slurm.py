@@ -289,11 +289,16 @@ class SlurmWatch:
     def submitted(self, timeout_s: float = 60.0) -> list[str]:
         """Wait until ``sbatch`` answered for every job; raise ``SlurmSubmitError`` if it refused."""
         deadline = time.monotonic() + timeout_s
+        before = set(self.jobs)
         while True:
             self._learn(0)
             specs = set(self.cluster.worker_spec)
             if specs <= set(self.cluster.workers) and all(
                     getattr(j, "job_id", None) for n, j in self.cluster.workers.items() if n in specs):
+                new = [j for j in self.jobs if j not in before]
+                logs = self.options.log_directory
+                self.notify(f"SLURM job(s) {', '.join(new)} submitted ({self.options.cores} workers each)"
+                            + (f"; logs in {logs}" if logs else ""))
                 return self.job_ids()
             if time.monotonic() > deadline:
                 raise SlurmSubmitError(f"--slurm: sbatch gave no job id within {timeout_s:.0f} s")
