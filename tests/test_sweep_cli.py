@@ -2,12 +2,17 @@
 
 import json
 import math
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
 
 from twin.cli import main
+from twin.sweep import ResultStore
 from twin.sweep.results import flatten
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,3 +61,21 @@ def test_sweep_on_the_world_and_repeat_one_run(tmp_path, capsys):
             assert _norm(row[key]) == _norm(value), key
     # and the row's own repro command is that same command
     assert row["repro"].startswith(f"twin run {DEFAULT} --seed {row['seed']} --set battery.capacity_wh=500")
+
+
+def test_sigterm_on_a_dask_cluster_keeps_what_finished_and_exits_143(tmp_path):
+    """SIGTERM (a CI timeout, a closed login shell) stops the sweep as Ctrl-C does."""
+    here = Path(__file__).resolve().parent
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen([sys.executable, str(here / "sweep_cli_fake.py"), str(here / "data" / "sweep_tiny.yaml"),
+                             "--set", "sleep_s=2", "--runs", "6", "--out", str(out), "--dask", "--workers", "1",
+                             "--chunk", "1", "--no-progress", "--no-plots"], stderr=subprocess.PIPE, text=True)
+    store = ResultStore(out)
+    deadline = time.monotonic() + 300  # against a hang only
+    while not store.done() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "interrupted: finish with the same command and --resume" in err
+    assert 0 < pq.read_table(out / "results.parquet").num_rows < 6

@@ -129,11 +129,13 @@ def _scancel(case: Case) -> None:
 def _crash(case: Case) -> None:
     """Kill every process of the job, as a node that fails would."""
     if case.wait_first_chunk() and (jid := running_job(case)):
-        for line in case.cluster.run("scontrol", "listpids", jid).splitlines()[1:]:
+        marks = [f"SLURM_JOB_ID={jid}\0".encode(), f"SLURM_CONF={case.cluster.conf}\0".encode()]  # ours only
+        for proc in Path("/proc").iterdir():
             try:
-                os.kill(int(line.split()[0]), signal.SIGKILL)
-            except (ProcessLookupError, ValueError):
-                pass
+                if proc.name.isdigit() and all(m in (proc / "environ").read_bytes() for m in marks):
+                    os.kill(int(proc.name), signal.SIGKILL)
+            except OSError:
+                pass  # gone meanwhile
 
 
 @pytest.fixture(scope="module")

@@ -157,7 +157,9 @@ class DaskBackend:
         tasks = list(tasks)
         futures = self.client.map(fn, tasks, pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
-        pending = as_completed(futures)
+        # results are gathered in the background: a result lost with its worker is waited
+        # for there, while the watch here still sees whether any job can compute it again
+        pending = as_completed(futures, with_results=True, raise_errors=False)
         done = 0
         try:
             while not pending.is_empty():
@@ -167,12 +169,12 @@ class DaskBackend:
                     with pending.thread_condition:
                         pending.thread_condition.wait(timeout=0.2)
                     continue
-                fut = next(pending)
+                fut, result = next(pending)
                 task = tasks[index[fut.key]]
                 if fut.status == "error":
                     yield task, fut.exception()
                 else:
-                    yield task, fut.result()
+                    yield task, result
                 fut.release()
                 done += 1
         finally:
