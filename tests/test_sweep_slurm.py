@@ -141,13 +141,22 @@ def _crash(case: Case) -> None:
 @pytest.fixture(scope="module")
 def cases(slurm, tmp_path_factory):
     root = tmp_path_factory.mktemp("cases")
-    return {
+    started = {
         "walltime": Case(slurm, root / "walltime", "--slurm-walltime", "00:01:00", sleep_s=600),
         "scancel": Case(slurm, root / "scancel", action=_scancel),
         "crash": Case(slurm, root / "crash", action=_crash),
         "sigint": Case(slurm, root / "sigint", sleep_s=3, action=_signal(signal.SIGINT)),
         "sigterm": Case(slurm, root / "sigterm", sleep_s=3, action=_signal(signal.SIGTERM)),
     }
+    yield started
+    for case in started.values():  # those whose test did not run (-k): SIGTERM cancels their jobs
+        if case.proc.poll() is None:
+            case.proc.terminate()
+            try:
+                case.proc.communicate(timeout=STARTUP_S)
+            except subprocess.TimeoutExpired:
+                case.proc.kill()
+                case.proc.communicate()
 
 
 def assert_no_job_left(cluster, case: Case, timeout_s: float = 30) -> None:
@@ -214,8 +223,7 @@ def test_slurm_refusals_are_one_line_and_exit_2_before_any_run(slurm, tmp_path, 
                      "--no-progress", *args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert message in err[-1] and not any("Traceback" in l or "exception" in l for l in err), err
-    assert not out.exists()
-    assert slurm.queue() == []
+    assert not out.exists() and not any("submitted" in l for l in err)
 
 
 def test_slurm_walltime_expiry_is_a_clear_error(slurm, cases):

@@ -135,7 +135,7 @@ class DaskBackend:
             self.cluster = make_cluster(self.slurm)
             self.watch = SlurmWatch(self.cluster, self.slurm)
             self.cluster.scale(jobs=self.slurm.jobs)
-            self.watch.submitted()
+            self.watch.submitted(self.slurm.jobs)
             self.client = Client(self.cluster)
             self.workers = self.slurm.jobs * self.slurm.cores
         else:

@@ -280,26 +280,25 @@ class SlurmWatch:
         self.replaced = 0
         self.last = -float("inf")
         self.pending_said: dict[str, str] = {}
-        self.squeue_failed = False
+        self.squeue_failed = 0.0  # since when squeue has not answered (0: it answers)
 
     def job_ids(self) -> list[str]:
         """Every job this sweep submitted (ended ones too)."""
         return list(self.jobs)
 
-    def submitted(self, timeout_s: float = 60.0) -> list[str]:
-        """Wait until ``sbatch`` answered for every job; raise ``SlurmSubmitError`` if it refused."""
+    def submitted(self, expect: int, timeout_s: float = 60.0) -> list[str]:
+        """Wait until ``sbatch`` answered for ``expect`` new jobs; raise ``SlurmSubmitError``
+        if it refused. The new jobs' ids."""
         deadline = time.monotonic() + timeout_s
         before = set(self.jobs)
         while True:
             self._learn(0)
-            specs = set(self.cluster.worker_spec)
-            if specs <= set(self.cluster.workers) and all(
-                    getattr(j, "job_id", None) for n, j in self.cluster.workers.items() if n in specs):
-                new = [j for j in self.jobs if j not in before]
+            new = [j for j in self.jobs if j not in before]
+            if len(new) >= expect:
                 logs = self.options.log_directory
                 self.notify(f"SLURM job(s) {', '.join(new)} submitted ({self.options.cores} workers each)"
                             + (f"; logs in {logs}" if logs else ""))
-                return self.job_ids()
+                return new
             if time.monotonic() > deadline:
                 raise SlurmSubmitError(f"--slurm: sbatch gave no job id within {timeout_s:.0f} s")
             time.sleep(0.1)
@@ -324,14 +323,16 @@ class SlurmWatch:
             raise SlurmError(str(exc)) from None
         live = [j for j in self.jobs if j not in self.ended]
         if not live:
-            return
+            raise SlurmError("no SLURM job of this sweep is queued or running, with runs left")
         states = job_states(live)
-        if states is None:
-            if not self.squeue_failed:
+        if states is None:  # the controller busy or failing over: bounded, then an error
+            self.squeue_failed = self.squeue_failed or now
+            if now - self.squeue_failed > CONTROLLER_WAIT_S:
+                raise SlurmError(f"squeue has not answered for {CONTROLLER_WAIT_S:.0f} s: is slurmctld down?")
+            if self.squeue_failed == now:
                 self.notify("waiting: squeue does not answer; asking again")
-            self.squeue_failed = True
             return
-        self.squeue_failed = False
+        self.squeue_failed = 0.0
         for jid, st in states.items():
             if st.state == "PENDING":
                 if st.reason in NEVER_STARTS or _PER_JOB_LIMIT.match(st.reason):
@@ -358,18 +359,15 @@ class SlurmWatch:
         self.replaced += 1
         self.notify(describe(jid, st, f"with runs left: submitting a replacement ({self.replaced} of at most "
                                       f"{self.options.retries})", log))
+        # a new name: the lost job's workers may still be known to the scheduler under theirs
         self.cluster.worker_spec.pop(name, None)
-        self.cluster.scale(jobs=self.options.jobs)
-        self._wait_for_new(done)
-
-    def _wait_for_new(self, done: int) -> None:
-        before = set(self.jobs)
+        self.cluster.worker_spec[f"{name}-r{self.replaced}"] = self.cluster.new_spec
+        self.cluster.scale(jobs=self.options.jobs)  # submits it (and closes the lost one)
         try:
-            self.submitted()
+            for new in self.submitted(1):
+                self.jobs[new] = (self.jobs[new][0], done)
         except SlurmSubmitError as exc:
             raise SlurmError(str(exc)) from None
-        for jid in set(self.jobs) - before:
-            self.jobs[jid] = (self.jobs[jid][0], done)
 
     def cancel(self) -> None:
         """``scancel`` every job of ours that may still be queued or running."""
