@@ -175,6 +175,7 @@ def one_error(err: str) -> str:
 
 
 def test_slurm_rows_equal_the_local_pools_and_the_printed_script_is_the_submitted_one(slurm, cases, tmp_path):
+    # (``cases`` only so that they start first and run meanwhile)
     sets = ["battery.capacity_wh=150,500", "mission.duration_s=1800"]
     plan = make_plan([DEFAULT], sets, 2)
     run_sweep(plan, tmp_path / "pool", LocalPool(1), progress=False)
@@ -228,7 +229,7 @@ def test_slurm_refusals_are_one_line_and_exit_2_before_any_run(slurm, tmp_path, 
 
 def test_slurm_walltime_expiry_is_a_clear_error(slurm, cases):
     case = cases["walltime"]
-    code, err, took = case.result(60 + TIMELIMIT_CHECK_S + STARTUP_S + 10 * POLL_S)
+    code, err, _ = case.result(60 + TIMELIMIT_CHECK_S + STARTUP_S + 10 * POLL_S)
     line = one_error(err)
     assert code == 3 and "TIMEOUT" in line and "before any chunk finished" in line, err
     assert "DUE TO TIME LIMIT" in line and f"{case.out}/slurm/twin-sweep-" in line
