@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from twin.cli import main
-from twin.record.journal import dumps
+from twin.record.journal import seal_records
 
 
 def cli(*argv) -> int:
@@ -16,9 +16,9 @@ def cli(*argv) -> int:
 
 
 def write_journal(path, records, torn: bool = False) -> None:
-    """A journal of ``records``; ``torn`` adds a half-written last line, as a crash leaves."""
-    with open(path, "w") as fh:
-        for r in records:
-            fh.write(dumps(r) + "\n")
+    """A journal of ``records`` (checksummed as ``JournalWriter`` writes them); ``torn``
+    adds a half-written last line, as a crash leaves."""
+    with open(path, "wb") as fh:
+        fh.write(seal_records(records))
         if torn:
-            fh.write('{"kind":"sample","t_s":12')
+            fh.write(b'{"kind":"sample","t_s":12')

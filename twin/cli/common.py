@@ -50,21 +50,35 @@ def add_resume_arg(parser) -> None:
                              "without repeating completed bearings; appends to it")
 
 
-def resume_from_args(args, scenario):
-    """The ``ResumePoint`` of ``--resume`` (or None); the run then journals to that file."""
+def resume_from_args(args, scenario, need_truth: bool = True):
+    """The ``ResumePoint`` of ``--resume`` (or None); the run then journals to that file
+    (whose ``JournalWriter`` cuts off a torn last line). ``need_truth``: the run restores a
+    simulated world from the checkpoints (simulation, HIL; not on hardware)."""
     if not getattr(args, "resume", None):
         return None
-    from twin.record.resume import ResumeError, cut_torn_tail, load_resume
+    from twin.record.resume import ResumeError, load_resume
 
     if args.journal and Path(args.journal).resolve() != Path(args.resume).resolve():
         raise CliError(f"--resume {args.resume}: a resumed run appends to that journal, not to {args.journal}")
     try:
-        point = load_resume(args.resume, scenario)
+        point = load_resume(args.resume, scenario, need_truth=need_truth)
     except ResumeError as exc:
         raise CliError(str(exc)) from None
-    cut_torn_tail(args.resume)
     args.journal = args.resume
     return point
+
+
+def open_journal(path, fsync: bool):
+    """A ``JournalWriter`` appending to ``path`` (``fsync``: group commit, for hardware and
+    HIL), or CliError."""
+    from twin.record.journal import JournalError, JournalWriter
+
+    try:
+        return JournalWriter(path, fsync=fsync)
+    except JournalError as exc:
+        raise CliError(str(exc)) from None
+    except OSError as exc:
+        raise CliError(f"{path}: cannot open the journal: {exc.strerror or exc}") from None
 
 
 def write_json_atomic(path: str | os.PathLike, data: Any) -> None:

@@ -3,8 +3,8 @@ emulators (MAVLink vehicle, Dynamixel servo, NMEA GPS behind a real gpsd, RSSI s
 
 from __future__ import annotations
 
-from .common import (CliError, add_resume_arg, add_scenario_args, guarded, load_from_args, resume_from_args,
-                     write_json_atomic)
+from .common import (CliError, add_resume_arg, add_scenario_args, guarded, load_from_args, open_journal,
+                     resume_from_args, write_json_atomic)
 
 
 def register(sub) -> None:
@@ -18,7 +18,8 @@ def register(sub) -> None:
                         "(../shared/sitl/ardurover or $TWIN_SITL_DIR; runs at 1/F times real time)")
     p.add_argument("--until", type=float, default=None, metavar="T", help="stop at mission time T seconds")
     p.add_argument("--summary", metavar="FILE.json", help="write the run summary as JSON")
-    p.add_argument("--journal", metavar="FILE", help="append every record to a crash-safe journal (JSON lines)")
+    p.add_argument("--journal", metavar="FILE",
+                   help="append every record to a crash-safe, checksummed journal (JSON lines, fsynced)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     add_resume_arg(p)
     p.set_defaults(func=run)
@@ -30,6 +31,7 @@ def run(args) -> int:
     from hardware.runtime import HardwareError
     from hardware.signing import ProvisionError
     from twin.emulators.hil import run_hil
+    from twin.record.resume import ResumeError
     from twin.record.summary import format_summary
     from twin.record.telemetry import Telemetry
 
@@ -51,16 +53,13 @@ def run(args) -> int:
     except RigError as exc:
         raise CliError(exc.one_line()) from None
     telemetry = Telemetry()
-    if args.journal:
-        from twin.record.journal import JournalWriter
-
-        try:
-            telemetry.add(JournalWriter(args.journal))
-        except OSError as exc:
-            raise CliError(f"cannot open {args.journal}: {exc}") from None
+    if args.journal:  # as on the boat: group commit
+        telemetry.add(open_journal(args.journal, fsync=True))
     try:
         summary = run_hil(scenario, rig, factor=args.time_factor, telemetry=telemetry, until_s=args.until,
                           resume=resume, vehicle=args.vehicle)
+    except ResumeError as exc:  # a checkpoint state the controller cannot use
+        raise CliError(str(exc)) from None
     except (HardwareError, RigError, ProvisionError, FileNotFoundError, ValueError) as exc:
         raise CliError(f"hil: {exc}") from None
     finally:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from twin.record.attach import add_arguments, wants_recording
@@ -28,7 +29,9 @@ def run(args) -> int:
     if not wants_recording(args):
         out = str(journal.with_suffix(".rrd"))
     try:
-        n = replay_journal(journal, rerun=out, spawn=args.spawn, connect=args.connect)
+        n = replay_journal(journal, rerun=out, spawn=args.spawn, connect=args.connect,
+                           on_unverified=lambda: print(f"{journal}: no record checksums (a journal from before "
+                                                       "them): replayed unverified", file=sys.stderr))
     except JournalError as exc:
         raise CliError(str(exc)) from None
     except OSError as exc:

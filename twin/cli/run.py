@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 
-from .common import (CliError, add_resume_arg, add_scenario_args, guarded, load_from_args, resume_from_args,
-                     write_json_atomic)
+from .common import (CliError, add_resume_arg, add_scenario_args, guarded, load_from_args, open_journal,
+                     resume_from_args, write_json_atomic)
 
 
 def register(sub) -> None:
@@ -12,7 +12,8 @@ def register(sub) -> None:
     add_scenario_args(p)
     p.add_argument("--until", type=float, default=None, metavar="T", help="stop at simulated time T seconds")
     p.add_argument("--summary", metavar="FILE.json", help="write the run summary as JSON")
-    p.add_argument("--journal", metavar="FILE", help="append every record to a crash-safe journal (JSON lines)")
+    p.add_argument("--journal", metavar="FILE",
+                   help="append every record to a crash-safe, checksummed journal (JSON lines)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     add_resume_arg(p)
     # recording and hardware flags are added by their modules
@@ -39,22 +40,24 @@ def run(args) -> int:
     from twin.record.summary import format_summary
     from twin.record.telemetry import Telemetry
 
+    from twin.record.resume import ResumeError
+
     scenario = load_from_args(args)
-    resume = resume_from_args(args, scenario)
+    hardware = bool(getattr(args, "hardware", None))
+    resume = resume_from_args(args, scenario, need_truth=not hardware)
     telemetry = Telemetry()
     try:
         if args.journal:
-            from twin.record.journal import JournalWriter
-
-            telemetry.add(JournalWriter(args.journal))
+            telemetry.add(open_journal(args.journal, fsync=hardware))
         for factory in _SINK_FACTORIES:
             sink = factory(args, scenario)
             if sink is not None:
                 telemetry.add(sink)
     except OSError as exc:
+        telemetry.close()
         raise CliError(f"cannot open output: {exc}") from None
     try:
-        if getattr(args, "hardware", None):
+        if hardware:
             from hardware.cli import run_on_hardware
 
             summary = run_on_hardware(args, scenario, telemetry, resume)
@@ -63,6 +66,8 @@ def run(args) -> int:
 
             try:
                 summary = run_world(scenario, telemetry=telemetry, until_s=args.until, resume=resume)
+            except ResumeError as exc:  # a checkpoint state the controller cannot use
+                raise CliError(str(exc)) from None
             except ValueError as exc:
                 if resume is None:
                     raise

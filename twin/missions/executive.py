@@ -483,9 +483,16 @@ class _Executive:
         state = None if ctx.resumed is None else ctx.resumed.state(self.name)
         start, start_leg = 0, None
         if state is not None:
-            self.restore(state)
-            start, start_leg = int(state["step"]), state["leg"]
+            with ctx.resumed.restoring(self.name):
+                self.restore(state)
+                start, start_leg = int(state["step"]), state["leg"]
+                todo0 = [_init_from_state(t) for t in state.get("todo") or []]
+                if start_leg not in (None, 0, 1):
+                    raise ValueError(f"leg {start_leg!r:.20} is not 0, 1 or null")
             tour = self.coverage_tour(quiet=True)
+            if start > len(tour):
+                with ctx.resumed.restoring(self.name):
+                    raise ValueError(f"step {start} is past the {len(tour)} lanes of the coverage tour")
             where = ("going home" if start >= len(tour) else
                      f"lane {start + 1}/{len(tour)}" + ("" if start_leg is None else f", leg {start_leg + 1}"))
             ctx.phase(self.name, "search", f"resumed at {where}: bearings after the last checkpoint are repeated")
@@ -509,7 +516,7 @@ class _Executive:
             lane = tour[i]
             if i == start and start_leg is not None:  # resumed on this lane, mid-leg
                 legs = range(int(start_leg), 2)
-                todo = [_init_from_state(t) for t in state.get("todo") or []]
+                todo = todo0
                 if todo:  # resumed between two localizations: the rest of them first
                     self.lane = (i, int(start_leg))
                     if not (yield from self.localize_all(todo)):

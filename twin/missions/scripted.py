@@ -139,7 +139,12 @@ def run(env, robots, ctx):
                 ctx.record_estimate(tags[name], est.estimate(), est.covariance(), len(est.measurements), est.name)
         state = ctx.resumed.state(robot.name)
         if state:
-            start, pending = int(state["step"]), state.get("pending")
+            with ctx.resumed.restoring(robot.name):
+                start, pending = int(state["step"]), state.get("pending")
+                if not 0 <= start <= len(plan):
+                    raise ValueError(f"step {start} is not a step of the plan's {len(plan)}")
+                if pending is not None and not (isinstance(pending, list) and all(n in tags for n in pending)):
+                    raise ValueError(f"pending: {pending!r:.40} is not a list of the scenario's tags")
         ctx.phase(robot.name, "scripted", f"resumed at step {start + 1} of {len(plan)}, "
                                           f"{len(ctx.resumed.bearings)} bearings from the journal")
     else:
