@@ -81,6 +81,12 @@ def open_journal(path, fsync: bool):
         raise CliError(f"{path}: cannot open the journal: {exc.strerror or exc}") from None
 
 
+def discard_journal(telemetry) -> None:
+    """Put the journal among ``telemetry``'s sinks back as it was opened (a refused resume)."""
+    for sink in telemetry.sinks:
+        getattr(sink, "discard", lambda: None)()
+
+
 def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
     """Write JSON to ``path`` via a temporary file and rename: never half-written."""
     from twin.record.journal import _jsonable

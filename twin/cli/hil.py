@@ -3,8 +3,8 @@ emulators (MAVLink vehicle, Dynamixel servo, NMEA GPS behind a real gpsd, RSSI s
 
 from __future__ import annotations
 
-from .common import (CliError, add_resume_arg, add_scenario_args, guarded, load_from_args, open_journal,
-                     resume_from_args, write_json_atomic)
+from .common import (CliError, add_resume_arg, add_scenario_args, discard_journal, guarded, load_from_args,
+                     open_journal, resume_from_args, write_json_atomic)
 
 
 def register(sub) -> None:
@@ -58,7 +58,8 @@ def run(args) -> int:
     try:
         summary = run_hil(scenario, rig, factor=args.time_factor, telemetry=telemetry, until_s=args.until,
                           resume=resume, vehicle=args.vehicle)
-    except ResumeError as exc:  # a checkpoint state the controller cannot use
+    except ResumeError as exc:  # a checkpoint state the controller cannot use: the journal as it was
+        discard_journal(telemetry)
         raise CliError(str(exc)) from None
     except (HardwareError, RigError, ProvisionError, FileNotFoundError, ValueError) as exc:
         raise CliError(f"hil: {exc}") from None

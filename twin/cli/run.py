@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 
-from .common import (CliError, add_resume_arg, add_scenario_args, guarded, load_from_args, open_journal,
-                     resume_from_args, write_json_atomic)
+from .common import (CliError, add_resume_arg, add_scenario_args, discard_journal, guarded, load_from_args,
+                     open_journal, resume_from_args, write_json_atomic)
 
 
 def register(sub) -> None:
@@ -66,7 +66,8 @@ def run(args) -> int:
 
             try:
                 summary = run_world(scenario, telemetry=telemetry, until_s=args.until, resume=resume)
-            except ResumeError as exc:  # a checkpoint state the controller cannot use
+            except ResumeError as exc:  # a checkpoint state the controller cannot use: the journal as it was
+                discard_journal(telemetry)
                 raise CliError(str(exc)) from None
             except ValueError as exc:
                 if resume is None:

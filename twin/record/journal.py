@@ -157,6 +157,7 @@ class JournalWriter:
         self.interval_s = interval_s
         self._crc = _tail_crc(self.path) if self.path.exists() and self.path.stat().st_size else 0
         self._fh = open(self.path, "ab", buffering=0)
+        self.start_size = self._fh.seek(0, os.SEEK_END)  # for ``discard``
         self._buf: list[bytes] = []
         self._size = 0
         self._lock = threading.Lock()
@@ -211,6 +212,20 @@ class JournalWriter:
         self._drain()
         self._sync()
         with self._lock:
+            self._fh.close()
+
+
+    def discard(self) -> None:
+        """Undo this writer: the file back as it was opened (a resume refused mid-way)."""
+        if self._fh.closed:
+            return
+        self._stop.set()
+        if self._syncer is not None:
+            self._syncer.join()
+        self._buf, self._size = [], 0
+        with self._lock:
+            self._fh.truncate(self.start_size)
+            os.fsync(self._fh.fileno())
             self._fh.close()
 
 

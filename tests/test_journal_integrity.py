@@ -1,0 +1,270 @@
+"""Journal integrity: every record sealed by a chained CRC-32; a damaged journal, or one
+whose records lack what a resume needs, is one line ``FILE:LINE: ...`` and exit 2, never a
+traceback or a silently different result; a torn last line is still ignored.
+
+The property test mutates a journal cut mid-mission (bytes flipped, inserted, deleted,
+lines dropped, repeated or swapped; fields given wrong values and sealed again) and
+resumes it: exit 0 with the uninterrupted run's result, or one error line."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from journal_tools import cli, write_journal
+
+from twin.record.journal import (DURABLE_KINDS, JournalError, JournalReader, JournalWriter, dumps, read_journal, seal,
+                                 seal_records)
+from twin.record.replay import replay_journal
+from twin.record.telemetry import ListSink
+
+SCENARIO = Path(__file__).parent / "data" / "hil.yaml"
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    """The records of the uninterrupted run, and the file as JournalWriter wrote it."""
+    path = tmp_path_factory.mktemp("journal") / "full.jsonl"
+    assert cli("run", SCENARIO, "--journal", path, "--quiet") == 0
+    return read_journal(path), path.read_bytes()
+
+
+@pytest.fixture(scope="module")
+def cut(full):
+    """A journal of the run killed after its second bearing, mid-sweep (bytes, records)."""
+    records, _ = full
+    second = [i for i, r in enumerate(records) if r["kind"] == "bearing"][1]
+    part = records[: second + 6]
+    return seal_records(part), part
+
+
+def _same_result(summary: dict, want: dict) -> bool:
+    keep = ("sim_time_s", "tags", "tags_localized")
+    return all(summary[k] == want[k] for k in keep) and \
+        summary["robots"]["boat1"]["bearings"] == want["robots"]["boat1"]["bearings"]
+
+
+def _resume(path: Path, capsys) -> tuple[int, list[str]]:
+    capsys.readouterr()
+    code = cli("run", SCENARIO, "--resume", path, "--quiet")
+    return code, capsys.readouterr().err.splitlines()
+
+
+def _refused(path: Path, capsys, what: str, line: int | None = None) -> str:
+    """Resume ``path``: exit 2, one line naming the file (and ``line``) and ``what``; the journal untouched."""
+    before = path.read_bytes()
+    code, err = _resume(path, capsys)
+    assert code == 2 and len(err) == 1, err
+    where = re.escape(str(path)) + (rf":{line}: " if line is not None else r"(:\d+)?: ")
+    assert re.match(where, err[0]) and what in err[0], err[0]
+    assert path.read_bytes() == before  # nothing written to a journal that is refused
+    return err[0]
+
+
+def _seal_texts(texts) -> bytes:
+    out, crc = [], 0
+    for t in texts:
+        line, crc = seal(t, crc)
+        out.append(line)
+    return b"".join(out)
+
+
+def _resealed(records, i, edit) -> bytes:
+    recs = json.loads(json.dumps(records))
+    edit(recs[i])
+    return seal_records(recs)
+
+
+def test_every_line_is_sealed_and_chained(full):
+    records, data = full
+    lines = data.splitlines(keepends=True)
+    assert len(lines) == len(records) and all(re.search(rb',"crc":"[0-9a-f]{8}"}\n$', ln) for ln in lines)
+    assert json.loads(lines[3])["crc"]  # still plain JSON for other tools
+    assert seal_records(records) == data  # the writer's bytes, buffered or not
+    assert records[0]["kind"] == "run_start" and records[-1]["kind"] == "run_end"
+
+
+def test_damaged_records_are_one_line_errors_naming_the_line(tmp_path, cut, capsys):
+    data, part = cut
+    lines = data.splitlines(keepends=True)
+    i = next(k for k, r in enumerate(part) if r["kind"] == "sample")  # 0-based: line i + 1
+    path = tmp_path / "j.jsonl"
+
+    def case(blob: bytes, what: str, line: int | None):
+        path.write_bytes(blob)
+        return _refused(path, capsys, what, line)
+
+    bad = lines[i].replace(b'"kind"', b'"ki\xffnd"')  # a byte that is not UTF-8
+    case(b"".join(lines[:i] + [bad] + lines[i + 1:]), "checksum mismatch", i + 1)
+    digit = re.search(rb'"t_s":\d', lines[i]).end() - 1  # a bit flip that is still valid JSON
+    flipped = lines[i][:digit] + bytes([lines[i][digit] ^ 1]) + lines[i][digit + 1:]
+    json.loads(flipped)
+    case(b"".join(lines[:i] + [flipped] + lines[i + 1:]), "checksum mismatch", i + 1)
+    case(b"".join(lines[:i] + lines[i + 1:]), "checksum mismatch", i + 1)  # a record dropped
+    case(b"".join(lines[: i + 1] + [lines[i]] + lines[i + 1:]), "checksum mismatch", i + 2)  # repeated
+    case(b"".join(lines[:i] + [lines[i + 1], lines[i]] + lines[i + 2:]), "checksum mismatch", i + 1)  # swapped
+    case(b"".join(lines[:i] + [lines[i][:40] + b"\n"] + lines[i + 1:]), "no checksum", i + 1)  # cut short
+    # values a resume cannot use, sealed again (a hand edit, or a writer's bug)
+    case(_resealed(part, i, lambda r: r.update(t_s="x")), "sample.t_s: 'x' is not a finite number", i + 1)
+    case(_resealed(part, i, lambda r: r.update(t_s=None)), "sample.t_s: None is not a finite number", i + 1)
+    case(_resealed(part, i, lambda r: r.pop("t_s")), "sample.t_s: None", i + 1)
+    cp = max(k for k, r in enumerate(part) if r["kind"] == "checkpoint")
+    case(_resealed(part, cp, lambda r: r.pop("state")), "checkpoint.state: missing", cp + 1)
+    case(_resealed(part, cp, lambda r: r.update(truth=None)), "checkpoint.truth: missing", cp + 1)
+    case(_resealed(part, cp, lambda r: r["truth"]["boat1"].pop("battery_j")), "truth.boat1.battery_j", cp + 1)
+    b = max(k for k, r in enumerate(part) if r["kind"] == "bearing")
+    case(_resealed(part, b, lambda r: r.update(z_rad="north")), "bearing.z_rad: 'north' is not a finite", b + 1)
+    at_b = part[: b + 1]  # the bearing's checkpoint is the one resumed from
+    case(_resealed(at_b, b, lambda r: r["checkpoint"]["state"].update(pending=7)), "checkpoint.state: pending", b + 1)
+    case(_resealed(at_b, b, lambda r: r["checkpoint"]["state"].update(step=99)), "step 99 is not a step", b + 1)
+    case(_resealed(part, 0, lambda r: r.update(kind="start")), "kind: 'start' is not a record kind", 1)
+    texts = [dumps(r) for r in part]
+    texts[i] = re.sub(r'"t_s":[^,]*', '"t_s":NaN', texts[i])
+    case(_seal_texts(texts), "not a JSON record (NaN is not JSON)", i + 1)
+    case(b'{"kind":"run_start","t_s":0}\n' + data, "no checksum (a journal from before checksums", 1)
+    case(b"", "not a run journal", 1)
+
+
+def test_a_torn_last_line_is_ignored_and_cut_before_appending(tmp_path, full, cut, capsys):
+    data, part = cut
+    path = tmp_path / "torn.jsonl"
+    path.write_bytes(data + data.splitlines(keepends=True)[-1][:30])
+    assert len(read_journal(path)) == len(part)
+    code, err = _resume(path, capsys)
+    assert code == 0, err
+    recs = read_journal(path)  # the torn line is gone, the appended records chain on
+    assert recs[: len(part)] == part and recs[len(part)]["kind"] == "resume"
+    assert _same_result(recs[-1]["summary"], full[0][-1]["summary"])
+
+
+def test_a_journal_from_before_checksums(tmp_path, cut, capsys):
+    """Decided: replayed, marked unverified on stderr; refused by a resume and by a writer."""
+    _, part = cut
+    old = tmp_path / "old.jsonl"
+    old.write_text("".join(json.dumps(r, separators=(",", ":")) + "\n" for r in part))
+    _refused(old, capsys, "no checksum (a journal from before checksums", 1)
+    with pytest.raises(JournalError, match="journal to a new file"):
+        JournalWriter(old, fsync=False)
+    capsys.readouterr()
+    assert cli("replay", old, "--rerun", tmp_path / "old.rrd") == 0
+    assert "replayed unverified" in capsys.readouterr().err
+    reader = JournalReader(old, allow_unverified=True)
+    assert len(list(reader)) == len(part) and reader.verified is False
+    old.write_bytes(old.read_bytes().replace(b'"kind":"sample"', b'"kind":"sam\xffple"', 1))
+    with pytest.raises(JournalError, match=r"old\.jsonl:\d+: not UTF-8 text"):
+        replay_journal(old, recorder=ListSink())
+
+
+def test_journal_refuses_to_append_to_what_is_not_a_journal(tmp_path, capsys):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("field notes\nday 2\n")
+    assert cli("run", SCENARIO, "--journal", notes, "--quiet", "--until", "10") == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"{notes}: its last record has no checksum")
+    assert notes.read_text() == "field notes\nday 2\n"
+
+
+def test_replay_names_the_line_of_a_damaged_record(tmp_path, cut, capsys):
+    data, part = cut
+    lines = data.splitlines(keepends=True)
+    path = tmp_path / "r.jsonl"
+    path.write_bytes(b"".join(lines[:5] + [lines[5].replace(b"boat1", b"boat2")] + lines[6:]))
+    capsys.readouterr()
+    assert cli("replay", path, "--rerun", tmp_path / "r.rrd") == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"{path}:6: checksum mismatch: the record was changed or damaged, or one before it is missing"]
+
+
+def test_what_reaches_the_os_before_a_write_returns(tmp_path, cut):
+    """Group commit: every record (kill -9 loses nothing). Buffered (simulation): every
+    record up to the last one a resume needs (kill -9 loses only work a resume redoes)."""
+    _, part = cut
+    path = tmp_path / "g.jsonl"
+    w = JournalWriter(path, fsync=True, interval_s=0.05)
+    try:
+        for k, r in enumerate(part[:30]):
+            w.write(r)
+            assert len(read_journal(path)) == k + 1
+    finally:
+        w.close()
+    w = JournalWriter(path, fsync=False)  # appends chain on from the last record
+    durable = 29
+    for k, r in enumerate(part[30:], start=30):
+        w.write(r)
+        if r["kind"] in DURABLE_KINDS:
+            durable = k
+        assert read_journal(path) == part[: durable + 1]
+    assert durable < len(part) - 1  # the cut journal ends with records still in the buffer
+    w.close()
+    assert read_journal(path) == part and path.read_bytes() == seal_records(part)
+
+
+# -- the property ---------------------------------------------------------------------------
+def _byte_mutation(data: bytes, draw) -> bytes:
+    lines = data.splitlines(keepends=True)
+    kind = draw(st.sampled_from(["flip", "insert", "delete", "truncate", "drop", "repeat", "swap"]))
+    n = len(data)
+    if kind == "flip":
+        k = draw(st.integers(0, n - 1))
+        return data[:k] + bytes([data[k] ^ (1 << draw(st.integers(0, 7)))]) + data[k + 1:]
+    if kind == "insert":
+        k = draw(st.integers(0, n))
+        return data[:k] + draw(st.binary(min_size=1, max_size=3)) + data[k:]
+    if kind == "delete":
+        k = draw(st.integers(0, n - 1))
+        return data[:k] + data[k + draw(st.integers(1, 40)):]
+    if kind == "truncate":  # a crash: any prefix
+        return data[: draw(st.integers(0, n))]
+    i = draw(st.integers(0, len(lines) - 1))
+    if kind == "drop":
+        return b"".join(lines[:i] + lines[i + 1:])
+    if kind == "repeat":
+        return b"".join(lines[: i + 1] + lines[i:])
+    j = draw(st.integers(0, len(lines) - 1))
+    lines[i], lines[j] = lines[j], lines[i]
+    return b"".join(lines)
+
+
+_WRONG = st.sampled_from([None, "x", "", [], {}, [1], True, -1, 0, 1e308, -0.5, [None, None], {"a": 1}])
+
+
+def _field_mutation(part, draw) -> bytes:
+    """A field of one record given a wrong value (or removed), sealed again."""
+    recs = json.loads(json.dumps(part))
+    rec = recs[draw(st.integers(0, len(recs) - 1))]
+    target = rec
+    while True:
+        keys = sorted(target)
+        key = draw(st.sampled_from(keys))
+        if isinstance(target[key], dict) and target[key] and draw(st.booleans()):
+            target = target[key]
+            continue
+        break
+    if draw(st.booleans()) and key != "kind":
+        del target[key]
+    else:
+        target[key] = draw(_WRONG)
+    return seal_records(recs)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(data=st.data())
+def test_mutated_journals_resume_to_the_same_result_or_fail_in_one_line(tmp_path, full, cut, capsys, data):
+    blob, part = cut
+    sealed_again = data.draw(st.booleans())
+    mutated = _field_mutation(part, data.draw) if sealed_again else _byte_mutation(blob, data.draw)
+    path = tmp_path / "m.jsonl"
+    path.write_bytes(mutated)
+    code, err = _resume(path, capsys)
+    if code == 2:
+        assert len(err) == 1 and err[0].startswith(f"{path}"), err
+        assert path.read_bytes() == mutated
+        return
+    assert code == 0, err
+    if not sealed_again:  # damage is found, or it was a crash's prefix: the uninterrupted result
+        assert _same_result(read_journal(path)[-1]["summary"], full[0][-1]["summary"])
