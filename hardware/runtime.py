@@ -11,8 +11,9 @@ failures themselves (a failed bearing, a held vehicle); a ``DeviceError`` that e
 the controller ends the mission: every vehicle is told to HOLD, and the summary says why
 (``aborted``).
 
-Journal: with a ``JournalWriter`` among the telemetry sinks every record is on disk as it
-happens, flushed and fsynced per record. ``resume`` (a ``twin.record.resume.
+Journal: with a ``JournalWriter(fsync=True)`` among the telemetry sinks every record is
+with the OS as it happens, and on disk with every checkpoint and bearing and within about
+a second otherwise (group commit, ``twin.record.journal``). ``resume`` (a ``twin.record.resume.
 ResumePoint``): the mission continues from the journal's last checkpoint, appending to
 the same journal with times going on from its last record; the robot is wherever it is.
 """
