@@ -222,8 +222,10 @@ class HardwareRun:
                                     f"{rej['unsigned']} unsigned", name)
 
     def _run_start(self, truth: Truth | None) -> dict:
+        from twin.record.attach import scenario_digest
+
         s = self.scenario
-        return dict(scenario=s.name, seed=s.seed, origin_lat_lon=list(self.origin),
+        return dict(scenario=s.name, seed=s.seed, scenario_digest=scenario_digest(s), origin_lat_lon=list(self.origin),
                     lake_outline_xy_m=[list(p) for p in s.lake.outline],
                     islands_xy_m=[[list(p) for p in isl] for isl in s.lake.islands],
                     tags=[{"name": t.name, "frequency_mhz": t.frequency_mhz,

@@ -268,3 +268,13 @@ def test_mutated_journals_resume_to_the_same_result_or_fail_in_one_line(tmp_path
     assert code == 0, err
     if not sealed_again:  # damage is found, or it was a crash's prefix: the uninterrupted result
         assert _same_result(read_journal(path)[-1]["summary"], full[0][-1]["summary"])
+
+
+def test_resume_refuses_a_journal_of_another_version_of_the_scenario(tmp_path, cut, capsys):
+    path = tmp_path / "j.jsonl"
+    path.write_bytes(cut[0])
+    capsys.readouterr()
+    assert cli("run", SCENARIO, "--resume", path, "--set", "robots[0].speed_mps=0.7", "--quiet") == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"{path}:1: run_start.scenario_digest: the journal is of another")
+    assert path.read_bytes() == cut[0]

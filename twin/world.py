@@ -175,7 +175,9 @@ class World:
     def _run_start(self) -> dict:
         s = self.scenario
         origin = s.lake.origin
-        return dict(scenario=s.name, seed=s.seed,
+        from twin.record.attach import scenario_digest
+
+        return dict(scenario=s.name, seed=s.seed, scenario_digest=scenario_digest(s),
                     origin_lat_lon=None if origin is None else [origin.lat_deg, origin.lon_deg],
                     lake_outline_xy_m=[list(p) for p in s.lake.outline],
                     islands_xy_m=[[list(p) for p in isl] for isl in s.lake.islands],

@@ -213,6 +213,12 @@ def load_resume(path: str | os.PathLike, scenario=None, need_truth: bool = False
     if scenario is not None and (start.get("scenario") != scenario.name or start.get("seed") != scenario.seed):
         raise ResumeError(f"{path}: journal of scenario {start.get('scenario')!r} seed {start.get('seed')}, "
                           f"not {scenario.name!r} seed {scenario.seed}")
+    if scenario is not None and start.get("scenario_digest") is not None:
+        from .attach import scenario_digest
+
+        if start["scenario_digest"] != scenario_digest(scenario):
+            raise ResumeError(f"{path}:{lines[id(start)]}: run_start.scenario_digest: the journal is of another "
+                              f"version of scenario {scenario.name!r} (its file or --set differ)")
     others = [r for r in records[1:] if r["kind"] == "run_start"]
     if others:
         raise ResumeError(f"{path}:{lines[id(others[0])]}: a second run_start: the journal holds more than one "

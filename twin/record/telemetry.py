@@ -7,7 +7,8 @@ work of building records, so a run without recording pays nothing.
 
 Record kinds and their fields (all positions local ENU metres, angles rad CCW from east):
 
-``run_start``  scenario, seed, origin_lat_lon ([lat, lon] or None), lake_outline_xy_m
+``run_start``  scenario, seed, scenario_digest (of its content after --set and --seed,
+               ``twin.record.attach.scenario_digest``), origin_lat_lon ([lat, lon] or None), lake_outline_xy_m
                ([[x, y], ...]), islands_xy_m ([[[x, y], ...], ...]), tags ([{name,
                frequency_mhz, true_xy_m (None on hardware)}]), robots ([{name, kind,
                home_xy_m}]), precision_m (target), duration_s
