@@ -203,30 +203,28 @@ class JournalWriter:
         while not self._stop.wait(self.interval_s):
             self._sync()
 
-    def close(self) -> None:
-        if self._fh.closed:
-            return
+    def _stop_syncer(self) -> None:
         self._stop.set()
         if self._syncer is not None:
             self._syncer.join()
+
+    def close(self) -> None:
+        if self._fh.closed:
+            return
+        self._stop_syncer()
         self._drain()
         self._sync()
-        with self._lock:
-            self._fh.close()
-
+        self._fh.close()
 
     def discard(self) -> None:
         """Undo this writer: the file back as it was opened (a resume refused mid-way)."""
         if self._fh.closed:
             return
-        self._stop.set()
-        if self._syncer is not None:
-            self._syncer.join()
+        self._stop_syncer()
         self._buf, self._size = [], 0
-        with self._lock:
-            self._fh.truncate(self.start_size)
-            os.fsync(self._fh.fileno())
-            self._fh.close()
+        self._fh.truncate(self.start_size)
+        os.fsync(self._fh.fileno())
+        self._fh.close()
 
 
 def _reject_constant(name: str):
