@@ -3,10 +3,11 @@
 The journal holds the same telemetry records a live run emits, so replay is feeding them
 to a ``RerunRecorder`` in order. Every record is checked as it is read (``JournalReader``:
 its checksum, JSON, kind and time); a journal from before checksums is replayed
-unverified (``on_unverified`` is told). A torn last line (crash mid-write) is skipped; the recording then shows everything up to the crash. The recording id
-is the run's with a ``/replay`` suffix, so a replay never merges into the live recording
-of the same run in an open viewer. A journal appended to by several runs (the journal
-opens in append mode) gives one recording per run: ``OUT.rrd``, ``OUT-2.rrd``, ...
+unverified (``on_unverified`` is told). A torn last line (crash mid-write) is skipped;
+the recording then shows everything up to the crash. The recording id is the run's with
+a ``/replay`` suffix, so a replay never merges into the live recording of the same run in
+an open viewer. A journal appended to by several runs (the journal opens in append mode)
+gives one recording per run: ``OUT.rrd``, ``OUT-2.rrd``, ...
 """
 
 from __future__ import annotations
