@@ -9,7 +9,12 @@ resumes it: exit 0 with the uninterrupted run's result, or one error line."""
 from __future__ import annotations
 
 import json
+import random
 import re
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -278,3 +283,32 @@ def test_resume_refuses_a_journal_of_another_version_of_the_scenario(tmp_path, c
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith(f"{path}:1: run_start.scenario_digest: the journal is of another")
     assert path.read_bytes() == cut[0]
+
+
+def test_a_buffered_journal_killed_at_random_points_resumes_to_the_uninterrupted_result(tmp_path, full, capsys):
+    """``twin run --journal`` (buffered) killed with SIGKILL as soon as its journal holds a
+    seeded random number of lines: what reached the OS resumes to the same result."""
+    rng = random.Random(20261216)
+    want = full[0][-1]["summary"]
+    killed = 0
+    for k in range(3):
+        path = tmp_path / f"kill{k}.jsonl"
+        proc = subprocess.Popen([sys.executable, "-m", "twin", "run", str(SCENARIO), "--journal", str(path), "--quiet"],
+                                cwd=Path(__file__).parents[1], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            end = time.monotonic() + 120  # against a hang only
+            lines = rng.randint(1, 80)  # of the ~270: the file grows at each checkpoint and bearing
+            while proc.poll() is None and time.monotonic() < end and \
+                    (not path.exists() or path.read_bytes().count(b"\n") < lines):
+                time.sleep(0.002)
+        finally:
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
+        recs = read_journal(path) if path.exists() else []
+        if not recs or recs[-1]["kind"] == "run_end":
+            continue  # killed before its first record, or after its last
+        killed += 1
+        code, err = _resume(path, capsys)
+        assert code == 0, err
+        assert _same_result(read_journal(path)[-1]["summary"], want), (k, len(recs))
+    assert killed >= 2  # (a run may end between the last look at its journal and the kill)
