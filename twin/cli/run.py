@@ -66,13 +66,15 @@ def run(args) -> int:
 
             try:
                 summary = run_world(scenario, telemetry=telemetry, until_s=args.until, resume=resume)
-            except ResumeError as exc:  # a checkpoint state the controller cannot use: the journal as it was
-                discard_journal(telemetry)
-                raise CliError(str(exc)) from None
+            except ResumeError:
+                raise
             except ValueError as exc:
                 if resume is None:
                     raise
                 raise CliError(f"--resume {args.resume}: {exc}") from None
+    except ResumeError as exc:  # a checkpoint state the controller cannot use: the journal as it was
+        discard_journal(telemetry)
+        raise CliError(str(exc)) from None
     finally:
         telemetry.close()
     if args.summary:
