@@ -122,24 +122,25 @@ def _unseal(line: bytes, prev_crc: int) -> tuple[bytes, int] | None:
 
 def _tail_crc(path: Path) -> int:
     """Cut a torn last line off the journal at ``path``; the crc of its last record (0 if
-    empty). ``JournalError`` if its last record has no seal (not a checksummed journal)."""
+    it has none). ``JournalError`` if that record has no seal (not a checksummed journal)."""
     with open(path, "rb+") as fh:
         end = fh.seek(0, os.SEEK_END)
         pos, tail = end, b""
-        while pos > 0 and tail.count(b"\n") < 2:  # until the last complete line is whole
+        while pos > 0 and tail.rstrip().count(b"\n") < 1:  # until the last complete record is whole
             step = min(pos, 65536)
             pos -= step
             fh.seek(pos)
             tail = fh.read(step) + tail
-        if tail and not tail.endswith(b"\n"):  # a record a crash did not finish
-            keep = end - (len(tail) - tail.rfind(b"\n") - 1)
-            fh.truncate(keep)
+        if not tail.endswith(b"\n"):  # a record a crash did not finish
+            cut = len(tail) - tail.rfind(b"\n") - 1
+            fh.truncate(end - cut)
             fh.flush()
             os.fsync(fh.fileno())
-            tail = tail[: tail.rfind(b"\n") + 1]
-    if not tail:
+            tail = tail[: len(tail) - cut]
+    body = tail.rstrip()  # (blank lines are no records)
+    if not body:
         return 0
-    last = tail[tail.rstrip(b"\n").rfind(b"\n") + 1:]
+    last = body[body.rfind(b"\n") + 1:] + b"\n"
     hexed = last[-11:-3]
     if _unseal(last, 0) is None or not all(c in b"0123456789abcdef" for c in hexed):
         raise JournalError(f"{path}: its last record has no checksum (not a journal, or one from before "
