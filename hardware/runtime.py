@@ -176,6 +176,10 @@ class HardwareRun:
         s, env, tel = self.scenario, self.env, self.telemetry
         wall0 = time.perf_counter()
         robots = robots or self.robots
+        if tel.enabled and resume is None:  # (before the clock runs: it takes a moment)
+            from twin.record.attach import scenario_digest
+
+            self.digest = scenario_digest(s)
         mission_t0 = on_start() if on_start is not None else None
         # mission (HIL: world) time = env time - offset; env time by the wall clock, as device stamps are
         self.mission_clock = {"env_t_s": self.bridge.wall_now_env() if mission_t0 is not None else env.now,
@@ -222,10 +226,8 @@ class HardwareRun:
                                     f"{rej['unsigned']} unsigned", name)
 
     def _run_start(self, truth: Truth | None) -> dict:
-        from twin.record.attach import scenario_digest
-
         s = self.scenario
-        return dict(scenario=s.name, seed=s.seed, scenario_digest=scenario_digest(s), origin_lat_lon=list(self.origin),
+        return dict(scenario=s.name, seed=s.seed, scenario_digest=self.digest, origin_lat_lon=list(self.origin),
                     lake_outline_xy_m=[list(p) for p in s.lake.outline],
                     islands_xy_m=[[list(p) for p in isl] for isl in s.lake.islands],
                     tags=[{"name": t.name, "frequency_mhz": t.frequency_mhz,
