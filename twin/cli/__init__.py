@@ -11,6 +11,8 @@ import importlib
 import os
 import sys
 
+INTERNAL_ERROR = 70  # sysexits' EX_SOFTWARE: input errors are 2, a bug of ours is this
+
 SUBCOMMANDS = [
     "twin.cli.run",
     "twin.cli.validate",
@@ -48,4 +50,15 @@ def main(argv: list[str] | None = None) -> None:
     except BrokenPipeError:  # e.g. `twin run | head`: the reader left; not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         code = 0
+    except KeyboardInterrupt:
+        print(f"twin {args.command}: interrupted", file=sys.stderr)
+        code = 130
+    except Exception as exc:  # noqa: BLE001 - the last resort: one line, never a traceback
+        if os.environ.get("TWIN_DEBUG"):
+            raise
+        from twin.scenario.errors import one_line
+
+        print(one_line(f"twin {args.command}: internal error: {type(exc).__name__}: {exc} "
+                       "(a bug in twin: please report it; TWIN_DEBUG=1 shows the traceback)"), file=sys.stderr)
+        code = INTERNAL_ERROR
     sys.exit(code)

@@ -9,6 +9,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from twin.scenario.errors import one_line
+
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "default.yaml"
 
 
@@ -33,12 +35,7 @@ def load_from_args(args):
 
     path = args.scenario or DEFAULT_SCENARIO
     try:
-        overrides = [parse_override(o) for o in args.overrides]
-    except ValueError as exc:
-        raise CliError(f"{path}:--set: {exc}") from None
-    except Exception as exc:  # YAML errors in the value
-        raise CliError(f"{path}:--set: value is not valid YAML ({exc})") from None
-    try:
+        overrides = [parse_override(o, str(path)) for o in args.overrides]
         return load_scenario(path, overrides=overrides, seed=args.seed)
     except ScenarioError as exc:
         raise CliError(exc.one_line()) from None
@@ -105,13 +102,15 @@ def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
 
 
 def guarded(fn):
-    """Wrap a subcommand: CliError -> one line on stderr and exit code 2."""
+    """Wrap a subcommand: a CliError or an input error (``ScenarioError``) -> one line on
+    stderr and exit code 2."""
+    from twin.scenario.errors import ScenarioError
 
     def wrapper(args) -> int:
         try:
             return fn(args)
-        except CliError as exc:
-            print(exc, file=sys.stderr)
+        except (CliError, ScenarioError) as exc:
+            print(one_line(exc), file=sys.stderr)
             return 2
 
     return wrapper

@@ -10,27 +10,44 @@ import dataclasses
 from pathlib import Path as FsPath
 from typing import Any
 
-import yaml
+from shapely.errors import GEOSException
 from shapely.geometry import Point as ShapelyPoint
 from shapely.geometry import Polygon
 from shapely.validation import explain_validity
 
 from .build import Builder, split_path
-from .errors import ScenarioError
+from .errors import ScenarioError, one_line
 from .geo import latlon_to_enu
+from .models import check_models
 from .schema import RobotConfig, Scenario
-from .yamltree import Path, format_path, line_of, load_located
+from .yamltree import Path, format_path, line_of, load_located, load_value, read_yaml_file
+
+MAX_COORD_M = 1e7  # local metres from the origin (10,000 km: any lake, any UTM-like offset)
+MAX_VERTICES = 5_000  # outline and islands together: routing precomputes visibility between them
 
 _ROBOT_FIELDS = {f.name for f in dataclasses.fields(RobotConfig)}
 _TOP_FIELDS = {f.name for f in dataclasses.fields(Scenario) if f.init}
 
 
-def parse_override(text: str) -> tuple[str, Any]:
-    """``'robots[0].speed_mps=1.5'`` -> (path, value); the value is read as YAML."""
+def parse_override(text: str, file: str = "<override>") -> tuple[str, Any]:
+    """``'robots[0].speed_mps=1.5'`` -> (path, value); the value is read as YAML, under the
+    limits of a scenario file (``ScenarioError`` naming ``--set`` and the path)."""
     if "=" not in text:
-        raise ValueError(f"override {text!r} is not PATH=VALUE")
+        raise ScenarioError(file, "--set", "", f"{text[:60]!r} is not PATH=VALUE")
     path, raw = text.split("=", 1)
-    return path.strip(), yaml.safe_load(raw)
+    path = path.strip()
+    _override_parts(path, file)
+    return path, load_value(raw, file, path)
+
+
+def _override_parts(path: str, file: str) -> list[object]:
+    try:
+        parts = split_path(path)
+    except ValueError as exc:
+        raise ScenarioError(file, "--set", path, f"not a field path: {exc}") from None
+    if not parts:
+        raise ScenarioError(file, "--set", path, "empty override path")
+    return parts
 
 
 def apply_override(tree: dict[str, Any], path: str, value: Any, file: str = "<override>") -> None:
@@ -38,9 +55,7 @@ def apply_override(tree: dict[str, Any], path: str, value: Any, file: str = "<ov
 
     A path starting with a robot field (``battery.capacity_wh``) applies to every robot.
     """
-    parts = split_path(path)
-    if not parts:
-        raise ScenarioError(file, "--set", path, "empty override path")
+    parts = _override_parts(path, file)
     if isinstance(parts[0], str) and parts[0] not in _TOP_FIELDS and parts[0] in _ROBOT_FIELDS:
         robots = tree.get("robots")
         if not isinstance(robots, list) or not robots:
@@ -80,12 +95,7 @@ def load_scenario(
     seed: int | None = None,
 ) -> Scenario:
     """Read, override, type-check and geometry-check a scenario file."""
-    file = str(path)
-    try:
-        text = FsPath(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(file, 0, "", f"cannot read: {exc.strerror or exc}") from None
-    return load_scenario_text(text, file, overrides, seed)
+    return load_scenario_text(read_yaml_file(path), str(path), overrides, seed)
 
 
 def load_scenario_text(
@@ -106,7 +116,10 @@ def load_scenario_text(
     scenario: Scenario = builder.build_dataclass(Scenario, tree, ())
     scenario.source = file
     _resolve_geometry(scenario, builder)
-    _check_consistency(scenario, builder)
+    try:
+        _check_consistency(scenario, builder)
+    except GEOSException as exc:  # a last resort: coordinates are bounded, so this should not happen
+        raise builder.error(("lake",), f"the geometry cannot be computed ({one_line(exc, 120)})") from None
     return scenario
 
 
@@ -125,8 +138,21 @@ def _to_local(points, origin) -> list[tuple[float, float]]:
 
 def _resolve_geometry(s: Scenario, b: Builder) -> None:
     """Convert every lat/lon to local ENU metres, so the rest of the twin sees metres only."""
-    origin = _origin(s)
     lake = s.lake
+    latlons: list[tuple[Path, list]] = []
+    if lake.outline_latlon is not None:
+        latlons.append((("lake", "outline_latlon"), lake.outline_latlon))
+    latlons += [(("lake", "islands_latlon", i), isl) for i, isl in enumerate(lake.islands_latlon)]
+    latlons += [(("tags", i, "position_latlon"), [t.position_latlon]) for i, t in enumerate(s.tags)
+                if t.position_latlon is not None]
+    latlons += [(("robots", i, "start", "latlon"), [r.start.latlon]) for i, r in enumerate(s.robots)
+                if r.start.latlon is not None]
+    for path, pts in latlons:
+        for j, (lat, lon) in enumerate(pts):
+            if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+                where = path + (j,) if len(pts) > 1 or path[-1] == "outline_latlon" else path
+                raise b.error(where, f"[{lat:g}, {lon:g}] is not a [lat, lon] in degrees")
+    origin = _origin(s)
 
     def need_origin(path: Path) -> tuple[float, float]:
         if origin is None:
@@ -157,7 +183,32 @@ def lake_polygon(s: Scenario) -> Polygon:
     return Polygon(s.lake.outline, holes=s.lake.islands)
 
 
+def _check_extent(s: Scenario, b: Builder) -> None:
+    """Every position within ``MAX_COORD_M`` of the origin, at most ``MAX_VERTICES`` vertices."""
+    lake = s.lake
+    geo = lake.outline_latlon is not None
+    outline_key = ("lake", "outline_latlon" if geo else "outline")
+    groups: list[tuple[Path, list]] = [(outline_key, lake.outline)]
+    for i, isl in enumerate(lake.islands):
+        groups.append((("lake", "islands_latlon" if lake.islands_latlon else "islands", i), isl))
+    n = sum(len(pts) for _, pts in groups)
+    if n > MAX_VERTICES:
+        raise b.error(outline_key, f"{n:,} vertices in the outline and islands (limit {MAX_VERTICES:,}: simplify the shore)")
+    for i, t in enumerate(s.tags):
+        groups.append((("tags", i, "position" if t.position_latlon is None else "position_latlon"), [t.position]))
+    for i, r in enumerate(s.robots):
+        groups.append((("robots", i, "start"), [(r.start.x_m, r.start.y_m)]))
+    if s.comms.base is not None:
+        groups.append((("comms", "base"), [s.comms.base]))
+    for path, pts in groups:
+        for j, (x, y) in enumerate(pts):
+            if not (abs(x) <= MAX_COORD_M and abs(y) <= MAX_COORD_M):
+                where = path + (j,) if len(pts) > 1 else path
+                raise b.error(where, f"({x:.4g}, {y:.4g}) m is more than {MAX_COORD_M:g} m from the origin")
+
+
 def _check_consistency(s: Scenario, b: Builder) -> None:
+    _check_extent(s, b)
     lake = s.lake
     key = "outline" if lake.outline_latlon is None else "outline_latlon"
     if len(lake.outline) < 3:
@@ -208,6 +259,8 @@ def _check_consistency(s: Scenario, b: Builder) -> None:
             name = getattr(link, end)
             if name != "base" and name not in names:
                 raise b.error(("comms", "links", i, end), f"no robot named {name!r} (nor 'base')")
+
+    check_models(s, b)
 
     from twin.missions.registry import check_mission  # controllers own their parameters
 
