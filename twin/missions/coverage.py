@@ -24,6 +24,10 @@ from shapely.geometry import LineString, MultiLineString, Polygon
 
 XY = tuple[float, float]
 
+MAX_LANES = 100  # sweep lines per plan: planning a tour is quadratic in the lanes and takes
+# seconds at 100 (a lake 20 km across at the default 100 m detection range)
+MAX_SEGMENTS = 3 * MAX_LANES  # lane pieces once islands cut the lines
+
 
 @dataclass(frozen=True)
 class Lane:
@@ -73,6 +77,22 @@ def _segments(geom) -> list[LineString]:
     return [g for g in getattr(geom, "geoms", []) if isinstance(g, LineString)]
 
 
+def _sweep_lines(area, spacing_m: float, angle_rad: float | None):
+    """(angle, centre, area rotated so lanes are horizontal, number of sweep lines)."""
+    ang = sweep_angle_rad(area) if angle_rad is None else float(angle_rad)
+    c = area.centroid
+    rot = affinity.rotate(area, -ang, origin=c, use_radians=True)  # lanes become horizontal
+    _, y0, _, y1 = rot.bounds
+    return ang, c, rot, max(1, int(math.ceil((y1 - y0) / spacing_m)))
+
+
+def lane_count(water, regions: Sequence[Sequence[XY]] | None, spacing_m: float,
+               angle_rad: float | None = None) -> int:
+    """How many sweep lines ``region_lanes`` would cut (without cutting them)."""
+    areas = [Polygon(pts).intersection(water) for pts in regions] if regions else [water]
+    return sum(_sweep_lines(a, spacing_m, angle_rad)[3] for a in areas if not a.is_empty)
+
+
 def lanes(area, spacing_m: float, angle_rad: float | None = None, min_length_m: float = 1.0,
           region: int = 0, trim_m: float = 0.5) -> list[Lane]:
     """Lane segments covering ``area`` (a shapely (Multi)Polygon of navigable water, m).
@@ -87,12 +107,11 @@ def lanes(area, spacing_m: float, angle_rad: float | None = None, min_length_m: 
         raise ValueError("spacing_m must be positive")
     if area.is_empty:
         return []
-    ang = sweep_angle_rad(area) if angle_rad is None else float(angle_rad)
-    c = area.centroid
-    rot = affinity.rotate(area, -ang, origin=c, use_radians=True)  # lanes become horizontal
+    ang, c, rot, n = _sweep_lines(area, spacing_m, angle_rad)
+    if n > MAX_LANES:
+        raise ValueError(f"{n:,} lanes {spacing_m:g} m apart (limit {MAX_LANES})")
     x0, y0, x1, y1 = rot.bounds
     height = y1 - y0
-    n = max(1, int(math.ceil(height / spacing_m)))
     # centre the n lines in the extent: gaps of at most spacing/2 at both ends
     ys = y0 + 0.5 * (height - (n - 1) * spacing_m) + spacing_m * np.arange(n)
     out: list[Lane] = []
@@ -116,13 +135,20 @@ def lanes(area, spacing_m: float, angle_rad: float | None = None, min_length_m: 
 def region_lanes(water, regions: Sequence[Sequence[XY]] | None, spacing_m: float,
                  angle_rad: float | None = None) -> list[Lane]:
     """Lanes over each region (polygon, m) cut with ``water``; the whole ``water`` when
-    ``regions`` is empty or None. Each region keeps its own lane direction."""
+    ``regions`` is empty or None. Each region keeps its own lane direction. ValueError
+    beyond ``MAX_LANES`` lines or ``MAX_SEGMENTS`` pieces."""
+    n = lane_count(water, regions, spacing_m, angle_rad)
+    if n > MAX_LANES:
+        raise ValueError(f"{n:,} lanes {spacing_m:g} m apart (limit {MAX_LANES})")
     if not regions:
-        return lanes(water, spacing_m, angle_rad)
-    out: list[Lane] = []
-    for i, pts in enumerate(regions):
-        area = Polygon(pts).intersection(water)
-        out += lanes(area, spacing_m, angle_rad, region=i)
+        out = lanes(water, spacing_m, angle_rad)
+    else:
+        out = []
+        for i, pts in enumerate(regions):
+            area = Polygon(pts).intersection(water)
+            out += lanes(area, spacing_m, angle_rad, region=i)
+    if len(out) > MAX_SEGMENTS:
+        raise ValueError(f"islands cut the lanes into {len(out):,} pieces (limit {MAX_SEGMENTS})")
     return out
 
 

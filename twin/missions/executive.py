@@ -48,6 +48,9 @@ Point = tuple[float, float]
 
 RESUMABLE = True  # twin run --resume JOURNAL continues from the last checkpoint (one robot only)
 
+MAX_DETECTION_RANGE_M = 10_000.0  # a VHF tag is heard to a few hundred metres (thesis 8.1: 100-200 m)
+MAX_SHORE_MARGIN_M = 1_000.0
+
 
 def resume_refusal(scenario) -> str | None:
     """Why a journal of ``scenario`` cannot be resumed (None: it can)."""
@@ -79,8 +82,10 @@ class ExecutiveParams:
     return_home: bool = True
 
     def validate(self) -> None:
-        if self.detection_range_m <= 0:
-            raise FieldError("detection_range_m", "must be positive")
+        if not 0 < self.detection_range_m <= MAX_DETECTION_RANGE_M:
+            raise FieldError("detection_range_m", f"must be within (0, {MAX_DETECTION_RANGE_M:g}] m")
+        if not 0 <= self.shore_margin_m <= MAX_SHORE_MARGIN_M:
+            raise FieldError("shore_margin_m", f"must be within [0, {MAX_SHORE_MARGIN_M:g}] m")
         if not 0.0 <= self.lane_overlap < 1.0:
             raise FieldError("lane_overlap", "must be in [0, 1)")
         if self.scan_dwell_s is not None and self.scan_dwell_s <= 0:
@@ -98,8 +103,10 @@ class ExecutiveParams:
                 raise FieldError(f"regions.{i}", "a region needs at least 3 points")
 
     def check_scenario(self, scenario, builder) -> None:
-        from shapely.geometry import Polygon
+        from shapely.geometry import MultiPolygon, Polygon
 
+        from twin.missions import coverage as C
+        from twin.physics.navigation import CLEARANCE_M, navigable_water
         from twin.scenario import lake_polygon
 
         water = lake_polygon(scenario)
@@ -107,6 +114,22 @@ class ExecutiveParams:
             poly = Polygon(reg)
             if not poly.is_valid or poly.intersection(water).area <= 0:
                 raise builder.error(("mission", "params", "regions", i), "region does not overlap the lake")
+        # the water goals are planned in (as ``_Executive.plan_water``) and its coverage lanes
+        clearance = CLEARANCE_M + self.shore_margin_m
+        parts = navigable_water(water, clearance)
+        if not parts:
+            raise builder.error(("mission", "params", "shore_margin_m"),
+                                f"no water is {clearance:g} m from the shore (the vehicles' {CLEARANCE_M:g} m "
+                                f"clearance + shore_margin_m {self.shore_margin_m:g} m): lower shore_margin_m")
+        plan = parts[0] if len(parts) == 1 else MultiPolygon(parts)
+        spacing = C.lane_spacing_m(self.detection_range_m, self.lane_overlap)
+        angle = None if self.lane_angle_deg is None else math.radians(self.lane_angle_deg)
+        try:
+            C.region_lanes(plan, self.regions, spacing, angle)
+        except ValueError as exc:
+            raise builder.error(("mission", "params", "detection_range_m"),
+                                f"the coverage tour would need {exc}: raise detection_range_m or cover "
+                                "fewer regions") from None
 
 
 def _init_state(ti) -> dict:
@@ -254,6 +277,13 @@ class _Executive:
         spacing = C.lane_spacing_m(p.detection_range_m, p.lane_overlap)
         angle = None if p.lane_angle_deg is None else math.radians(p.lane_angle_deg)
         lanes = C.share_lanes(C.region_lanes(self.plan_water.water, p.regions, spacing, angle), *self.share)
+        # lanes in a part of the lake that no water route joins to home (a basin behind a channel narrower
+        # than the vehicle's clearance) cannot be driven
+        reachable = [s for s in lanes if all(math.isfinite(self.budget.route_m(e)) for e in (s.start_xy, s.end_xy))]
+        if len(reachable) < len(lanes) and not quiet:
+            self.ctx.log(f"{self.name}: coverage: {len(lanes) - len(reachable)} lane(s) not reachable by water from "
+                         f"home are left out", level="warn", robot=self.name)
+        lanes = reachable
         tour = C.plan_tour(lanes, self.robot.home_xy_m, self.water.route_length, 2.0 * spacing)
         if p.sweep == "toward-home":  # the same tour backwards: it ends next to home, where a low battery is safe
             tour = [s.reversed() for s in reversed(tour)]

@@ -26,6 +26,9 @@ RESUMABLE = True  # twin run --resume JOURNAL continues from the last checkpoint
 
 Point = tuple[float, float]
 
+MAX_LAPS = 10_000  # a day at a few minutes a lap; the battery or the duration ends it sooner
+MIN_LINK_RETRY_S = 0.1  # shorter retries would not advance the clock (and a real link needs longer)
+
 
 @dataclass
 class ScriptedParams:
@@ -41,10 +44,13 @@ class ScriptedParams:
     def validate(self) -> None:
         if self.scan_dwell_s <= 0:
             raise FieldError("scan_dwell_s", "must be positive")
-        if self.laps < 1:
-            raise FieldError("laps", "must be at least 1")
-        if self.link_wait_s < 0 or self.link_retry_s <= 0:
-            raise FieldError("link_retry_s", "link_retry_s must be positive and link_wait_s not negative")
+        if not 1 <= self.laps <= MAX_LAPS:
+            raise FieldError("laps", f"must be within 1-{MAX_LAPS:,}")
+        if self.max_bearings_per_waypoint < 0:
+            raise FieldError("max_bearings_per_waypoint", "must not be negative")
+        if self.link_wait_s < 0 or self.link_retry_s < MIN_LINK_RETRY_S:
+            raise FieldError("link_retry_s", f"link_retry_s must be at least {MIN_LINK_RETRY_S:g} s and "
+                                             "link_wait_s not negative")
 
     def check_scenario(self, scenario, builder) -> None:
         from twin.scenario import lake_polygon
@@ -120,7 +126,7 @@ def run(env, robots, ctx):
     robot = robots[0]
     params: ScriptedParams = ctx.settings
     waypoints = params.waypoints or default_waypoints(ctx.water)
-    plan = waypoints * params.laps
+    n_steps = len(waypoints) * params.laps  # step i visits waypoints[i % len(waypoints)]
     tags = {t.name: t for t in ctx.tags}
     estimators = {t.name: make_estimator(ctx.estimator) for t in ctx.tags}
     bparams = BearingParams.for_robot(ctx.scenario.robot(robot.name))
@@ -141,16 +147,16 @@ def run(env, robots, ctx):
         if state:
             with ctx.resumed.restoring(robot.name):
                 start, pending = int(state["step"]), state.get("pending")
-                if not 0 <= start <= len(plan):
-                    raise ValueError(f"step {start} is not a step of the plan's {len(plan)}")
+                if not 0 <= start <= n_steps:
+                    raise ValueError(f"step {start} is not a step of the plan's {n_steps}")
                 if pending is not None and not (isinstance(pending, list) and all(n in tags for n in pending)):
                     raise ValueError(f"pending: {pending!r:.40} is not a list of the scenario's tags")
-        ctx.phase(robot.name, "scripted", f"resumed at step {start + 1} of {len(plan)}, "
+        ctx.phase(robot.name, "scripted", f"resumed at step {start + 1} of {n_steps}, "
                                           f"{len(ctx.resumed.bearings)} bearings from the journal")
     else:
         ctx.phase(robot.name, "scripted", f"{len(waypoints)} waypoints, {params.laps} lap(s)")
-    for i in range(start, len(plan)):
-        x, y = plan[i]
+    for i in range(start, n_steps):
+        x, y = waypoints[i % len(waypoints)]
         what = f"waypoint {i + 1}"
         if pending is None:
             ctx.checkpoint(robot.name, i, {"step": i, "pending": None})
@@ -201,7 +207,7 @@ def run(env, robots, ctx):
             done.add((i, name))
         pending = None
     else:
-        ctx.checkpoint(robot.name, len(plan), {"step": len(plan), "pending": None})
+        ctx.checkpoint(robot.name, n_steps, {"step": n_steps, "pending": None})
     if params.return_home:
         ctx.phase(robot.name, "return home")
         res = yield robot.vehicle.goto(*robot.home_xy_m)

@@ -31,6 +31,7 @@ from scipy.sparse.csgraph import shortest_path
 from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.geometry.polygon import orient
 
+CLEARANCE_M = 3.0  # default distance kept from any shore (see ``WaterMap``)
 EPS_M = 1e-6  # visibility / geofence tolerance, metres
 SNAP_INSET_M = 0.5  # how far inside the navigable water a snapped start or goal lands
 _CHUNK = 1 << 18  # segment x edge pairs per vectorized block (memory bound)
@@ -102,6 +103,14 @@ def _blocked(ax, ay, bx, by, et: tuple[np.ndarray, ...]) -> np.ndarray:
     return out
 
 
+def navigable_water(polygon: Polygon | MultiPolygon, clearance_m: float, mitre_limit: float = 5.0) -> list[Polygon]:
+    """The parts of ``polygon`` at least ``clearance_m`` from its boundary (mitre joins,
+    conservative at headlands); empty when none is left."""
+    lake = shapely.make_valid(polygon) if not polygon.is_valid else polygon
+    water = lake.buffer(-clearance_m, join_style="mitre", mitre_limit=mitre_limit) if clearance_m > 0 else lake
+    return _parts(water)
+
+
 class WaterMap:
     """Navigable water of one lake: geofence, nearest water point, shortest routes.
 
@@ -112,16 +121,14 @@ class WaterMap:
     ``clearance_m + 10``: a pose estimate pushed ashore by ~5 m GPS error, thesis 7.2.2).
     """
 
-    def __init__(self, polygon: Polygon | MultiPolygon, clearance_m: float = 3.0,
+    def __init__(self, polygon: Polygon | MultiPolygon, clearance_m: float = CLEARANCE_M,
                  max_snap_m: float | None = None, mitre_limit: float = 5.0):
         if clearance_m < 0:
             raise ValueError("clearance_m must be >= 0")
         self.clearance_m = float(clearance_m)
         self.max_snap_m = self.clearance_m + 10.0 if max_snap_m is None else float(max_snap_m)
         self.lake = shapely.make_valid(polygon) if not polygon.is_valid else polygon
-        water = self.lake.buffer(-self.clearance_m, join_style="mitre",
-                                 mitre_limit=mitre_limit) if clearance_m > 0 else self.lake
-        self.parts = _parts(water)
+        self.parts = navigable_water(self.lake, self.clearance_m, mitre_limit)
         if not self.parts:
             raise ValueError(f"no navigable water left with clearance {clearance_m} m")
         self.water = self.parts[0] if len(self.parts) == 1 else MultiPolygon(self.parts)

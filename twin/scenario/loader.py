@@ -228,6 +228,11 @@ def _check_consistency(s: Scenario, b: Builder) -> None:
     water = lake_polygon(s)
     if not water.is_valid:
         raise b.error(("lake", "islands"), f"islands overlap ({explain_validity(water)})")
+    from twin.physics.navigation import CLEARANCE_M, navigable_water
+
+    if not navigable_water(water, CLEARANCE_M):
+        raise b.error(("lake", key), f"no water is {CLEARANCE_M:g} m from the shore (the vehicles' clearance): "
+                                     "the lake is too narrow to navigate")
 
     seen_freq: dict[float, int] = {}
     seen_tag_names: set[str] = set()
