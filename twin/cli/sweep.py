@@ -7,6 +7,9 @@ from pathlib import Path
 
 from .common import CliError, guarded
 
+CONFIRM_RUNS = 10_000  # a plan this large asks first (--yes): at ~1 run/s on a laptop, hours of work
+MAX_RUNS = 10_000_000  # refused outright: the plan's job list alone would not fit in memory
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -25,6 +28,8 @@ def register(sub) -> None:
                    help="common: run r has the same seed at every point (default); independent: per point")
     p.add_argument("--resume", action="store_true", help="run only what DIR does not hold yet")
     p.add_argument("--retry-failed", action="store_true", help="with --resume, run failed runs again too")
+    p.add_argument("--yes", action="store_true",
+                   help=f"run a plan of more than {CONFIRM_RUNS:,} runs without asking")
     g = p.add_argument_group("where to run (default: a local process pool)")
     g.add_argument("--workers", type=int, metavar="N", help="worker processes (default: one per CPU)")
     g.add_argument("--dask", action="store_true", help="a Dask LocalCluster of --workers processes")
@@ -72,6 +77,22 @@ def _slurm_options(args):
                         poll_s=args.slurm_poll, log_directory=str(Path(args.out).absolute() / "slurm"))
 
 
+def _confirm_size(n_points: int, runs: int, yes: bool) -> None:
+    """A plan of more than ``CONFIRM_RUNS`` runs needs --yes (or a 'y' on a terminal);
+    more than ``MAX_RUNS`` is refused."""
+    total = n_points * runs
+    size = f"{n_points:,} point(s) x {runs:,} run(s) = {total:,} runs"
+    if total > MAX_RUNS:
+        raise CliError(f"sweep: {size}, over the limit of {MAX_RUNS:,}")
+    if total <= CONFIRM_RUNS or yes:
+        return
+    if sys.stdin.isatty() and sys.stderr.isatty():
+        print(f"sweep: {size}: run them all? [y/N] ", end="", file=sys.stderr, flush=True)
+        if sys.stdin.readline().strip().lower() in ("y", "yes"):
+            return
+    raise CliError(f"sweep: {size}, more than {CONFIRM_RUNS:,}: pass --yes to run them")
+
+
 def _backend(args):
     from twin.sweep import DaskBackend, LocalPool
 
@@ -110,6 +131,7 @@ def run(args) -> int:
         return 0
     try:
         plan = make_plan(args.scenario, args.sets, args.runs, sample=args.sample, seeding=args.seeding)
+        _confirm_size(len(plan.points), plan.runs, args.yes)
         check_points(plan)
     except SweepError as exc:
         raise CliError(str(exc)) from None

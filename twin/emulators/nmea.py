@@ -27,6 +27,7 @@ import threading
 import time
 import tty
 
+from twin.lifeline import tied_popen
 from twin.scenario.geo import enu_to_latlon
 
 
@@ -151,7 +152,8 @@ class Gpsd:
         self._dir = tempfile.mkdtemp(prefix="twin-gpsd-")
         sock = os.path.join(self._dir, "gpsd.sock")
         cmd = [self.binary, "-N", "-n", "-b", "-S", str(self.port), "-F", sock, *devices]
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        # under a supervisor: gpsd (root drops to its own user) must not outlive a kill -9 of the twin
+        self.proc = tied_popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         self._wait_listening()
 
     def _wait_listening(self, timeout_s: float = 5.0) -> None:

@@ -26,6 +26,8 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Iterable, Iterator
 
+from twin.lifeline import pool_worker_init
+
 # one BLAS/OpenMP thread per worker process: workers are the parallelism
 SINGLE_THREAD_ENV = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
@@ -34,7 +36,7 @@ def _mp_context():
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
     if "forkserver" in methods:
-        ctx.set_forkserver_preload(["twin.sweep.runner", "twin.sweep.warm"])
+        ctx.set_forkserver_preload(["twin.sweep.forkserver_init", "twin.sweep.runner", "twin.sweep.warm"])
     return ctx
 
 
@@ -61,7 +63,8 @@ class LocalPool:
     def _new_pool(self) -> ProcessPoolExecutor:
         for k, v in SINGLE_THREAD_ENV.items():
             os.environ.setdefault(k, v)
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=_mp_context())
+        # each worker dies with the forkserver that forked it, which exits with us: nothing outlives a kill -9
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=_mp_context(), initializer=pool_worker_init)
 
     def map(self, fn: Callable, tasks: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
         pending = [(t, 0) for t in tasks]

@@ -19,6 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from twin.scenario.errors import ScenarioError
+from twin.scenario.yamltree import load_located, read_yaml_file
+
 from .backends import BackendError, BackendStartError
 from .grid import Axis, grid_points, parse_set, sample_points
 from .results import ResultStore
@@ -100,9 +103,10 @@ class Plan:
 
 
 def _scenario_seed(text: str, file: str) -> int:
-    import yaml
-
-    tree = yaml.safe_load(text) or {}
+    try:
+        tree = load_located(text, file)[0]
+    except ScenarioError as exc:
+        raise SweepError(exc.one_line()) from None
     seed = tree.get("seed", 0) if isinstance(tree, dict) else 0
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise SweepError(f"{file}: seed must be a non-negative integer")
@@ -119,9 +123,9 @@ def make_plan(scenarios: list[str], sets: list[str], runs: int, *, sample: int |
     texts = []
     for f in scenarios:
         try:
-            texts.append(Path(f).read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise SweepError(f"{f}: cannot read: {exc.strerror or exc}") from None
+            texts.append(read_yaml_file(f))
+        except ScenarioError as exc:
+            raise SweepError(exc.one_line()) from None
     seeds = [_scenario_seed(t, f) for t, f in zip(texts, scenarios)]
     try:
         axes = [parse_set(s) for s in sets]
@@ -141,7 +145,6 @@ def check_points(plan: Plan, loader: Callable | None = None, limit: int = 200) -
     value out of range fails before any run."""
     if loader is None:
         from twin.scenario import load_scenario_text as loader
-    from twin.scenario import ScenarioError
 
     n = len(plan.points)
     picks = range(n) if n <= limit else sorted({round(i * (n - 1) / (limit - 1)) for i in range(limit)})

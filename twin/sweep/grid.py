@@ -14,6 +14,7 @@ A point is a list of ``(path, value)`` overrides in axis order, exactly what
 from __future__ import annotations
 
 import itertools
+import math
 import re
 from dataclasses import dataclass
 from decimal import Decimal
@@ -22,10 +23,17 @@ from typing import Any
 import numpy as np
 import yaml
 
+from twin.scenario.build import split_path
+from twin.scenario.errors import ScenarioError
+from twin.scenario.yamltree import MAX_INT, load_value
+
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _RANGE = re.compile(rf"^\s*({_NUM})\s*:\s*({_NUM})\s*(?::\s*({_NUM})\s*)?$")
 
 Point = list[tuple[str, Any]]
+
+MAX_POINTS = 1_000_000  # grid or sample points: beyond this a plan is refused outright (``twin sweep``
+# asks for --yes well before, see ``twin.cli.sweep.CONFIRM_RUNS``)
 
 
 class SpecError(ValueError):
@@ -54,6 +62,8 @@ def _number(text: str) -> int | float:
     value = yaml.safe_load(text)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         value = float(text)
+    if abs(value) > MAX_INT or not math.isfinite(value):
+        raise SpecError(f"{text[:30]} is too large (limit {MAX_INT:.3g})")
     return value
 
 
@@ -66,7 +76,10 @@ def _steps(a: str, b: str, step: str) -> tuple[Any, ...]:
     lo, hi, st = _number(a), _number(b), _number(step)
     if st == 0 or (hi - lo) * st < 0:
         raise SpecError(f"range {a}:{b}:{step} never reaches {b}")
-    n = int(np.floor((hi - lo) / st + 1e-9)) + 1
+    count = (hi - lo) / st
+    if not count < MAX_POINTS:
+        raise SpecError(f"range {a}:{b}:{step} has {count:,.0f} values (limit {MAX_POINTS:,})")
+    n = int(np.floor(count + 1e-9)) + 1
     if all(isinstance(v, int) for v in (lo, hi, st)):
         return tuple(int(lo + i * st) for i in range(n))
     places = max(_decimals(a), _decimals(step))
@@ -76,10 +89,14 @@ def _steps(a: str, b: str, step: str) -> tuple[Any, ...]:
 def parse_set(text: str) -> Axis:
     """``'battery.capacity_wh=200:600:50'`` -> ``Axis``."""
     if "=" not in text:
-        raise SpecError(f"--set {text!r} is not PATH=SPEC")
+        raise SpecError(f"--set {text[:60]!r} is not PATH=SPEC")
     path, spec = (s.strip() for s in text.split("=", 1))
     if not path:
-        raise SpecError(f"--set {text!r} has no path")
+        raise SpecError(f"--set {text[:60]!r} has no path")
+    try:
+        split_path(path)
+    except ValueError as exc:
+        raise SpecError(f"--set {path}: not a field path: {exc}") from None
     m = _RANGE.match(spec)
     if m:
         a, b, step = m.groups()
@@ -90,9 +107,9 @@ def parse_set(text: str) -> Axis:
             return Axis(path, low=lo, high=hi)
         return Axis(path, values=_steps(a, b, step))
     try:
-        values = yaml.safe_load(f"[{spec}]")
-    except yaml.YAMLError as exc:
-        raise SpecError(f"--set {path}: cannot read {spec!r} as YAML values ({exc.problem})") from None
+        values = load_value(f"[{spec}]", "--set", path)
+    except ScenarioError as exc:
+        raise SpecError(f"--set {path}: cannot read {spec[:40]!r} as YAML values ({exc.message})") from None
     if not values:
         raise SpecError(f"--set {path}: no values")
     return Axis(path, values=tuple(values))
@@ -108,6 +125,9 @@ def grid_points(axes: list[Axis]) -> list[Point]:
     dup = {p for p in seen if seen.count(p) > 1}
     if dup:
         raise SpecError(f"--set {sorted(dup)[0]} given twice")
+    size = math.prod(len(ax.values) for ax in axes)
+    if size > MAX_POINTS:
+        raise SpecError(f"the grid has {size:,} points (limit {MAX_POINTS:,})")
     combos = itertools.product(*(ax.values for ax in axes))
     return [list(zip(seen, combo)) for combo in combos]
 
@@ -120,6 +140,8 @@ def sample_points(axes: list[Axis], n: int, seed: int) -> list[Point]:
     """
     if n <= 0:
         raise SpecError("--sample needs a positive number of points")
+    if n > MAX_POINTS:
+        raise SpecError(f"--sample {n:,} is over the limit of {MAX_POINTS:,} points")
     grid_points([Axis(a.path, values=(0,)) for a in axes])  # duplicate check
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(int(seed), spawn_key=(2**31,))))
     cont = [a for a in axes if a.continuous]
