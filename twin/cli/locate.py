@@ -23,11 +23,20 @@ from __future__ import annotations
 import csv
 import math
 import sys
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from twin.scenario.errors import one_line
+
 EARTH_RADIUS_M = 6371008.8
 DEFAULT_SIGMA_DEG = 15.0
+# limits: a field sheet holds tens of bearings; 2,000 rows take seconds with the slowest method (gsf)
+MAX_CSV_BYTES = 1 << 20
+MAX_ROWS = 2_000
+MAX_COORD_M = 1e7  # |x_m|, |y_m|: local metres, or UTM-like eastings/northings
+MIN_SIGMA_DEG = 0.01  # a hand-held antenna is never this precise; below it 1/sigma^2 stops meaning anything
+MAX_ROW_ERRORS_SHOWN = 20
 
 
 @dataclass
@@ -92,18 +101,34 @@ def parse_bearings_csv(path: str | Path) -> ParsedCsv:
     (missing, no header, missing columns), otherwise collects per-row errors."""
     name = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8-sig")
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_CSV_BYTES + 1)
     except OSError as exc:
         raise CsvFileError(f"{name}: cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise CsvFileError(f"{name}: not a UTF-8 text file") from None
+    if len(data) > MAX_CSV_BYTES:
+        raise CsvFileError(f"{name}:0: file is larger than {MAX_CSV_BYTES:,} bytes (the limit for a bearings file)")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise CsvFileError(f"{name}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x})") from None
+    if "\x00" in text:
+        line = text[: text.index("\x00")].count("\n") + 1
+        raise CsvFileError(f"{name}:{line}: the text contains a NUL character (not a CSV file?)")
 
     header = None
     parsed: ParsedCsv | None = None
+    n_data = 0
     for lineno, raw in enumerate(text.splitlines(), start=1):
         if not raw.strip() or raw.lstrip().startswith("#"):
             continue
-        cells = next(csv.reader([raw]))
+        try:
+            cells = next(csv.reader([raw]))
+        except csv.Error as exc:
+            if header is None:
+                raise CsvFileError(f"{name}:{lineno}: header: {exc}") from None
+            parsed.errors.append((lineno, "row", str(exc)))
+            continue
         if header is None:
             header = [c.strip().lower() for c in cells]
             cols = {c: i for i, c in enumerate(header)}
@@ -124,6 +149,9 @@ def parse_bearings_csv(path: str | Path) -> ParsedCsv:
             continue
         assert parsed is not None
         errs = parsed.errors
+        n_data += 1
+        if n_data > MAX_ROWS:
+            raise CsvFileError(f"{name}:{lineno}: more than {MAX_ROWS:,} bearing rows (the limit for one file)")
         if len(cells) != len(header):
             errs.append((lineno, "row", f"expected {len(header)} columns, got {len(cells)}"))
             continue
@@ -131,19 +159,25 @@ def parse_bearings_csv(path: str | Path) -> ParsedCsv:
         tag = cells[cols["tag"]].strip()
         if not tag:
             errs.append((lineno, "tag", "empty"))
+        elif len(tag) > 100 or not tag.isprintable():
+            errs.append((lineno, "tag", "not a printable name of at most 100 characters"))
         a = _number(cells[cols[ca]], lineno, ca, errs)
         b = _number(cells[cols[cb]], lineno, cb, errs)
         brg = _number(cells[cols["bearing_deg"]], lineno, "bearing_deg", errs)
         sig = None
         if "sigma_deg" in cols and cells[cols["sigma_deg"]].strip():
             sig = _number(cells[cols["sigma_deg"]], lineno, "sigma_deg", errs)
-            if sig is not None and not 0.0 < sig < 180.0:
-                errs.append((lineno, "sigma_deg", f"{sig:g} is not in (0, 180)"))
+            if sig is not None and not MIN_SIGMA_DEG <= sig < 180.0:
+                errs.append((lineno, "sigma_deg", f"{sig:g} is not in [{MIN_SIGMA_DEG:g}, 180)"))
         if geo:
             if a is not None and not -90.0 <= a <= 90.0:
                 errs.append((lineno, "lat", f"{a:g} is not in [-90, 90]"))
             if b is not None and not -180.0 <= b <= 180.0:
                 errs.append((lineno, "lon", f"{b:g} is not in [-180, 180]"))
+        else:
+            for col, v in ((ca, a), (cb, b)):
+                if v is not None and not abs(v) <= MAX_COORD_M:
+                    errs.append((lineno, col, f"{v:g} m is beyond +-{MAX_COORD_M:g} m"))
         if brg is not None and not -360.0 <= brg <= 360.0:
             errs.append((lineno, "bearing_deg", f"{brg:g} is not in [-360, 360]"))
         if len(errs) == n_before:
@@ -227,12 +261,38 @@ def locate_tag(method: str, rows: list[Row], xy, sigma_deg: float, ambiguous: bo
     }
 
 
+def _locate_safely(args, rows: list[Row], xy) -> dict:
+    """``locate_tag`` with floating-point trouble (extreme but legal geometry) reported as
+    a tag not located, never as a warning or a traceback."""
+    import numpy as np
+
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            rec = locate_tag(args.method, rows, xy, args.sigma_deg, args.ambiguous, args.confidence)
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        rec = None
+        why = f"{type(exc).__name__}: {exc}"
+    else:
+        numbers = [*rec["estimate_xy_m"], *rec["cov_m2"][0], *rec["cov_m2"][1],
+                   rec["ellipse"]["semi_major_m"], rec["ellipse"]["semi_minor_m"]]
+        if all(math.isfinite(v) for v in numbers):
+            return rec
+        why = "the estimate or its covariance is not finite"
+    return {"method": args.method, "bearings": len(rows), "lines": [r.line for r in rows], "rejected": [],
+            "located": False, "status": "numerical_error",
+            "message": f"the bearings' geometry is beyond what the estimator can compute ({why})",
+            "estimate_xy_m": None, "cov_m2": None,
+            "ellipse": {"confidence": args.confidence, "semi_major_m": None, "semi_minor_m": None,
+                        "orientation_rad": None, "major_axis_deg_from_north": None}}
+
+
 def run_locate(args) -> int:
     """Entry point of ``twin locate``; returns the exit status."""
     err = sys.stderr
     name = args.csv
-    if not (args.sigma_deg > 0.0 and math.isfinite(args.sigma_deg) and args.sigma_deg < 180.0):
-        print(f"{name}: --sigma-deg: {args.sigma_deg:g} is not in (0, 180)", file=err)
+    if not (MIN_SIGMA_DEG <= args.sigma_deg < 180.0):
+        print(f"{name}: --sigma-deg: {args.sigma_deg:g} is not in [{MIN_SIGMA_DEG:g}, 180)", file=err)
         return 2
     if not 0.0 < args.confidence < 1.0:
         print(f"{name}: --confidence: {args.confidence:g} is not in (0, 1)", file=err)
@@ -240,14 +300,17 @@ def run_locate(args) -> int:
     try:
         parsed = parse_bearings_csv(name)
     except CsvFileError as exc:
-        print(exc, file=err)
+        print(one_line(exc), file=err)
         return 2
-    for line, column, msg in parsed.errors:
-        print(f"{name}:{line}: {column}: {msg}", file=err)
+    for line, column, msg in parsed.errors[:MAX_ROW_ERRORS_SHOWN]:
+        print(one_line(f"{name}:{line}: {column}: {msg}"), file=err)
+    if len(parsed.errors) > MAX_ROW_ERRORS_SHOWN:
+        print(f"{name}: ... and {len(parsed.errors) - MAX_ROW_ERRORS_SHOWN} more unreadable value(s)", file=err)
     bad_lines = sorted({e[0] for e in parsed.errors})
     if bad_lines:
-        print(f"{name}: skipped {len(bad_lines)} unreadable row(s): lines "
-              f"{', '.join(str(n) for n in bad_lines)}", file=err)
+        shown = ", ".join(str(n) for n in bad_lines[:MAX_ROW_ERRORS_SHOWN])
+        more = f" and {len(bad_lines) - MAX_ROW_ERRORS_SHOWN} more" if len(bad_lines) > MAX_ROW_ERRORS_SHOWN else ""
+        print(f"{name}: skipped {len(bad_lines)} unreadable row(s): lines {shown}{more}", file=err)
     rows = parsed.rows
     if not rows:
         print(f"{name}: no usable bearings", file=err)
@@ -267,9 +330,8 @@ def run_locate(args) -> int:
 
     tags: dict[str, dict] = {}
     for tag, idx in by_tag.items():
-        rec = locate_tag(args.method, [rows[i] for i in idx], [xy[i] for i in idx],
-                         args.sigma_deg, args.ambiguous, args.confidence)
-        if parsed.geo:
+        rec = _locate_safely(args, [rows[i] for i in idx], [xy[i] for i in idx])
+        if parsed.geo and rec["estimate_xy_m"] is not None:
             lat, lon = unproject_equirectangular(*rec["estimate_xy_m"], lat0, lon0)
             rec["estimate_lat_lon"] = [lat, lon]
         tags[tag] = rec
