@@ -23,7 +23,7 @@ from .schema import RobotConfig, Scenario
 from .yamltree import Path, format_path, line_of, load_located, load_value, read_yaml_file
 
 MAX_COORD_M = 1e7  # local metres from the origin (10,000 km: any lake, any UTM-like offset)
-MAX_VERTICES = 5_000  # outline and islands together: routing precomputes visibility between them
+MAX_VERTICES = 500  # outline and islands together: routing precomputes visibility between reflex vertices (seconds at 500)
 
 _ROBOT_FIELDS = {f.name for f in dataclasses.fields(RobotConfig)}
 _TOP_FIELDS = {f.name for f in dataclasses.fields(Scenario) if f.init}
