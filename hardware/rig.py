@@ -20,7 +20,7 @@ from typing import Any, Literal
 
 from twin.scenario.build import Builder
 from twin.scenario.errors import FieldError, ScenarioError
-from twin.scenario.yamltree import load_located
+from twin.scenario.yamltree import load_located, read_yaml_file
 
 RigError = ScenarioError
 EMULATOR = "emulator"
@@ -287,12 +287,7 @@ def load_rig_text(text: str, file: str = "<string>") -> Rig:
 
 def load_rig(path: str | Path) -> Rig:
     """Read and check a rig file (``RigError`` on any problem, one line)."""
-    file = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise RigError(file, 0, "", f"cannot read: {exc.strerror or exc}") from None
-    return load_rig_text(text, file)
+    return load_rig_text(read_yaml_file(path), str(path))
 
 
 def check_against(rig: Rig, scenario: Any) -> None:
