@@ -122,14 +122,20 @@ def write(path: Path, text: str) -> None:
 
 
 # ----------------------------------------------------------------- scenario files
-@settings(max_examples=100, **COMMON)
-@given(case=mutated_scenario())
-def test_mutated_scenario_validates_or_gives_its_line(case, tmp_path):
+def validate_mutant(case, tmp_path) -> tuple[Path, int, str]:
+    """Write a mutated scenario and ``twin validate`` it: (path, exit code, stdout)."""
     src, text = case
     path = tmp_path / src.name
     write(path, text)
     code, out, err = twin("validate", path)
     assert_one_line_or_ok(code, err, path)
+    return path, code, out
+
+
+@settings(max_examples=100, **COMMON)
+@given(case=mutated_scenario())
+def test_mutated_scenario_validates_or_gives_its_line(case, tmp_path):
+    path, code, out = validate_mutant(case, tmp_path)
     if code == 0:
         assert out.startswith(f"{path}: ok: ")
 
@@ -137,11 +143,7 @@ def test_mutated_scenario_validates_or_gives_its_line(case, tmp_path):
 @settings(max_examples=12, **COMMON)
 @given(case=mutated_scenario(values=MILD, edits=False))
 def test_what_validates_runs(case, tmp_path):
-    src, text = case
-    path = tmp_path / src.name
-    write(path, text)
-    code, _, err = twin("validate", path)
-    assert_one_line_or_ok(code, err, path)
+    path, code, _ = validate_mutant(case, tmp_path)
     if code != 0:
         return
     code, _, err = twin("run", path, "--until", 300, "--quiet", "--summary", tmp_path / "s.json")

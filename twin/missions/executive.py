@@ -100,7 +100,9 @@ class ExecutiveParams:
             raise FieldError("sweep", "must be 'toward-home' or 'away-from-home'")
         for i, reg in enumerate(self.regions):
             if len(reg) < 3:
-                raise FieldError(f"regions.{i}", "a region needs at least 3 points")
+                raise FieldError(f"regions[{i}]", "a region needs at least 3 points")
+            if any(not (abs(x) <= 1e7 and abs(y) <= 1e7) for x, y in reg):
+                raise FieldError(f"regions[{i}]", "a vertex is more than 1e7 m from the origin")
 
     def check_scenario(self, scenario, builder) -> None:
         from shapely.geometry import MultiPolygon, Polygon
