@@ -9,7 +9,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from twin.scenario.errors import one_line
+from twin.scenario.errors import ScenarioError, one_line
 
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "default.yaml"
 
@@ -31,7 +31,7 @@ def add_scenario_args(parser, optional: bool = True) -> None:
 
 def load_from_args(args):
     """The scenario named by ``args`` (with --seed and --set), or raise CliError."""
-    from twin.scenario import ScenarioError, load_scenario, parse_override
+    from twin.scenario import load_scenario, parse_override
 
     path = args.scenario or DEFAULT_SCENARIO
     try:
@@ -104,7 +104,6 @@ def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
 def guarded(fn):
     """Wrap a subcommand: a CliError or an input error (``ScenarioError``) -> one line on
     stderr and exit code 2."""
-    from twin.scenario.errors import ScenarioError
 
     def wrapper(args) -> int:
         try:
