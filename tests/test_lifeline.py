@@ -49,10 +49,10 @@ def test_sweep_workers_die_with_a_killed_sweep(tmp_path):
 def test_pool_workers_die_with_their_parent():
     # a fork pool (as the studies use) in a child process that is then killed
     code = textwrap.dedent("""
-        import time
+        import os, time
         from concurrent.futures import ProcessPoolExecutor
         from twin.lifeline import pool_worker_init
-        with ProcessPoolExecutor(2, initializer=pool_worker_init) as ex:
+        with ProcessPoolExecutor(2, initializer=pool_worker_init, initargs=(os.getpid(),)) as ex:
             list(ex.map(time.sleep, [0.01, 0.01]))
             ex.submit(time.sleep, 600)
             ex.submit(time.sleep, 600)

@@ -2,11 +2,13 @@
 
 A process killed with SIGKILL runs no cleanup, so its children must notice on their own:
 
-- ``die_with_parent(parent_pid)`` runs in a child (a pool worker's initializer): on Linux
-  it asks the kernel for SIGKILL when the parent exits (``prctl(PR_SET_PDEATHSIG)``),
-  and everywhere a daemon thread checks twice a second that the parent is still there
-  (``os.getppid()`` changes when it is gone), covering the race before ``prctl`` and
-  systems without it.
+- ``die_with_parent()`` runs in a child (the sweep's forkserver): on Linux it asks the
+  kernel for SIGKILL when the parent exits (``prctl(PR_SET_PDEATHSIG)``), and everywhere
+  a daemon thread checks twice a second that the parent is still there (``os.getppid()``
+  changes when it is gone), covering the race before ``prctl`` and systems without it.
+  ``pool_worker_init(owner_pid)``, a pool worker's initializer, does the same and also
+  watches the pool's owner (a worker of a forkserver is not the owner's child, and a
+  worker whose owner died before the initializer ran would otherwise watch init).
 - ``tied_popen(cmd)`` starts a program that must not outlive us. The parent-death signal
   does not survive a program that changes its credentials (gpsd started as root drops to
   its own user, and the kernel then clears the setting), so the program runs under this
@@ -44,30 +46,58 @@ def _prctl_pdeathsig(sig: int) -> bool:
         return False
 
 
-def _watch_parent(parent_pid: int, on_gone) -> None:
+def _watch(gone, then=lambda: os._exit(1)) -> None:
+    """A daemon thread calling ``then()`` once ``gone()`` is true (checked every ``POLL_S``)."""
+
     def loop() -> None:
-        while os.getppid() == parent_pid:
+        while not gone():
             time.sleep(POLL_S)
-        on_gone()
+        then()
 
     threading.Thread(target=loop, name="lifeline", daemon=True).start()
 
 
-def die_with_parent(parent_pid: int | None = None) -> None:
-    """Make this process exit at once when ``parent_pid`` (default: the current parent) is gone.
+def _running(pid: int) -> bool:
+    """True while ``pid`` exists and is not a zombie."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return True
 
-    For a ``ProcessPoolExecutor`` worker pass the pid of the worker's direct parent (the
-    forkserver for a forkserver pool, which itself exits when the pool's owner dies)."""
+
+def die_with_parent(parent_pid: int | None = None) -> None:
+    """Make this process exit at once when ``parent_pid`` (default: the current parent) is gone."""
     parent = os.getppid() if parent_pid is None else int(parent_pid)
     _prctl_pdeathsig(signal.SIGKILL)
-    if os.getppid() != parent:  # the parent was gone before prctl took effect
+
+    def gone() -> bool:
+        return os.getppid() != parent
+
+    if gone():  # the parent was gone before prctl took effect
         os._exit(1)
-    _watch_parent(parent, lambda: os._exit(1))
+    _watch(gone)
 
 
-def pool_worker_init() -> None:
-    """``ProcessPoolExecutor(initializer=...)``: the worker dies with the process that forked it."""
-    die_with_parent(os.getppid())
+def pool_worker_init(owner_pid: int) -> None:
+    """``ProcessPoolExecutor(initializer=pool_worker_init, initargs=(os.getpid(),))``: the
+    worker exits when the process that forked it (the owner itself, or a forkserver) or the
+    pool's owner is gone, including when that happened before this initializer ran."""
+    parent = os.getppid()
+    _prctl_pdeathsig(signal.SIGKILL)
+
+    def gone() -> bool:
+        return os.getppid() != parent or not _running(owner_pid)
+
+    if gone():
+        os._exit(1)
+    _watch(gone)
 
 
 def _child_setup() -> None:  # runs in the supervisor between fork and exec
@@ -93,7 +123,7 @@ def _supervise(parent_pid: int, cmd: list[str]) -> int:
     except OSError as exc:
         print(f"lifeline: cannot start {cmd[0]}: {exc}", file=sys.stderr)
         return 127
-    _watch_parent(parent_pid, stopping.set)
+    _watch(lambda: os.getppid() != parent_pid, stopping.set)
     while not stopping.wait(0.05):
         if child.poll() is not None:
             return child.returncode

@@ -304,7 +304,7 @@ def run(trials: int = 1000, out_dir: str | os.PathLike = "out", seed: int = 0, w
         workers = min(2, os.cpu_count() or 1)
     jobs = [(c, trials, seed) for c in cfgs]
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init) as ex:
+        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init, initargs=(os.getpid(),)) as ex:
             results = list(ex.map(_run_cfg, jobs))
     else:
         results = [_run_cfg(j) for j in jobs]

@@ -202,7 +202,7 @@ def run(trials: int = 1000, out_dir: str | os.PathLike = "out", seed: int = 0, w
     workers = min(2, os.cpu_count() or 1) if workers is None else workers
     jobs = [(j, trials, seed) for j in _jobs(trials)]
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init) as ex:
+        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init, initargs=(os.getpid(),)) as ex:
             parts = list(ex.map(_run_job, jobs))
     else:
         parts = [_run_job(j) for j in jobs]
@@ -349,7 +349,7 @@ def run_physics(trials: int = 3, out_dir: str | os.PathLike = "out", seed: int =
     workers = min(2, os.cpu_count() or 1) if workers is None else workers
     jobs = [(m, i, seed) for m in n_aggregations for i in range(trials)]
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init) as ex:
+        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init, initargs=(os.getpid(),)) as ex:
             parts = list(ex.map(_physics_job, jobs))
     else:
         parts = [_physics_job(j) for j in jobs]

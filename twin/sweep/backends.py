@@ -64,7 +64,8 @@ class LocalPool:
         for k, v in SINGLE_THREAD_ENV.items():
             os.environ.setdefault(k, v)
         # each worker dies with the forkserver that forked it, which exits with us: nothing outlives a kill -9
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=_mp_context(), initializer=pool_worker_init)
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=_mp_context(), initializer=pool_worker_init,
+                                   initargs=(os.getpid(),))
 
     def map(self, fn: Callable, tasks: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
         pending = [(t, 0) for t in tasks]
