@@ -8,7 +8,10 @@ channel models (3GPP TR 38.901 section 7.6.3): correlated random variables over 
 A field is ``f(p) = sqrt(2/M) * sum_i cos(w_i . p + phi_i)`` with ``w_i ~ N(0, I / L^2)``
 and ``phi_i ~ U(0, 2 pi)``: zero mean, unit variance, covariance ``exp(-r^2 / (2 L^2))``
 for a correlation length ``L`` (m) (Rahimi & Recht 2007). Deterministic in its seed,
-defined everywhere, evaluated in one matrix product for many fields and points.
+defined everywhere, evaluated elementwise for many fields and points: a point's value
+does not depend on which other points are asked with it (a matrix product would: BLAS
+kernels round differently for different batch sizes), so a pulse's shadowing and
+multipath are the same however a robot's listening is cut into dwells.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ class GaussianFieldBank:
         self._w = rng.normal(0.0, 1.0 / self.corr_length_m, size=(m, 2))  # rad/m
         self._phi = rng.uniform(0.0, 2.0 * math.pi, size=m)
         self._scale = math.sqrt(2.0 / self.n_features)
+        self._w0, self._w1 = self._w[:, 0].copy(), self._w[:, 1].copy()
         self._last_xy: tuple[float, float] | None = None
         self._last_value: np.ndarray | None = None
 
@@ -44,15 +48,16 @@ class GaussianFieldBank:
         key = (float(x_m), float(y_m))
         if key == self._last_xy:
             return self._last_value  # type: ignore[return-value]
-        arg = self._w[:, 0] * key[0] + self._w[:, 1] * key[1] + self._phi
+        arg = self._w0 * key[0] + self._w1 * key[1] + self._phi
         val = np.cos(arg).reshape(self.n_fields, self.n_features).sum(axis=1) * self._scale
         self._last_xy, self._last_value = key, val
         return val
 
     def at_many(self, xy_m) -> np.ndarray:
-        """Values at N points ``xy_m`` of shape (N, 2): shape (N, n_fields)."""
+        """Values at N points ``xy_m`` of shape (N, 2): shape (N, n_fields), each row
+        bit for bit ``at`` of its point."""
         xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
-        arg = xy @ self._w.T + self._phi
+        arg = xy[:, :1] * self._w0 + xy[:, 1:] * self._w1 + self._phi
         return np.cos(arg).reshape(len(xy), self.n_fields, self.n_features).sum(axis=2) * self._scale
 
 
@@ -65,6 +70,7 @@ class FieldStack:
         self._phi = np.concatenate([b._phi for b in banks])
         self._scale = np.concatenate([np.full(b.n_fields, b._scale) for b in banks])
         self._shape = [(b.n_fields, b.n_features) for b in banks]
+        self._w0, self._w1 = self._w[:, 0].copy(), self._w[:, 1].copy()
         self._last_xy: tuple[float, float] | None = None
         self._last_value: list[np.ndarray] | None = None
 
@@ -80,10 +86,10 @@ class FieldStack:
         """Each bank's values at one point (cached for the last point)."""
         key = (float(x_m), float(y_m))
         if key != self._last_xy:
-            c = np.cos(self._w[:, 0] * key[0] + self._w[:, 1] * key[1] + self._phi)
+            c = np.cos(self._w0 * key[0] + self._w1 * key[1] + self._phi)
             self._last_xy, self._last_value = key, self._split(c)
         return self._last_value  # type: ignore[return-value]
 
     def at_many(self, xy_m) -> list[np.ndarray]:
         xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
-        return self._split(np.cos(xy @ self._w.T + self._phi))
+        return self._split(np.cos(xy[:, :1] * self._w0 + xy[:, 1:] * self._w1 + self._phi))

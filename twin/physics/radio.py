@@ -78,27 +78,45 @@ def _max_gain_db(tag: TagRadio, antenna: LoopAntenna) -> float:
 
 def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_rad,
                     antenna: LoopAntenna, propagation: Propagation, rng: np.random.Generator,
-                    audible_dbm: float | None = None) -> np.ndarray | None:
+                    audible_dbm: float | None = None, fading_max_db: float | None = None) -> np.ndarray | None:
     """True received power (dBm at the antenna port) of pulses, before the receiver.
 
     ``rx_xy``: (2,) for a robot standing still, or (N, 2) per pulse; ``antenna_world_rad``:
-    (N,) loop-plane world angles per pulse (or a scalar with (N, 2) positions). ``tag_xy``
+    (N,) loop-plane world angles per pulse (or a scalar with (N, 2) positions), or a
+    function of no arguments returning them (only called for an audible tag). ``tag_xy``
     (2,): tag position. Includes shadowing, multipath and per-pulse fading (``rng``).
     With ``audible_dbm`` (``ReceiverModel.audible_above_dbm``), returns None instead when
     even the best loop angle and scattering could not lift any pulse to it (a far tag:
-    the antenna and multipath are not evaluated).
+    the antenna and multipath are not evaluated). ``fading_max_db``: an upper bound of the
+    fading draws when the noise source has one (keyed noise, ``twin.sim.pulses``): a tag
+    that even the bound cannot lift is dropped before any draw (the same answer, cheaper).
     """
     rx = np.asarray(rx_xy, dtype=float)
-    alpha = np.atleast_1d(np.asarray(antenna_world_rad, dtype=float))
     tx, ty = float(tag_xy[0]), float(tag_xy[1])
-    if rx.ndim == 1:
+    still = rx.ndim == 1
+    if still:
         rx0, rx1 = float(rx[0]), float(rx[1])
         dx, dy = tx - rx0, ty - rx1
-        d = math.hypot(dx, dy)
-        theta = math.atan2(dy, dx)
-        base = tag.tx_power_dbm - propagation.loss_db(d, depth_m)
+        base = tag.tx_power_dbm - propagation.loss_db(math.hypot(dx, dy), depth_m)
         if tag.shadowing is not None:
             base += tag.shadowing.at(rx0, rx1)
+        top = base
+    else:
+        dx, dy = tx - rx[:, 0], ty - rx[:, 1]
+        base = tag.tx_power_dbm - propagation.loss_db(np.hypot(dx, dy), depth_m)
+        if tag.shadowing is not None:
+            base = base + tag.shadowing.at_many(rx)
+        top = None
+    if audible_dbm is not None and fading_max_db is not None:
+        if top is None:
+            top = float(np.max(base, initial=-math.inf))
+        if top + fading_max_db + _max_gain_db(tag, antenna) < audible_dbm:
+            return None
+    if callable(antenna_world_rad):
+        antenna_world_rad = antenna_world_rad()
+    alpha = np.atleast_1d(np.asarray(antenna_world_rad, dtype=float))
+    if still:
+        theta = math.atan2(dy, dx)
         n = alpha.size
         fading = fading_db(rng, n, propagation.fading_sigma_db)
         if audible_dbm is not None and base + float(fading.max(initial=-math.inf)) + _max_gain_db(tag, antenna) < audible_dbm:
@@ -121,15 +139,10 @@ def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_
     else:
         n = len(rx)
         alpha = np.broadcast_to(alpha, (n,))
-        dx, dy = tx - rx[:, 0], ty - rx[:, 1]
-        d = np.hypot(dx, dy)
-        theta = np.arctan2(dy, dx)
-        base = tag.tx_power_dbm - propagation.loss_db(d, depth_m)
-        if tag.shadowing is not None:
-            base = base + tag.shadowing.at_many(rx)
         fading = fading_db(rng, n, propagation.fading_sigma_db)
         if audible_dbm is not None and float(np.max(base + fading, initial=-math.inf)) + _max_gain_db(tag, antenna) < audible_dbm:
             return None
+        theta = np.arctan2(dy, dx)
         if _scattered(tag, antenna):
             amps, thetas = tag.multipath.at_many(rx)
             gain = antenna.gain_multipath_db(alpha, theta, amps * _scale(tag, antenna), thetas)
@@ -140,6 +153,25 @@ def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_
 
 Source = tuple[TagRadio, "np.ndarray | tuple[float, float]", float]  # (tag, tag_xy, depth_m)
 Track = "np.ndarray | tuple[float, float] | Callable[[np.ndarray], np.ndarray]"
+
+
+def hear_tag(tag: TagRadio, tag_xy, depth_m: float, t: np.ndarray, rx_xy, antenna_world_rad,
+             antenna: LoopAntenna, propagation: Propagation, receiver: ReceiverModel, rng: np.random.Generator,
+             audible_dbm: float | None = None, fading_max_db: float | None = None):
+    """The reported pulses of one tag whose pulses start at ``t`` (s, non-empty):
+    ``(t_s, rssi_dbm)`` of those detected, or None when none is. ``rx_xy`` and
+    ``antenna_world_rad`` as in ``listen``; the loop angles are only evaluated for an
+    audible tag (see ``pulse_power_dbm`` for ``audible_dbm`` and ``fading_max_db``)."""
+    xy = rx_xy(t) if callable(rx_xy) else rx_xy
+    if callable(antenna_world_rad):
+        a = lambda: antenna_world_rad(t)  # noqa: E731
+    else:
+        a = np.full(t.size, float(antenna_world_rad))
+    p = pulse_power_dbm(tag, tag_xy, depth_m, xy, a, antenna, propagation, rng, audible_dbm, fading_max_db)
+    if p is None:
+        return None
+    r, kept = receiver.measure(p, rng)
+    return (t[kept], r) if r.size else None
 
 
 def listen(frequency_mhz: float, t0: float, t1: float, sources: Iterable[Source], rx_xy, antenna_world_rad,
@@ -160,15 +192,10 @@ def listen(frequency_mhz: float, t0: float, t1: float, sources: Iterable[Source]
         t = tag.schedule.pulse_times(t0, t1)
         if t.size == 0:
             continue
-        xy = rx_xy(t) if callable(rx_xy) else rx_xy
-        a = antenna_world_rad(t) if callable(antenna_world_rad) else np.full(t.size, float(antenna_world_rad))
-        p = pulse_power_dbm(tag, tag_xy, depth, xy, a, antenna, propagation, rng, audible)
-        if p is None:
-            continue
-        r, kept = receiver.measure(p, rng)
-        if r.size:
-            ts.append(t[kept])
-            rs.append(r)
+        got = hear_tag(tag, tag_xy, depth, t, rx_xy, antenna_world_rad, antenna, propagation, receiver, rng, audible)
+        if got is not None:
+            ts.append(got[0])
+            rs.append(got[1])
     fa_t, fa_r = receiver.false_alarms(t0, t1, rng)
     return merge_pulses(ts, rs, fa_t, fa_r)
 

@@ -178,6 +178,17 @@ class MotionPlan:
         h = (self._h0[k] + self._w[k] * dt + math.pi) % (2 * math.pi) - math.pi
         return np.where(np.asarray(t_s) >= self.t_end, self.end_heading, h)
 
+    def poses_at(self, t_s) -> tuple[np.ndarray, np.ndarray]:
+        """``(positions_at(t_s), headings_at(t_s))`` for a 1-D array of times, bit for bit;
+        a few times (a dwell's pulses) are evaluated one by one in plain floats, faster
+        than the array code on tiny arrays."""
+        t = np.asarray(t_s, dtype=float)
+        if t.size > 8:
+            return self.positions_at(t), self.headings_at(t)
+        states = [self._at(x) for x in t.tolist()]
+        return (np.array([(s[0], s[1]) for s in states], dtype=float).reshape(-1, 2),
+                np.array([s[2] for s in states], dtype=float))
+
     def speeds_at(self, t_s) -> np.ndarray:
         """Speeds, m/s, at an array of times."""
         k, dt, _ = self._eval(t_s)

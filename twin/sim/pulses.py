@@ -25,6 +25,8 @@ _M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
 _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
 _SALT_COL = np.array([(k * 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF for k in range(1, 5)], dtype=np.uint64)[:, None]
 _U53 = 1.0 / 9007199254740992.0
+_U_MAX = 1.0 - _U53  # the largest double below 1: (2^53 - 1 + 0.5) 2^-53 would round to 1.0
+NORMAL_MAX = float(ndtri(_U_MAX))  # the largest normal draw of a PulseNoise, 8.21
 
 
 def _mix(x: np.ndarray) -> np.ndarray:
@@ -64,7 +66,7 @@ class PulseNoise:
             return None
         if self._u is None:  # every row at once; uint64 array arithmetic wraps silently
             h = _mix(_mix(self.ids ^ self.key)[None, :] + _SALT_COL)
-            self._u = ((h >> _S11).astype(np.float64) + 0.5) * _U53
+            self._u = np.minimum(((h >> _S11).astype(np.float64) + 0.5) * _U53, _U_MAX)
         if not normal:
             return self._u[k]
         if self._z is None:
@@ -113,6 +115,7 @@ class KeyedListener:
         self._quiet = replace(model, false_alarm_rate_hz=0.0)
         self._fa: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self._tag_keys: dict[float, int] = {}
+        self._audible = model.audible_above_dbm()
 
     def false_alarms(self, f_mhz: float, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
         m = self.model
@@ -136,11 +139,15 @@ class KeyedListener:
         return np.concatenate([a for a, _ in out]), np.concatenate([b for _, b in out])
 
     def listen(self, f_mhz: float, t0: float, t1: float, sources, rx_xy, antenna_world_rad, antenna, propagation):
-        """As ``radio.listen``: ``(t_s, rssi_dbm)`` sorted by time, false alarms included."""
+        """As ``radio.listen``: ``(t_s, rssi_dbm)`` sorted by time, false alarms included.
+        A tag too far to be heard even by the largest keyed fading draw (``NORMAL_MAX``
+        sigmas) is dropped before its noise is hashed: the same answer, cheaper."""
         ts, rs = [], []
-        for src in sources:
-            tag = src[0]
-            if not self.model.hears(f_mhz, tag.frequency_mhz):
+        model = self.model
+        audible = self._audible
+        fading_max = NORMAL_MAX * propagation.fading_sigma_db if propagation.fading_sigma_db > 0 else 0.0
+        for tag, tag_xy, depth in sources:
+            if not model.hears(f_mhz, tag.frequency_mhz):
                 continue
             ids = tag.schedule.pulse_times(t0, t1)
             if ids.size == 0:
@@ -148,10 +155,10 @@ class KeyedListener:
             tk = self._tag_keys.get(tag.frequency_mhz)
             if tk is None:
                 tk = self._tag_keys[tag.frequency_mhz] = _tag_key(self.key, tag.frequency_mhz)
-            t, r = radio.listen(f_mhz, t0, t1, [src], rx_xy, antenna_world_rad, antenna, propagation, self._quiet,
-                                PulseNoise(tk, ids))
-            if t.size:
-                ts.append(t)
-                rs.append(r)
+            got = radio.hear_tag(tag, tag_xy, depth, ids, rx_xy, antenna_world_rad, antenna, propagation, self._quiet,
+                                 PulseNoise(tk, ids), audible, fading_max)
+            if got is not None:
+                ts.append(got[0])
+                rs.append(got[1])
         fa_t, fa_r = self.false_alarms(f_mhz, t0, t1)
         return radio.merge_pulses(ts, rs, fa_t, fa_r)

@@ -46,10 +46,30 @@ class SimReceiver:
             rx = body.position_at(t0)
             alpha = body.heading_at(t0) + servo_angle
         else:
-            plan = body.plan
-            rx = plan.positions_at
-            alpha = lambda t: plan.headings_at(t) + servo_angle  # noqa: E731
+            track = _Track(body.plan, servo_angle)
+            rx, alpha = track.positions, track.angles
         sources = [(tag, fish.position_at(0.5 * (t0 + t1)), depth) for tag, fish, depth in heard]
         t, rssi = self.keyed.listen(f, t0, t1, sources, rx, alpha, self.antenna, self.propagation)
         pulses = tuple(Pulse(float(a), float(b)) for a, b in zip(t.tolist(), rssi.tolist()))
         return Listening(f, t0, dwell_s, pulses, self.model.noise_floor_dbm)
+
+
+class _Track:
+    """A moving robot's true positions and loop angles at a tag's pulse times: the plan is
+    evaluated once for both (``MotionPlan.poses_at``), for the times last asked."""
+
+    def __init__(self, plan, servo_angle: float) -> None:
+        self.plan, self.servo_angle = plan, servo_angle
+        self._t = self._xy = self._h = None
+
+    def _poses(self, t):
+        if t is not self._t:
+            self._t = t
+            self._xy, self._h = self.plan.poses_at(t)
+        return self._xy, self._h
+
+    def positions(self, t):
+        return self._poses(t)[0]
+
+    def angles(self, t):
+        return self._poses(t)[1] + self.servo_angle

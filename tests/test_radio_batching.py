@@ -1,0 +1,72 @@
+"""The radio path gives every pulse the same numbers however its computation is batched:
+a moving robot's dwell against the same window cut in 0.25 s pieces (the HIL emulator's
+chunks), the fields at many points against one point at a time, and the seed's summary
+pinned."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from twin.physics.antenna import SiteMultipath
+from twin.physics.fields import GaussianFieldBank
+from twin.physics.vehicle import BOAT, plan_motion
+from twin.scenario import load_scenario
+from twin.sim.receiver import _Track
+from twin.world import World, run
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_a_moving_robot_hears_the_same_pulses_however_time_is_cut():
+    world = World(load_scenario(ROOT / "tests" / "data" / "hil.yaml"))
+    rx = world.robots[0].receiver
+    src = [(tag, fish.position_at(0.0), depth) for tag, fish, depth in rx.sources]
+    tag_xy = np.asarray(src[0][1], dtype=float)
+    f = src[0][0].frequency_mhz
+    # drive past the tag, 10-60 m from it, turning: positions and loop angles change per pulse
+    plan = plan_motion([tag_xy + (-60.0, 10.0), tag_xy + (0.0, 12.0), tag_xy + (40.0, 50.0)], limits=BOAT, t0_s=90.0)
+    track = _Track(plan, 0.4)
+
+    def listen(t0, t1):
+        return rx.keyed.listen(f, t0, t1, src, track.positions, track.angles, rx.antenna, rx.propagation)
+
+    whole_t, whole_r = listen(100.0, 160.0)
+    assert whole_t.size > 40
+    starts = np.arange(100.0, 160.0, 0.25)
+    parts = [listen(a, a + 0.25) for a in starts]
+    cut_t = np.concatenate([p[0][p[0] >= a] for p, a in zip(parts, starts)])
+    cut_r = np.concatenate([p[1][p[0] >= a] for p, a in zip(parts, starts)])
+    keep = whole_t >= 100.0
+    assert np.array_equal(cut_t, whole_t[keep]) and np.array_equal(cut_r, whole_r[keep])
+    # two-second dwells (the search's) agree too
+    dw = [listen(a, a + 2.0) for a in np.arange(100.0, 160.0, 2.0)]
+    dw_t = np.concatenate([p[0][p[0] >= a] for p, a in zip(dw, np.arange(100.0, 160.0, 2.0))])
+    assert np.array_equal(dw_t, whole_t[keep])
+
+
+def test_fields_at_many_points_are_each_point_alone_bit_for_bit():
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(-800.0, 800.0, size=(37, 2))
+    bank = GaussianFieldBank(3, 30.0, seed=[5, 3])
+    many = bank.at_many(xy)
+    assert np.array_equal(many, np.array([bank.at(x, y) for x, y in xy]))
+    assert np.array_equal(many[5:6], bank.at_many(xy[5:6]))
+    mp = SiteMultipath(seed=[9, 4])
+    amps, th = mp.at_many(xy)
+    for i in (0, 17, 36):
+        a1, t1 = mp.at(*xy[i])
+        assert np.array_equal(amps[i], a1) and np.array_equal(th[i], t1)
+
+
+def test_the_default_seed_gives_its_pinned_summary():
+    """The default scenario's outcome for seed 7, pinned: a change of the radio path that
+    moves any pulse's numbers shows here (and must be stated in the README)."""
+    s = load_scenario(ROOT / "scenarios" / "default.yaml", overrides=[("seed", 7), ("mission.duration_s", 5400.0)])
+    got = run(s)
+    got.pop("wall_time_s", None)
+    got.pop("source", None)
+    pinned = json.loads((ROOT / "tests" / "data" / "default_seed7_summary.json").read_text())
+    assert json.loads(json.dumps(got, sort_keys=True, default=str)) == pinned
