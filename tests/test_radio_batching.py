@@ -14,6 +14,7 @@ from twin.physics.antenna import SiteMultipath
 from twin.physics.fields import GaussianFieldBank
 from twin.physics.vehicle import BOAT, plan_motion
 from twin.scenario import load_scenario
+from twin.sim.pulses import PulseNoise
 from twin.sim.receiver import _Track
 from twin.world import World, run
 
@@ -70,3 +71,13 @@ def test_the_default_seed_gives_its_pinned_summary():
     got.pop("source", None)
     pinned = json.loads((ROOT / "tests" / "data" / "default_seed7_summary.json").read_text())
     assert json.loads(json.dumps(got, sort_keys=True, default=str)) == pinned
+
+
+def test_keyed_noise_of_a_few_pulses_is_that_of_many():
+    """A few pulses are hashed in Python integers, many in uint64 arrays: the same draws."""
+    ids = np.cumsum(np.full(40, 0.9091)) + 0.1234
+    many, few = PulseNoise(987654321, ids), PulseNoise(987654321, ids[3:6])
+    assert np.array_equal(many.normal(0.0, 3.5, 40)[3:6], few.normal(0.0, 3.5, 3))
+    assert np.array_equal(many.normal(0.0, 1.5, 40)[3:6], few.normal(0.0, 1.5, 3))
+    assert np.array_equal(many.random(40)[3:6], few.random(3))
+    assert np.all(few.random(3) < 1.0)

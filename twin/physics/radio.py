@@ -138,7 +138,8 @@ def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_
             gain = antenna.gain_multipath_db(alpha, theta)
     else:
         n = len(rx)
-        alpha = np.broadcast_to(alpha, (n,))
+        if alpha.shape != (n,):
+            alpha = np.broadcast_to(alpha, (n,))
         fading = fading_db(rng, n, propagation.fading_sigma_db)
         if audible_dbm is not None and float(np.max(base + fading, initial=-math.inf)) + _max_gain_db(tag, antenna) < audible_dbm:
             return None

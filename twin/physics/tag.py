@@ -45,6 +45,7 @@ class TagSchedule:
         self.seed = int(seed)
         self.block = int(block)
         self._cache: dict[int, np.ndarray] = {}
+        self._lists: dict[int, list] = {}
 
     def __repr__(self) -> str:
         return (f"TagSchedule(period_s={self.period_s:g}, jitter_s={self.jitter_s:g}, "
@@ -55,10 +56,12 @@ class TagSchedule:
         if starts is None:
             if len(self._cache) > 64:  # a mission moves forward in time: keep it small
                 self._cache.clear()
+                self._lists.clear()
             k = np.arange(b * self.block, (b + 1) * self.block, dtype=float)
             jit = np.random.default_rng([self.seed, b]).uniform(-self.jitter_s, self.jitter_s, self.block)
             starts = self.phase_s + k * self.period_s + jit
             self._cache[b] = starts
+            self._lists[b] = starts.tolist()
         return starts
 
     def pulse_times(self, t0: float, t1: float) -> np.ndarray:
@@ -71,8 +74,11 @@ class TagSchedule:
         if k_hi < k_lo:
             return np.empty(0)
         b_lo, b_hi = k_lo // self.block, k_hi // self.block
-        if b_lo == b_hi:
-            starts = self._block(b_lo)[k_lo - b_lo * self.block: k_hi - b_lo * self.block + 1]
+        if b_lo == b_hi:  # a few pulses: plain floats (the same comparisons as the arrays')
+            self._block(b_lo)
+            w = self.width_s
+            return np.array([s for s in self._lists[b_lo][k_lo - b_lo * self.block: k_hi - b_lo * self.block + 1]
+                             if s < t1 and s + w > t0], dtype=float)
         else:
             starts = np.concatenate([self._block(b) for b in range(b_lo, b_hi + 1)])
             starts = starts[k_lo - b_lo * self.block: k_hi - b_lo * self.block + 1]

@@ -20,10 +20,13 @@ from twin.physics import radio
 
 FA_SLOT_S = 64.0
 _EMPTY = (np.empty(0), np.empty(0))
+_MISSING = object()
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
 _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
-_SALT_COL = np.array([(k * 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF for k in range(1, 5)], dtype=np.uint64)[:, None]
+_MASK = 0xFFFFFFFFFFFFFFFF
+_SALTS = [(k * 0x9E3779B97F4A7C15) & _MASK for k in range(1, 5)]
+_SALT_COL = np.array(_SALTS, dtype=np.uint64)
 _U53 = 1.0 / 9007199254740992.0
 _U_MAX = 1.0 - _U53  # the largest double below 1: (2^53 - 1 + 0.5) 2^-53 would round to 1.0
 NORMAL_MAX = float(ndtri(_U_MAX))  # the largest normal draw of a PulseNoise, 8.21
@@ -35,6 +38,14 @@ def _mix(x: np.ndarray) -> np.ndarray:
     x = (x ^ (x >> _S30)) * _M1
     x = (x ^ (x >> _S27)) * _M2
     return x ^ (x >> _S31)
+
+
+def _mix_int(x: int) -> int:
+    """``_mix`` of one 64-bit Python integer."""
+    x = (x + 0x9E3779B97F4A7C15) & _MASK
+    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK
+    return x ^ (x >> 31)
 
 
 def stream_key(rng: np.random.Generator) -> int:
@@ -56,22 +67,32 @@ class PulseNoise:
         self.key = np.uint64(key & 0xFFFFFFFFFFFFFFFF)
         self.ids = np.ascontiguousarray(ids, dtype=np.float64).view(np.uint64)
         self.n = self.ids.size
-        self._u = self._z = None
+        self._m = None  # the first mix of every pulse, shared by the rows
         self.calls = 0
+
+    def _uniforms(self, k: int) -> np.ndarray:
+        """Row ``k``: ((mix(mix(id ^ key) + salt_k) >> 11) + 1/2) 2^-53, capped below 1.
+        A few pulses in plain integers, many in uint64 arrays (which wrap silently): the
+        same bits either way."""
+        if self.n <= 16:
+            if self._m is None:
+                key = int(self.key)
+                self._m = [_mix_int(i ^ key) for i in self.ids.tolist()]
+            salt = _SALTS[k]
+            return np.array([min((float(_mix_int((m + salt) & _MASK) >> 11) + 0.5) * _U53, _U_MAX)
+                             for m in self._m], dtype=float)
+        if self._m is None:
+            self._m = _mix(self.ids ^ self.key)
+        h = _mix(self._m + _SALT_COL[k])
+        return np.minimum(((h >> _S11).astype(np.float64) + 0.5) * _U53, _U_MAX)
 
     def _row(self, size, normal: bool):
         k = self.calls
         self.calls += 1
         if size is None or k >= self.ROWS or (size != self.n and tuple(np.atleast_1d(size)) != (self.n,)):
             return None
-        if self._u is None:  # every row at once; uint64 array arithmetic wraps silently
-            h = _mix(_mix(self.ids ^ self.key)[None, :] + _SALT_COL)
-            self._u = np.minimum(((h >> _S11).astype(np.float64) + 0.5) * _U53, _U_MAX)
-        if not normal:
-            return self._u[k]
-        if self._z is None:
-            self._z = ndtri(self._u)
-        return self._z[k]
+        u = self._uniforms(k)
+        return ndtri(u) if normal else u
 
     def _fallback(self) -> np.random.Generator:
         words = [int(self.key) & 0xFFFFFFFF, int(self.key) >> 32, self.calls,
@@ -81,7 +102,7 @@ class PulseNoise:
 
     def random(self, size=None):
         u = self._row(size, False)
-        return self._fallback().random(size) if u is None else u.copy()
+        return self._fallback().random(size) if u is None else u
 
     def uniform(self, low=0.0, high=1.0, size=None):
         u = self._row(size, False)
@@ -89,7 +110,7 @@ class PulseNoise:
 
     def standard_normal(self, size=None):
         z = self._row(size, True)
-        return self._fallback().standard_normal(size) if z is None else z.copy()
+        return self._fallback().standard_normal(size) if z is None else z
 
     def normal(self, loc=0.0, scale=1.0, size=None):
         z = self._row(size, True)
@@ -124,13 +145,14 @@ class KeyedListener:
         f_hz = int(round(f_mhz * 1e6))
         out = []
         for slot in range(int(t0 // FA_SLOT_S), int(t1 // FA_SLOT_S) + 1):
-            got = self._fa.get((f_hz, slot))
-            if got is None:
+            got = self._fa.get((f_hz, slot), _MISSING)
+            if got is _MISSING:
                 if len(self._fa) > 256:
                     self._fa.clear()
                 rng = np.random.default_rng([self.key & 0xFFFFFFFF, self.key >> 32, f_hz, slot & 0xFFFFFFFF, 7])
-                got = self._fa[(f_hz, slot)] = m.false_alarms(slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S, rng)
-            if got[0].size:
+                got = m.false_alarms(slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S, rng)
+                got = self._fa[(f_hz, slot)] = got if got[0].size else None  # None: a slot without alarms
+            if got is not None:
                 keep = (got[0] >= t0) & (got[0] < t1)
                 if keep.any():
                     out.append((got[0][keep], got[1][keep]))
