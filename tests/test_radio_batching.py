@@ -81,3 +81,11 @@ def test_keyed_noise_of_a_few_pulses_is_that_of_many():
     assert np.array_equal(many.normal(0.0, 1.5, 40)[3:6], few.normal(0.0, 1.5, 3))
     assert np.array_equal(many.random(40)[3:6], few.random(3))
     assert np.all(few.random(3) < 1.0)
+
+
+def test_the_keyed_normal_bound_is_the_largest_draw():
+    from scipy.special import ndtri
+
+    from twin.sim.pulses import _U_MAX, NORMAL_MAX
+
+    assert NORMAL_MAX == float(ndtri(_U_MAX)) and np.nextafter(_U_MAX, 2.0) == 1.0

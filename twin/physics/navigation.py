@@ -26,8 +26,6 @@ from typing import Sequence
 
 import numpy as np
 import shapely
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import shortest_path
 from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.geometry.polygon import orient
 
@@ -181,6 +179,9 @@ class WaterMap:
         ok = ~_blocked(a[:, 0], a[:, 1], b[:, 0], b[:, 1], self._edges)
         i, j = i[ok], j[ok]
         w = np.hypot(*(self.nodes[i] - self.nodes[j]).T)
+        from scipy.sparse import csr_matrix  # here: ~0.3 s of imports a lake without islands never needs
+        from scipy.sparse.csgraph import shortest_path
+
         graph = csr_matrix((w, (i, j)), shape=(n, n))
         self.n_edges = int(ok.sum())
         dist, pred = shortest_path(graph, method="D", directed=False, return_predecessors=True)

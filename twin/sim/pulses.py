@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from scipy.special import ndtri
 
 from twin.physics import radio
 
@@ -29,7 +28,7 @@ _SALTS = [(k * 0x9E3779B97F4A7C15) & _MASK for k in range(1, 5)]
 _SALT_COL = np.array(_SALTS, dtype=np.uint64)
 _U53 = 1.0 / 9007199254740992.0
 _U_MAX = 1.0 - _U53  # the largest double below 1: (2^53 - 1 + 0.5) 2^-53 would round to 1.0
-NORMAL_MAX = float(ndtri(_U_MAX))  # the largest normal draw of a PulseNoise, 8.21
+NORMAL_MAX = 8.209536151601387  # ndtri(_U_MAX): the largest normal draw of a PulseNoise (tested)
 
 
 def _mix(x: np.ndarray) -> np.ndarray:
@@ -92,7 +91,11 @@ class PulseNoise:
         if size is None or k >= self.ROWS or (size != self.n and tuple(np.atleast_1d(size)) != (self.n,)):
             return None
         u = self._uniforms(k)
-        return ndtri(u) if normal else u
+        if not normal:
+            return u
+        from scipy.special import ndtri  # imported on the first draw: scipy.special costs ~0.15 s
+
+        return ndtri(u)
 
     def _fallback(self) -> np.random.Generator:
         words = [int(self.key) & 0xFFFFFFFF, int(self.key) >> 32, self.calls,
