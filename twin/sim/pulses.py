@@ -25,7 +25,7 @@ _M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
 _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
 _MASK = 0xFFFFFFFFFFFFFFFF
 _SALTS = [(k * 0x9E3779B97F4A7C15) & _MASK for k in range(1, 5)]
-_SALT_COL = np.array(_SALTS, dtype=np.uint64)
+_SALT_U64 = np.array(_SALTS, dtype=np.uint64)
 _U53 = 1.0 / 9007199254740992.0
 _U_MAX = 1.0 - _U53  # the largest double below 1: (2^53 - 1 + 0.5) 2^-53 would round to 1.0
 NORMAL_MAX = 8.209536151601387  # ndtri(_U_MAX): the largest normal draw of a PulseNoise (tested)
@@ -82,7 +82,7 @@ class PulseNoise:
                              for m in self._m], dtype=float)
         if self._m is None:
             self._m = _mix(self.ids ^ self.key)
-        h = _mix(self._m + _SALT_COL[k])
+        h = _mix(self._m + _SALT_U64[k])
         return np.minimum(((h >> _S11).astype(np.float64) + 0.5) * _U53, _U_MAX)
 
     def _row(self, size, normal: bool):
