@@ -6,5 +6,6 @@
 
 STUDIES = {
     "beta-cautious": "twin.studies.beta_cautious",
+    "consistency": "twin.studies.consistency",
     "local-search": "twin.studies.local_search",
 }
