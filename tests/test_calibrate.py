@@ -118,7 +118,7 @@ def test_cli_calibrate_prints_and_writes_json(tmp_path, capsys):
     path.write_text(SCENARIO.format(season="summer"))
     out = tmp_path / "c.json"
     with pytest.raises(SystemExit) as exc:
-        main(["calibrate", str(path), "--trials", "60", "--json", str(out)])
+        main(["calibrate", str(path), "--trials", "60", "--json", str(out), "--mission-runs", "0"])
     assert exc.value.code == 0
     text = capsys.readouterr().out
     assert "sigma" in text and "normality" in text and "duration" in text
@@ -137,7 +137,7 @@ def test_cli_calibrate_winter_and_errors(tmp_path, capsys):
     path.write_text(SCENARIO.format(season="winter"))
     out = tmp_path / "w.json"
     with pytest.raises(SystemExit) as exc:
-        main(["calibrate", str(path), "--trials", "30", "--json", str(out), "--max-range", "40"])
+        main(["calibrate", str(path), "--trials", "30", "--json", str(out), "--max-range", "40", "--mission-runs", "0"])
     assert exc.value.code == 0
     data = json.loads(out.read_text())
     assert data["setup"]["propagation"]["ice_m"] == pytest.approx(0.4)
@@ -171,3 +171,86 @@ def test_setup_from_scenario_uses_the_robot_config(tmp_path):
     assert s.antenna.front_back_db == 3.0
     assert [t.xy_m for t in s.tags] == [(0.0, 0.0), (300.0, 300.0)]
     assert replace(s, seed=9).seed == 9
+
+
+def test_seen_error_is_the_true_error_without_gps_and_grows_with_it_close_in():
+    """The estimator's view: against the reported pose. Without GPS error it is the
+    sensor's own error exactly; 5 m from a tag 2.5 m of GPS error alone is ~20 deg."""
+    near = ((0, 5.0),)
+    exact = run_calibration(CalibrationSetup(seed=3, stations=near), 60)
+    assert np.array_equal(exact.seen_errors_deg, exact.errors_deg)
+    gps = run_calibration(CalibrationSetup(seed=3, stations=near, gps_sigma_m=2.5), 60)
+    assert np.array_equal(gps.errors_deg, exact.errors_deg)  # same stations, same sensor draws
+    extra = math.sqrt(max(sigma_of(gps.seen_errors_deg) ** 2 - sigma_of(gps.errors_deg) ** 2, 0.0))
+    assert 10.0 < extra < 45.0  # atan(2.5 / 5) = 27 deg; a Gauss-Markov draw per bearing
+    assert set(np.round(gps.range_m, 9)) == {5.0}
+
+
+def sigma_of(e) -> float:
+    return float(np.std(e, ddof=1))
+
+
+def test_stations_from_pairs_and_by_range_counts():
+    res = run_calibration(CalibrationSetup(seed=2, stations=((0, 8.0), (1, 45.0), (2, 90.0))), 45)
+    s = res.summary()
+    assert set(np.round(res.range_m, 9)) <= {8.0, 45.0, 90.0}
+    bins = {(b["min_m"], b["max_m"]): b for b in s["by_range"]}
+    r = np.asarray(res.range_m)
+    assert bins[(0.0, 10.0)]["trials"] == int(np.sum(r == 8.0))
+    assert bins[(30.0, 60.0)]["trials"] == int(np.sum(r == 45.0))
+    assert bins[(60.0, None)]["trials"] == int(np.sum(r == 90.0))
+    assert sum(b["trials"] for b in s["by_range"]) == 45
+    ok = res.ok
+    assert bins[(60.0, None)]["failure_rate"] == pytest.approx(float(np.mean(~ok[r == 90.0])))
+    # each station's tag: tag 0 at 8 m, tag 1 at 45 m
+    for (tx, ty), rr in zip(res.tag_xy_m, r):
+        assert (tx, ty) == res.setup.tags[{8.0: 0, 45.0: 1, 90.0: 2}[round(rr, 9)]].xy_m
+
+
+def test_cli_calibrate_estimator_view_uses_the_missions_ranges(tmp_path, capsys):
+    from twin.calibration import mission_stations
+    from twin.cli import main
+    from twin.scenario import load_scenario
+
+    path = tmp_path / "s.yaml"
+    path.write_text(SCENARIO.format(season="summer"))
+    stations, bearings = mission_stations(load_scenario(path), 1)
+    assert len(stations) == len(bearings) > 0
+    out = tmp_path / "c.json"
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", str(path), "--trials", "20", "--json", str(out)])
+    text = capsys.readouterr().out
+    data = json.loads(out.read_text())
+    view = data["estimator_view"]
+    assert "as the estimator sees it" in text and "the mission itself" in text
+    assert view["mission"]["bearings"] == len(bearings)
+    assert view["mission"]["failed"] == sum(not b["ok"] for b in bearings)
+    assert view["setup"]["gps_sigma_m"] == pytest.approx(2.5)  # the robot's GPS
+    ranges = sorted(r for _, r in stations)
+    assert view["range_m"]["min"] >= ranges[0] - 1e-9 and view["range_m"]["max"] <= ranges[-1] + 1e-9
+    assert view["error_against"].startswith("reported pose") and data["error_against"] == "true position"
+    assert exc.value.code == (0 if data["ok"] else 1)
+
+
+def test_cli_calibrate_procedure_table(tmp_path, capsys):
+    from twin.cli import main
+
+    path = tmp_path / "s.yaml"
+    path.write_text(SCENARIO.format(season="summer"))
+    out = tmp_path / "t.json"
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", str(path), "--trials", "12", "--mission-runs", "0", "--steps", "15,30",
+              "--dwells", "1,3", "--max-range", "30", "--json", str(out)])
+    assert exc.value.code == 0
+    rows = json.loads(out.read_text())["procedure_table"]
+    assert [(r["step_deg"], r["dwell_s"]) for r in rows] == [(15, 1), (15, 3), (30, 1), (30, 3)]
+    assert rows[0]["pulses_per_angle"] == pytest.approx(1.1)
+    # 24 angles x (dwell + 0.03 s tune) + 23 moves of 0.75 s; 12 angles + 11 moves of 1 s
+    assert rows[1]["duration_s"] == pytest.approx(24 * 3.03 + 23 * 0.75, abs=3.0)
+    assert rows[3]["duration_s"] == pytest.approx(12 * 3.03 + 11 * 1.0, abs=3.0)
+    # a 1 s dwell hears one pulse an angle, too few to count (min_pulses 2): more refusals
+    assert rows[0]["failure_rate"] > rows[1]["failure_rate"]
+    assert "servo step x dwell" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", str(path), "--steps", "15"])
+    assert exc.value.code == 2

@@ -12,8 +12,24 @@ Where sigma ~ 15 deg comes from (defaults, measured over 10 seeds x 200 bearings
 10-60 m: sigma 14.9 deg, mean +0.2 deg): the site's scattered waves bend the loop pattern
 (``twin.physics.antenna``, -7.5 dB, about 12 deg alone; sigma 7 deg without them), and the
 RSSI noise of 3-4 pulses per step (3.5 dB fading, 1.5 dB receiver) moves the fitted vertex
-(sigma grows to ~20 deg at 6 dB receiver noise, ~18 deg at 1.8 s dwell). Bearings
-refused (weak, flat, no maximum) are 5-10%; they are the ones that made the tails heavy.
+(sigma grows to ~20 deg at 6 dB receiver noise, ~18 deg at 1.8 s dwell).
+
+Failures (weak peak, flat, no maximum, too few angles heard) depend on the tags' depth and
+the range, so the rate is only meaningful with both: with ``default_tags`` (1 m deep) at
+10-60 m about 6 % of bearings are refused (seed 0, 300 bearings: 2 % at 10-30 m, 9 % at
+30-60 m); with the default scenario's tags (0.8-4.5 m deep; a 4.5 m tag is heard to about
+30 m) at 10-60 m, about 25 % (7 % at 10-30 m, 41 % at 30-60 m), which is what
+``twin calibrate scenarios/default.yaml`` reports. The refused ones are those that would
+have made the tails heavy.
+
+What the estimator sees differs from the sensor's own error: it gets the bearing with the
+pose the robot reports (GPS, 2.5 m per axis, and compass), and the mission measures from
+wherever beta-cautious sends it (default scenario: 3-85 m, median about 18 m, 13 % under
+10 m, where 2.5 m of position error alone is ~15 deg). ``setup_from_scenario(...,
+as_seen=True)`` adds the GPS error to the reported pose, ``mission_stations`` gives the
+(tag, range) pairs a mission measured from, and ``CalibrationResult.seen_errors_deg`` the
+error against the reported pose: at the default scenario's mission ranges sigma is about
+20 deg (about 30 deg under 10 m) and about 5 % are refused (ranges over 60 m mostly are).
 
 The harness devices (``HarnessServo``, ``HarnessReceiver``, ``StationVehicle``) follow
 ``twin.devices`` and keep the physics calls the world's simulated devices make: the
@@ -41,12 +57,16 @@ from twin.rng import stream, stream_seed
 
 class StationVehicle:
     """A robot holding station: ``place`` moves it (between trials); ``pose`` reports the
-    true position and the heading plus ``heading_error(t)`` (a compass model, e.g.
-    ``twin.physics.gps.GpsErrorModel.heading_error``; None: a perfect compass)."""
+    position plus ``position_error(t) -> (ex, ey, fix)`` (a GPS model, e.g.
+    ``twin.physics.gps.GpsErrorModel.sample``; None: the true position) and the heading
+    plus ``heading_error(t)`` (a compass model, ``GpsErrorModel.heading_error``; None: a
+    perfect compass)."""
 
-    def __init__(self, env: simpy.Environment, x_m=0.0, y_m=0.0, heading_rad=0.0, heading_error=None) -> None:
+    def __init__(self, env: simpy.Environment, x_m=0.0, y_m=0.0, heading_rad=0.0, heading_error=None,
+                 position_error=None) -> None:
         self.env = env
         self.heading_error = heading_error
+        self.position_error = position_error
         self.place(x_m, y_m, heading_rad)
 
     def place(self, x_m: float, y_m: float, heading_rad: float) -> None:
@@ -55,9 +75,13 @@ class StationVehicle:
 
     def pose(self) -> Pose:
         h = self.true_heading_rad
+        x, y, fix = float(self.true_xy[0]), float(self.true_xy[1]), True
+        if self.position_error is not None:
+            ex, ey, fix = self.position_error(self.env.now)
+            x, y = x + ex, y + ey
         if self.heading_error is not None:
             h += self.heading_error(self.env.now)
-        return Pose(float(self.true_xy[0]), float(self.true_xy[1]), h, self.env.now)
+        return Pose(x, y, h, self.env.now, fix)
 
     def goto(self, x_m: float, y_m: float) -> simpy.Event:
         return self.env.timeout(0.0, GotoResult(False, "unreachable"))
@@ -158,7 +182,19 @@ class CalibrationSetup:
     repeats: int = 1  # bearings per station
     compass_sigma_deg: float = 0.0  # compass white noise per reading (twin.physics.gps)
     compass_bias_sigma_deg: float = 0.0  # compass bias (Gauss-Markov, 600 s)
+    gps_sigma_m: float = 0.0  # GPS error of the reported pose per axis (Gauss-Markov); 0: true position
+    gps_tau_s: float = 60.0
+    # (tag index, range m) pairs to draw stations from, with replacement (e.g. where a
+    # mission measured from: ``mission_stations``); None: round robin, uniform ranges
+    stations: tuple[tuple[int, float], ...] | None = None
     seed: int = 0
+
+
+RANGE_BINS_M = (0.0, 10.0, 30.0, 60.0, math.inf)
+
+
+def _axis_error_deg(z_rad: float, truth_rad: float) -> float:
+    return math.degrees((z_rad - truth_rad + math.pi / 2) % math.pi - math.pi / 2)
 
 
 @dataclass
@@ -167,6 +203,7 @@ class CalibrationResult:
     results: list[BearingResult]
     true_bearing_rad: list[float]
     range_m: list[float]
+    tag_xy_m: list[tuple[float, float]] = field(default_factory=list)
 
     @property
     def ok(self) -> np.ndarray:
@@ -174,19 +211,27 @@ class CalibrationResult:
 
     @property
     def errors_deg(self) -> np.ndarray:
-        """Axis error of each successful bearing, deg in [-90, 90)."""
-        e = [math.degrees((r.z_rad - t + math.pi / 2) % math.pi - math.pi / 2)
-             for r, t in zip(self.results, self.true_bearing_rad) if r.ok]
-        return np.array(e)
+        """Axis error of each successful bearing against the true direction from the true
+        position (the sensor's own error, Fig 3.3), deg in [-90, 90)."""
+        return np.array([_axis_error_deg(r.z_rad, t) for r, t in zip(self.results, self.true_bearing_rad) if r.ok])
+
+    @property
+    def seen_errors_deg(self) -> np.ndarray:
+        """Axis error of each successful bearing against the direction from the pose it
+        reports (GPS position, compass heading) to the tag: what an estimator sees,
+        deg in [-90, 90)."""
+        return np.array([_axis_error_deg(r.z_rad, math.atan2(ty - r.sensor_pose.y_m, tx - r.sensor_pose.x_m))
+                         for r, (tx, ty) in zip(self.results, self.tag_xy_m) if r.ok])
 
     @property
     def durations_s(self) -> np.ndarray:
         return np.array([r.duration_s for r in self.results])
 
-    def summary(self) -> dict:
+    def summary(self, seen: bool = False) -> dict:
+        """The figures (``seen``: errors against the reported pose, else the true one)."""
         from scipy import stats
 
-        e = self.errors_deg
+        e = self.seen_errors_deg if seen else self.errors_deg
         d = self.durations_s
         reasons: dict[str, int] = {}
         for r in self.results:
@@ -211,8 +256,35 @@ class CalibrationResult:
             out["normality"] = {"dagostino_k2": float(k2), "dagostino_p": float(p),
                                 "shapiro_w": float(sw), "shapiro_p": float(p_sw),
                                 "skew": float(stats.skew(e)), "excess_kurtosis": float(stats.kurtosis(e))}
+        out["error_against"] = "reported pose (GPS, compass)" if seen else "true position"
+        out["range_m"] = _quantiles(self.range_m)
+        out["by_range"] = self._by_range(e)
         out["setup"] = _setup_dict(self.setup)
         return out
+
+    def _by_range(self, e: np.ndarray) -> list[dict]:
+        """Per range bin (``RANGE_BINS_M``): bearings, failure rate, error sigma."""
+        r = np.asarray(self.range_m, dtype=float)
+        ok = self.ok
+        r_ok = r[ok]
+        rows = []
+        for lo, hi in zip(RANGE_BINS_M[:-1], RANGE_BINS_M[1:]):
+            inb = (r >= lo) & (r < hi)
+            if not inb.any():
+                continue
+            eb = e[(r_ok >= lo) & (r_ok < hi)]
+            rows.append({"min_m": lo, "max_m": None if math.isinf(hi) else hi, "trials": int(inb.sum()),
+                         "failure_rate": float(np.mean(~ok[inb])),
+                         "error_sigma_deg": float(eb.std(ddof=1)) if eb.size > 1 else None})
+        return rows
+
+
+def _quantiles(x) -> dict | None:
+    x = np.asarray(x, dtype=float)
+    if not x.size:
+        return None
+    q = np.percentile(x, [0, 10, 50, 90, 100])
+    return {"min": float(q[0]), "p10": float(q[1]), "median": float(q[2]), "p90": float(q[3]), "max": float(q[4])}
 
 
 def _setup_dict(s: CalibrationSetup) -> dict:
@@ -229,14 +301,17 @@ class Harness:
     def __init__(self, setup: CalibrationSetup, servo_angle_rad: float = 0.0) -> None:
         self.setup = setup
         self.env = env = simpy.Environment()
-        compass = None
-        if setup.compass_sigma_deg > 0 or setup.compass_bias_sigma_deg > 0:
+        compass = gps = None
+        if setup.compass_sigma_deg > 0 or setup.compass_bias_sigma_deg > 0 or setup.gps_sigma_m > 0:
             from twin.physics.gps import GpsErrorModel
 
-            compass = GpsErrorModel(stream(setup.seed, "calibration", "compass"), dropout_rate_per_h=0.0,
-                                    heading_sigma_rad=math.radians(setup.compass_sigma_deg),
-                                    heading_bias_sigma_rad=math.radians(setup.compass_bias_sigma_deg)).heading_error
-        self.vehicle = StationVehicle(env, heading_error=compass)
+            model = GpsErrorModel(stream(setup.seed, "calibration", "compass"), dropout_rate_per_h=0.0,
+                                  sigma_m=setup.gps_sigma_m, tau_s=setup.gps_tau_s,
+                                  heading_sigma_rad=math.radians(setup.compass_sigma_deg),
+                                  heading_bias_sigma_rad=math.radians(setup.compass_bias_sigma_deg))
+            compass = model.heading_error
+            gps = model.sample if setup.gps_sigma_m > 0 else None
+        self.vehicle = StationVehicle(env, heading_error=compass, position_error=gps)
         self.servo = HarnessServo(env, setup.servo, servo_angle_rad)
         self.sources = []
         for i, t in enumerate(setup.tags):
@@ -260,34 +335,79 @@ class Harness:
 
 def run_calibration(setup: CalibrationSetup = None, trials: int = 200) -> CalibrationResult:
     """``trials`` bearings from random stations around the setup's tags (round robin):
-    range uniform in [min_range_m, max_range_m], bearing and heading uniform on the circle,
-    ``repeats`` bearings per station."""
+    range uniform in [min_range_m, max_range_m] (or (tag, range) drawn from
+    ``setup.stations``), bearing and heading uniform on the circle, ``repeats`` bearings
+    per station."""
     setup = setup or CalibrationSetup()
     h = Harness(setup)
     place_rng = stream(setup.seed, "calibration", "stations")
     results: list[BearingResult] = []
     truths: list[float] = []
     ranges: list[float] = []
+    tag_xy: list[tuple[float, float]] = []
+    k = 0
     r = phi = heading = 0.0
     for i in range(trials):
-        k = (i // setup.repeats) % len(setup.tags)
-        tag = setup.tags[k]
         if i % setup.repeats == 0:
-            r = place_rng.uniform(setup.min_range_m, setup.max_range_m)
+            if setup.stations:
+                k, r = setup.stations[int(place_rng.integers(len(setup.stations)))]
+            else:
+                k = (i // setup.repeats) % len(setup.tags)
+                r = place_rng.uniform(setup.min_range_m, setup.max_range_m)
             phi = place_rng.uniform(-math.pi, math.pi)  # bearing robot -> tag
             heading = place_rng.uniform(-math.pi, math.pi)
+        tag = setup.tags[k]
         results.append(h.bearing(tag.xy_m[0] - r * math.cos(phi), tag.xy_m[1] - r * math.sin(phi), heading, k))
         truths.append(phi)
         ranges.append(r)
-    return CalibrationResult(setup, results, truths, ranges)
+        tag_xy.append(tag.xy_m)
+    return CalibrationResult(setup, results, truths, ranges, tag_xy)
 
 
-def setup_from_scenario(scenario, robot_name: str | None = None, **overrides) -> CalibrationSetup:
+def mission_stations(scenario, runs: int = 1) -> tuple[tuple[tuple[int, float], ...], list[dict]]:
+    """Where the scenario's mission takes its bearings: run it ``runs`` times (the
+    scenario's seed, then ``twin.sweep.run_seed`` seeds) and return the (tag index, true
+    range m) of every bearing, failed ones too, with the bearings and their truth
+    (``twin.truth``)."""
+    import copy
+
+    from twin.sweep import run_seed
+    from twin.truth import run_with_truth
+
+    index = {t.name: i for i, t in enumerate(scenario.tags)}
+    bearings: list[dict] = []
+    for i in range(runs):
+        sc = copy.deepcopy(scenario)
+        sc.seed = scenario.seed if i == 0 else run_seed(scenario.seed, i)
+        bearings += run_with_truth(sc)[1]
+    return tuple((index[b["tag"]], b["true_range_m"]) for b in bearings), bearings
+
+
+def mission_figures(bearings: list[dict]) -> dict:
+    """What a mission's own bearings were (``twin.truth`` records): count, failure rate,
+    ranges, and the axis error against the true position and against the reported pose."""
+    ok = [b for b in bearings if b["ok"]]
+    true_e = np.degrees([b["axis_error_true_rad"] for b in ok])
+    seen_e = np.degrees([b["axis_error_seen_rad"] for b in ok])
+    return {
+        "bearings": len(bearings), "failed": len(bearings) - len(ok),
+        "failure_rate": (len(bearings) - len(ok)) / len(bearings) if bearings else None,
+        "range_m": _quantiles([b["true_range_m"] for b in bearings]),
+        "under_10_m": float(np.mean([b["true_range_m"] < 10.0 for b in bearings])) if bearings else None,
+        "error_sigma_true_deg": float(true_e.std(ddof=1)) if true_e.size > 1 else None,
+        "error_sigma_seen_deg": float(seen_e.std(ddof=1)) if seen_e.size > 1 else None,
+        "sensor_error_m_median": float(np.median([b["sensor_error_m"] for b in bearings])) if bearings else None,
+    }
+
+
+def setup_from_scenario(scenario, robot_name: str | None = None, as_seen: bool = False,
+                        **overrides) -> CalibrationSetup:
     """A calibration of one robot's radio chain (default: the first robot) on the
     scenario's lake (ice, snow, conductivity) and tags, with the physics objects the world
     builds for that robot (``twin.sim.kinds``) and its compass error (``twin.physics.gps``
-    defaults unless the scenario sets ``gps.heading_sigma_deg``). ``overrides`` set fields
-    of the returned setup."""
+    defaults unless the scenario sets ``gps.heading_sigma_deg``). ``as_seen``: the pose
+    reported with the robot's GPS position error too (``gps.sigma_m``, ``gps.tau_s``), as
+    the estimator gets it. ``overrides`` set fields of the returned setup."""
     from twin.physics.gps import GpsErrorModel
     from twin.sim import kinds
 
@@ -307,8 +427,33 @@ def setup_from_scenario(scenario, robot_name: str | None = None, **overrides) ->
                            else math.degrees(compass.heading_sigma_rad)),
         compass_bias_sigma_deg=math.degrees(compass.heading_bias_sigma_rad),
     )
+    if as_seen:
+        gps = kinds.gps_model(rc, np.random.default_rng(0))
+        setup.gps_sigma_m, setup.gps_tau_s = gps.sigma_m, gps.tau_s
     for k, v in overrides.items():
         if not hasattr(setup, k):
             raise AttributeError(f"CalibrationSetup has no field {k!r}")
         setattr(setup, k, v)
     return setup
+
+
+def procedure_table(setup: CalibrationSetup, steps_deg, dwells_s, trials: int = 200, seen: bool = False) -> list[dict]:
+    """The bearing procedure's trade-off: for every servo step x dwell, the same stations
+    (same seed) measured with ``setup`` otherwise unchanged. Per row: ``step_deg``,
+    ``dwell_s``, ``pulses_per_angle`` (dwell / pulse period of the first tag), the
+    median ``duration_s``, ``failure_rate``, ``error_sigma_deg`` and
+    ``error_abs_p95_deg`` (``seen``: against the reported pose)."""
+    from dataclasses import replace
+
+    period = setup.tags[0].period_s
+    rows = []
+    for step in steps_deg:
+        for dwell in dwells_s:
+            res = run_calibration(replace(setup, bearing=replace(setup.bearing, step_deg=float(step),
+                                                                  dwell_s=float(dwell))), trials)
+            s = res.summary(seen=seen)
+            rows.append({"step_deg": float(step), "dwell_s": float(dwell), "pulses_per_angle": dwell / period,
+                         "duration_s": s["duration_s"]["median"], "failure_rate": s["failed"] / s["trials"],
+                         "error_sigma_deg": s["bearing_error_sigma_deg"],
+                         "error_abs_p95_deg": s["bearing_error_abs_p95_deg"]})
+    return rows

@@ -72,46 +72,27 @@ def nees(error_xy, cov) -> float:
         return math.inf
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 # -- one run (in a worker) -------------------------------------------------------------
 def run_one(task: tuple) -> dict:
-    """Simulate ``(file, text, overrides, estimator, seed)`` with a bearing sink and
-    return its fix, bearing and run rows (plain data, for the pool)."""
-    from twin.record.telemetry import CallbackSink, Telemetry
+    """Simulate ``(file, text, overrides, estimator, seed)`` with the world's truth beside
+    each bearing (``twin.truth``) and return its fix, bearing and run rows (plain data,
+    for the pool)."""
     from twin.sweep.runner import load_point, repro_command
-    from twin.world import World
+    from twin.truth import run_with_truth
 
     file, text, overrides, estimator, seed = task
     overrides = [list(o) for o in overrides] + [["mission.estimator", estimator]]
-    scenario = load_point(text, file, overrides, seed)
-    bearings: list[dict] = []
-    world: World | None = None
-
-    def on_record(rec: dict) -> None:
-        if rec["kind"] != "bearing":
-            return
-        body = world.bodies[rec["robot"]]
-        true_sensor = body.position_at(rec["t_s"])  # the robot holds station while it measures
-        fish = next(f for t, _, f in world.tags if t.name == rec["tag"])
-        true_tag = fish.position_at(rec["t_s"] - 0.5 * rec["duration_s"])
-        d = true_tag - true_sensor
-        truth = math.atan2(d[1], d[0])
-        used = rec["used_rad"]
-        off = None if used is None else abs(_wrap(used - truth))
+    summary, truth = run_with_truth(load_point(text, file, overrides, seed))
+    bearings = []
+    for b in truth:
+        off = b["used_off_rad"]
         bearings.append({
-            "estimator": estimator, "seed": seed, "tag": rec["tag"], "t_s": rec["t_s"], "ok": int(rec["ok"]),
-            "reason": rec["reason"].split(":")[0], "true_range_m": float(np.hypot(*d)),
-            "sensor_error_m": float(np.hypot(*(np.asarray(rec["sensor_xy_m"]) - true_sensor))),
-            "used_rad": "" if used is None else used, "true_direction_rad": truth,
-            "used_off_deg": "" if off is None else math.degrees(off),
-            "wrong_half": "" if off is None else int(off > WRONG_HALF_RAD), "duration_s": rec["duration_s"],
+            "estimator": estimator, "seed": seed, "tag": b["tag"], "t_s": b["t_s"], "ok": int(b["ok"]),
+            "reason": b["reason"].split(":")[0], "true_range_m": b["true_range_m"],
+            "sensor_error_m": b["sensor_error_m"], "used_rad": "" if b["used_rad"] is None else b["used_rad"],
+            "true_direction_rad": b["true_direction_rad"], "used_off_deg": "" if off is None else math.degrees(off),
+            "wrong_half": "" if off is None else int(off > WRONG_HALF_RAD), "duration_s": b["duration_s"],
         })
-
-    world = World(scenario, Telemetry([CallbackSink(on_record)]))
-    summary = world.run()
     repro = repro_command(file, seed, overrides)
     fixes, runs = [], []
     for name, t in summary["tags"].items():
