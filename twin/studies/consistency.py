@@ -45,7 +45,8 @@ QQ_POINTS = 99
 
 FIX_COLUMNS = [
     "estimator", "seed", "tag", "method", "bearings", "wrong_half_bearings", "estimate_t_s",
-    "estimate_x_m", "estimate_y_m", "true_x_m", "true_y_m", "error_m", "sigma_major_m", "sigma_minor_m",
+    "estimate_x_m", "estimate_y_m", "true_x_m", "true_y_m", "cov_xx_m2", "cov_xy_m2", "cov_yy_m2",
+    "error_m", "sigma_major_m", "sigma_minor_m",
     "error_over_sigma", "nees", "nees_summary", "repro",
 ]
 BEARING_COLUMNS = [
@@ -111,6 +112,7 @@ def run_one(task: tuple) -> dict:
             "estimator": estimator, "seed": seed, "tag": name, "method": t["method"], "bearings": t["bearings"],
             "wrong_half_bearings": sum(b["wrong_half"] == 1 for b in mine), "estimate_t_s": t["estimate_t_s"],
             "estimate_x_m": est[0], "estimate_y_m": est[1], "true_x_m": truth[0], "true_y_m": truth[1],
+            "cov_xx_m2": cov[0, 0], "cov_xy_m2": cov[0, 1], "cov_yy_m2": cov[1, 1],
             "error_m": err, "sigma_major_m": smaj, "sigma_minor_m": smin,
             "error_over_sigma": err / smaj if smaj > 0 else math.inf, "nees": nees(est - truth, cov),
             "nees_summary": "" if t.get("nees") is None else t["nees"], "repro": repro,
@@ -164,6 +166,7 @@ def _summarize_estimator(name: str, results: list[dict], failed: list[dict]) -> 
         "runs_failed": [{"seed": f["seed"], "error": f["error"]} for f in failed],
         "tags": tags,
         "localized": len(fixes),
+        "localized_in_summaries": sum(r["localized"] for r in results),
         "localized_fraction": len(fixes) / tags if tags else None,
         "nees": {
             "mean": float(v.mean()) if v.size else None,
