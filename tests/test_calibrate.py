@@ -254,3 +254,20 @@ def test_cli_calibrate_procedure_table(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["calibrate", str(path), "--steps", "15"])
     assert exc.value.code == 2
+
+
+def test_quick_bearings_whatif_takes_the_time_it_states():
+    """The what-if's header promises a bearing time; the procedure it sets takes that long."""
+    import re
+    from pathlib import Path
+
+    from twin.calibration import setup_from_scenario
+    from twin.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[1]
+    path = root / "scenarios/whatif/quick_bearings.yaml"
+    quick_s, default_s = map(float, re.search(r"about (\d+) s instead of (\d+) s", path.read_text()).groups())
+    for file, stated in ((path, quick_s), (root / "scenarios/default.yaml", default_s)):
+        setup = setup_from_scenario(load_scenario(file), min_range_m=15.0, max_range_m=25.0)
+        d = np.median(run_calibration(setup, 4).durations_s)
+        assert d == pytest.approx(stated, rel=0.05)

@@ -51,14 +51,21 @@ WHATIFS = {
         ["twin sweep scenarios/default.yaml scenarios/whatif/two_boats.yaml --runs 100 --out out/boats"]),
     "quick_bearings.yaml": (
         "phalen-quick-bearings",
-        "The default deployment with about 1-minute bearings (30 degree steps, 2 s dwell).",
-        "if a bearing took about 1 minute instead of 2 (30 degree servo steps, shorter dwell), "
-        "does the time saved localize more carp, or do the noisier bearings cost more than they save?",
+        "The default deployment with quick bearings (30 degree steps, 2 s dwell), about 35 s each instead of 90 s.",
+        "if a bearing took about 35 s instead of 90 s (30 degree servo steps and a 2 s dwell: 12 angles of 2-3 pulses "
+        "instead of 24 of 3-4), does the time saved localize more carp, or do the noisier bearings cost more than they save?",
         "servo.step_deg 30 and receiver.dwell_s 2.0 on the boat",
         [(BOAT, BOAT + "    servo: {step_deg: 30}\n    receiver: {dwell_s: 2.0}\n")],
         ["twin sweep scenarios/default.yaml scenarios/whatif/quick_bearings.yaml --runs 100 --out out/bearings",
          "or over the dwell:",
-         "twin sweep scenarios/default.yaml --set receiver.dwell_s=1.0:4.0:0.5 --runs 100 --out out/dwell"]),
+         "twin sweep scenarios/default.yaml --set receiver.dwell_s=1.5:4.0:0.5 --runs 100 --out out/dwell",
+         "What the bearings themselves cost (twin calibrate, same stations):",
+         "twin calibrate scenarios/default.yaml --trials 300 --mission-runs 0 --steps 15,30 --dwells 1.5,2,3,4",
+         "gives sigma 16.1 deg and 28 % refused here against 15.8 deg and 25 % at the default. Caution: the twin's",
+         "bearing error is mostly the site's multipath (about 14 deg, a bias per spot that no dwell averages); the",
+         "pulse noise part does grow with fewer pulses (7 to 9 deg) but hides under it. How the thesis' 15 deg",
+         "splits between the two is an assumption, so this what-if may understate what quick bearings cost",
+         "(README: bearing time against accuracy)."]),
     "winter_ice.yaml": (
         "phalen-winter-ice",
         "The default lake frozen (0.4 m ice, 0.1 m snow), searched by a rover instead of a boat.",

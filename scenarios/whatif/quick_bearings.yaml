@@ -1,11 +1,18 @@
-# What-if: if a bearing took about 1 minute instead of 2 (30 degree servo steps, shorter dwell), does the time saved localize more carp, or do the noisier bearings cost more than they save?
+# What-if: if a bearing took about 35 s instead of 90 s (30 degree servo steps and a 2 s dwell: 12 angles of 2-3 pulses instead of 24 of 3-4), does the time saved localize more carp, or do the noisier bearings cost more than they save?
 # Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: servo.step_deg 30 and receiver.dwell_s 2.0 on the boat.
 # Ask it with:
 #   twin sweep scenarios/default.yaml scenarios/whatif/quick_bearings.yaml --runs 100 --out out/bearings
 # or over the dwell:
-#   twin sweep scenarios/default.yaml --set receiver.dwell_s=1.0:4.0:0.5 --runs 100 --out out/dwell
+#   twin sweep scenarios/default.yaml --set receiver.dwell_s=1.5:4.0:0.5 --runs 100 --out out/dwell
+# What the bearings themselves cost (twin calibrate, same stations):
+#   twin calibrate scenarios/default.yaml --trials 300 --mission-runs 0 --steps 15,30 --dwells 1.5,2,3,4
+# gives sigma 16.1 deg and 28 % refused here against 15.8 deg and 25 % at the default. Caution: the twin's
+# bearing error is mostly the site's multipath (about 14 deg, a bias per spot that no dwell averages); the
+# pulse noise part does grow with fewer pulses (7 to 9 deg) but hides under it. How the thesis' 15 deg
+# splits between the two is an assumption, so this what-if may understate what quick bearings cost
+# (README: bearing time against accuracy).
 name: phalen-quick-bearings
-description: The default deployment with about 1-minute bearings (30 degree steps, 2 s dwell).
+description: The default deployment with quick bearings (30 degree steps, 2 s dwell), about 35 s each instead of 90 s.
 seed: 20261213
 
 lake:
