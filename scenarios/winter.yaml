@@ -4,6 +4,13 @@
 # fish winter together off the deep basin east of the island (Definition 1), the rest are
 # scattered. The rover drives at 1 m/s (thesis: 1 m/s typical, < 2 m/s); 0.4 m of ice
 # and 0.1 m of snow cost the signal about 3 dB (twin.physics.propagation).
+# The rover carries an 820 Wh pack, sized as the default boat's 500 Wh was: for about the
+# thesis' 6 h (ch 2) of this mission, not of the gentler reference mission the kind's
+# 480 Wh default is calibrated on (twin.physics.battery: 6 km in 6 h). The executive keeps
+# the rover driving 70-75 % of the time (lanes 160 m apart, local searches, routes) at
+# 159 W (120 W propulsion at 1 m/s, 39 W hotel), 131 W on average: 480 Wh would last
+# 3.5 h (0.95 x 480 / 131), 820 Wh lasts 5.9 h. Measure it with
+#   twin run scenarios/winter.yaml --summary s.json   (energy_wh / sim_time_s per robot)
 name: gervais-winter
 description: One rover on the ice, 12 tagged carp (an aggregation of 7), a lake of about 1 km^2 with an island.
 seed: 20260117
@@ -50,6 +57,7 @@ robots:
     kind: rover
     start: {x_m: 60, y_m: 60, heading_deg: 20}
     speed_mps: 1.0
+    battery: {capacity_wh: 820}
 
 comms:
   base: [30, 30]

@@ -50,6 +50,7 @@ def test_default_deployment_localizes_the_aggregation_and_lone_tags():
     assert r["returned_home"] is True and not r["battery_empty"]
     assert r["battery_soc_end"] >= s.robots[0].battery.reserve_soc
     assert summary["sim_time_s"] <= s.mission.duration_s
+    assert 5.25 <= _endurance_h(s, summary, "boat1") <= 6.5  # default.yaml: about the thesis' 6 h
 
 
 def test_the_robot_never_leaves_the_water():
@@ -71,6 +72,14 @@ def test_winter_rover_on_ice():
     assert sum(_consistent(t) for t in summary["tags"].values()) >= summary["tags_localized"] - 1
     r = summary["robots"]["rover1"]
     assert r["returned_home"] is True and r["battery_soc_end"] >= s.robots[0].battery.reserve_soc
+    assert 5.25 <= _endurance_h(s, summary, "rover1") <= 6.5  # winter.yaml: about the thesis' 6 h
+
+
+def _endurance_h(s, summary, name) -> float:
+    """Hours the robot's pack lasts (to its cut-off) at the run's mean draw."""
+    r = summary["robots"][name]
+    b = s.robot(name).battery
+    return b.capacity_wh * (1.0 - b.cutoff_soc) / (r["energy_wh"] / (summary["sim_time_s"] / 3600.0))
 
 
 def test_below_the_reserve_at_the_start_says_so_and_stays_home():

@@ -43,7 +43,8 @@ class BearingTruth:
         truth = math.atan2(d[1], d[0])
         seen = np.asarray(rec["sensor_xy_m"], dtype=float)
         ds = true_tag - seen
-        out = {**{k: rec[k] for k in ("robot", "tag", "t_s", "ok", "reason", "z_rad", "used_rad", "duration_s")},
+        out = {**{k: rec[k] for k in ("robot", "tag", "t_s", "ok", "reason", "z_rad", "used_rad", "duration_s",
+                                      "sensor_xy_m")},
                "true_sensor_xy_m": true_sensor.tolist(), "true_tag_xy_m": true_tag.tolist(),
                "true_range_m": float(np.hypot(*d)), "true_direction_rad": truth,
                "sensor_error_m": float(np.hypot(*(seen - true_sensor))), "tag_depth_m": self.tag_depth_m[rec["tag"]],

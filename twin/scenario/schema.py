@@ -145,7 +145,7 @@ class StartConfig:
 
 @dataclass
 class BatteryConfig:
-    capacity_wh: float | None = None  # kind default: boat 380 Wh, rover 480 Wh (about 6 h, thesis ch 2)
+    capacity_wh: float | None = None  # kind default: boat 380 Wh, rover 480 Wh (6 h on the reference mission of twin.physics.battery; the scenarios size theirs for their missions)
     initial_soc: float = 1.0
     cutoff_soc: float = 0.05  # the pack's protection cuts off here: the robot stops
     reserve_soc: float = 0.15  # the executive heads home before spending this

@@ -9,10 +9,13 @@ seeds with each estimator (``mission.estimator``: ``ekf``, ``batch``, ``mhekf``,
   freedom: 5 % above 5.99, 0.1 % above 13.82; the QQ plot sets the sorted NEES against the
   chi-square(2) quantiles -2 ln(1 - p) at p = (i - 0.5) / n;
 * the error against the reported 1-sigma (major axis);
-* the wrong-half rate: a bearing whose used half (``z`` or ``z + pi``, the one the
-  estimator used) points more than 90 deg from the true direction from the robot's true
-  position to where the fish was at mid-bearing (Lemma 5.1 allows it with probability
-  beta);
+* the wrong-half rate: a bearing whose used half (``z`` or ``z + pi``) points more than
+  90 deg from the true direction from the robot's true position to where the fish was at
+  mid-bearing (Lemma 5.1 allows it with probability beta). The used half is the one the
+  filter applied at its update (``ekf``, ``mhekf``, ``gsf``: the bearing record's
+  ``used_rad``); the batch estimator keeps both and picks in every solve, so its used
+  half is the one toward the reported fix. ``wrong_half_at_fix`` judges every estimator
+  that way: the half toward the tag's final estimate, as the final batch MAP uses it;
 * the Theorem 5.1 labels of the beta-cautious runs (the summary's ``localization``
   records when present, else the bound printed in the tag's reason).
 
@@ -44,14 +47,14 @@ WRONG_HALF_RAD = math.pi / 2
 QQ_POINTS = 99
 
 FIX_COLUMNS = [
-    "estimator", "seed", "tag", "method", "bearings", "wrong_half_bearings", "estimate_t_s",
+    "estimator", "seed", "tag", "method", "bearings", "wrong_half_bearings", "wrong_half_at_fix", "estimate_t_s",
     "estimate_x_m", "estimate_y_m", "true_x_m", "true_y_m", "cov_xx_m2", "cov_xy_m2", "cov_yy_m2",
     "error_m", "sigma_major_m", "sigma_minor_m",
     "error_over_sigma", "nees", "nees_summary", "repro",
 ]
 BEARING_COLUMNS = [
-    "estimator", "seed", "tag", "t_s", "ok", "reason", "true_range_m", "sensor_error_m", "used_rad",
-    "true_direction_rad", "used_off_deg", "wrong_half", "duration_s",
+    "estimator", "seed", "tag", "t_s", "ok", "reason", "true_range_m", "sensor_error_m", "z_rad", "used_rad",
+    "true_direction_rad", "used_off_deg", "wrong_half", "fix_half_rad", "wrong_half_at_fix", "duration_s",
 ]
 RUN_COLUMNS = [
     "estimator", "seed", "tag", "localized", "time_s", "bound_s", "within_bound", "why_over", "label_source",
@@ -86,13 +89,24 @@ def run_one(task: tuple) -> dict:
     summary, truth = run_with_truth(load_point(text, file, overrides, seed))
     bearings = []
     for b in truth:
-        off = b["used_off_rad"]
+        est = summary["tags"][b["tag"]]["estimate_xy_m"]
+        fix_half = None
+        if b["ok"] and est is not None:  # the half toward the final estimate
+            toward = math.atan2(est[1] - b["sensor_xy_m"][1], est[0] - b["sensor_xy_m"][0])
+            fix_half = b["z_rad"] if abs(_wrap(b["z_rad"] - toward)) <= WRONG_HALF_RAD else _wrap(b["z_rad"] + math.pi)
+        used = fix_half if estimator == "batch" else b["used_rad"]
+        off = None if used is None else abs(_wrap(used - b["true_direction_rad"]))
+        off_fix = None if fix_half is None else abs(_wrap(fix_half - b["true_direction_rad"]))
         bearings.append({
             "estimator": estimator, "seed": seed, "tag": b["tag"], "t_s": b["t_s"], "ok": int(b["ok"]),
             "reason": b["reason"].split(":")[0], "true_range_m": b["true_range_m"],
-            "sensor_error_m": b["sensor_error_m"], "used_rad": "" if b["used_rad"] is None else b["used_rad"],
-            "true_direction_rad": b["true_direction_rad"], "used_off_deg": "" if off is None else math.degrees(off),
-            "wrong_half": "" if off is None else int(off > WRONG_HALF_RAD), "duration_s": b["duration_s"],
+            "sensor_error_m": b["sensor_error_m"], "z_rad": "" if b["z_rad"] is None else b["z_rad"],
+            "used_rad": "" if used is None else used, "true_direction_rad": b["true_direction_rad"],
+            "used_off_deg": "" if off is None else math.degrees(off),
+            "wrong_half": "" if off is None else int(off > WRONG_HALF_RAD),
+            "fix_half_rad": "" if fix_half is None else fix_half,
+            "wrong_half_at_fix": "" if off_fix is None else int(off_fix > WRONG_HALF_RAD),
+            "duration_s": b["duration_s"],
         })
     repro = repro_command(file, seed, overrides)
     fixes, runs = [], []
@@ -110,7 +124,8 @@ def run_one(task: tuple) -> dict:
         mine = [b for b in bearings if b["tag"] == name and b["ok"]]
         fixes.append({
             "estimator": estimator, "seed": seed, "tag": name, "method": t["method"], "bearings": t["bearings"],
-            "wrong_half_bearings": sum(b["wrong_half"] == 1 for b in mine), "estimate_t_s": t["estimate_t_s"],
+            "wrong_half_bearings": sum(b["wrong_half"] == 1 for b in mine),
+            "wrong_half_at_fix": sum(b["wrong_half_at_fix"] == 1 for b in mine), "estimate_t_s": t["estimate_t_s"],
             "estimate_x_m": est[0], "estimate_y_m": est[1], "true_x_m": truth[0], "true_y_m": truth[1],
             "cov_xx_m2": cov[0, 0], "cov_xy_m2": cov[0, 1], "cov_yy_m2": cov[1, 1],
             "error_m": err, "sigma_major_m": smaj, "sigma_minor_m": smin,
@@ -145,6 +160,16 @@ def _bound_records(name: str, tag: dict) -> list[dict]:
 
 
 # -- the study -------------------------------------------------------------------------
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _mean01(flags) -> float | None:
+    """Mean of the 0/1 flags that are set ("" = not defined), or None."""
+    v = [f for f in flags if f != ""]
+    return sum(v) / len(v) if v else None
+
+
 def _frac(x, cond) -> float | None:
     return float(np.mean(cond)) if len(x) else None
 
@@ -186,9 +211,11 @@ def _summarize_estimator(name: str, results: list[dict], failed: list[dict]) -> 
             "failure_rate": (len(bearings) - len(ok)) / len(bearings) if bearings else None,
             "used": len(used), "wrong_half": sum(b["wrong_half"] for b in used),
             "wrong_half_rate": sum(b["wrong_half"] for b in used) / len(used) if used else None,
+            "wrong_half_at_fix_rate": _mean01([b["wrong_half_at_fix"] for b in ok]),
             "under_10_m": _frac(ok, np.array([b["true_range_m"] < 10.0 for b in ok])),
         },
         "fixes_with_wrong_half": _frac(fixes, np.array([f["wrong_half_bearings"] > 0 for f in fixes])),
+        "fixes_with_wrong_half_at_fix": _frac(fixes, np.array([f["wrong_half_at_fix"] > 0 for f in fixes])),
         "bounds": {
             "runs": len(runs), "labelled": len(labelled), "within": len(labelled) - len(over), "over": len(over),
             "within_fraction": (len(labelled) - len(over)) / len(labelled) if labelled else None,
@@ -334,7 +361,7 @@ def report(summary: dict) -> str:
     lines = [f"consistency: {summary['scenario']}, {len(summary['seeds'])} seeds per estimator "
              f"(NEES against chi-square(2): 5 % above 5.99, 0.1 % above 13.8)",
              f"{'estimator':9} {'fixes':>5} {'loc %':>6} {'>5.99':>7} {'>13.8':>7} {'NEES med':>8} {'err med':>7} "
-             f"{'err>3s':>7} {'fail %':>6} {'wrong½':>7} {'within':>7}"]
+             f"{'err>3s':>7} {'fail %':>6} {'wrong½':>7} {'@fix':>7} {'within':>7}"]
     for name, s in summary["estimators"].items():
         n, b = s["nees"], s["bearings"]
         med = "-" if n["median"] is None else f"{n['median']:.2f}"
@@ -342,6 +369,7 @@ def report(summary: dict) -> str:
         lines.append(f"{name:9} {s['localized']:5d} {_pct(s['localized_fraction']):>6} {_pct(n['over_5_99']):>7} "
                      f"{_pct(n['over_13_8']):>7} {med:>8} {err:>7} {_pct(s['error_over_sigma']['over_3']):>7} "
                      f"{_pct(b['failure_rate']):>6} {_pct(b['wrong_half_rate']):>7} "
+                     f"{_pct(b['wrong_half_at_fix_rate']):>7} "
                      f"{_pct(s['bounds']['within_fraction']):>7}")
         if s["runs_failed"]:
             lines.append(f"  {len(s['runs_failed'])} run(s) failed, first: {s['runs_failed'][0]['error']}")
