@@ -116,8 +116,10 @@ def test_bound_labels_and_plot(default_study):
         mine = [r for r in runs if r["estimator"] == name and r["within_bound"] != ""]
         assert s["bounds"]["labelled"] == len(mine) > 0
         assert s["bounds"]["within"] == sum(int(r["within_bound"]) for r in mine)
-        for r in mine:  # the label is the comparison it names
-            assert int(r["within_bound"]) == int(float(r["time_s"]) <= float(r["bound_s"]) + 0.5)
+        for r in mine:  # the label is the comparison it names (the reason text rounds to 1 s)
+            t, b = float(r["time_s"]), float(r["bound_s"])
+            if abs(t - b) > 1.0:
+                assert int(r["within_bound"]) == int(t <= b)
     import matplotlib.image as mpimg
 
     img = mpimg.imread(out / "consistency.png")
@@ -159,3 +161,19 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["study", "beta-cautious", "--seeds", "2"])
     assert exc.value.code == 2
+
+
+def test_bound_labels_come_from_localization_records_when_the_summary_has_them():
+    tag = {"localized": True, "reason": "localized: 4 bearings; 467 s, Theorem 5.1 bound 469 s (within)"}
+    records = [{"tag": "carp01", "time_s": 600.0, "bound_s": 500.0, "within_bound": False, "why_over": "2 rejected"},
+               {"tag": "carp02", "time_s": 100.0, "bound_s": 300.0, "within_bound": True, "why_over": None},
+               {"tag": "carp01", "time_s": 50.0, "bound_s": None, "within_bound": None, "why_over": "no bound"}]
+    got = consistency._bound_records("carp01", tag, records)
+    assert [(r["time_s"], r["bound_s"], r["within_bound"], r["why_over"], r["label_source"]) for r in got] == [
+        (600.0, 500.0, 0, "2 rejected", "localization"), (50.0, "", "", "no bound", "localization")]
+    assert consistency._bound_records("carp03", tag, records) == []  # records, none for this tag: no run
+    old = consistency._bound_records("carp01", tag, None)  # a summary without records: the reason text
+    assert [(r["time_s"], r["bound_s"], r["within_bound"], r["label_source"]) for r in old] == [
+        (467.0, 469.0, 1, "reason")]
+    over = dict(tag, reason="localized: 3 bearings; 606 s, Theorem 5.1 bound 518 s (over: bearings took longer)")
+    assert consistency._bound_records("carp01", over, None)[0]["within_bound"] == 0

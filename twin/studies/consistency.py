@@ -111,7 +111,7 @@ def run_one(task: tuple) -> dict:
     repro = repro_command(file, seed, overrides)
     fixes, runs = [], []
     for name, t in summary["tags"].items():
-        for rec in _bound_records(name, t):
+        for rec in _bound_records(name, t, summary.get("localization")):
             runs.append({"estimator": estimator, "seed": seed, **rec})
         if not t["localized"] or t["cov_m2"] is None:
             continue
@@ -136,16 +136,17 @@ def run_one(task: tuple) -> dict:
             "tags": len(summary["tags"]), "localized": summary["tags_localized"]}
 
 
-_BOUND_RE = re.compile(r"(\d+) s, Theorem 5\.1 bound (\d+) s \((within|over)\)")
+_BOUND_RE = re.compile(r"(\d+) s, Theorem 5\.1 bound (\d+) s \((within|over)[):]")
 
 
-def _bound_records(name: str, tag: dict) -> list[dict]:
+def _bound_records(name: str, tag: dict, records: list | None) -> list[dict]:
     """The tag's beta-cautious runs with their Theorem 5.1 labels: the summary's
-    ``localization`` records (a dict or a list), else the bound in its reason text."""
-    recs = tag.get("localization")
-    if recs:
+    ``localization`` records of this tag (``records``, each with ``tag``), else the
+    bound printed in its reason text."""
+    recs = [r for r in records or [] if r.get("tag") == name]
+    if records is not None:
         out = []
-        for r in recs if isinstance(recs, list) else [recs]:
+        for r in recs:
             within = r.get("within_bound")
             out.append({"tag": name, "localized": int(tag["localized"]), "time_s": r.get("time_s", ""),
                         "bound_s": "" if r.get("bound_s") is None else r["bound_s"],
@@ -217,7 +218,8 @@ def _summarize_estimator(name: str, results: list[dict], failed: list[dict]) -> 
         "fixes_with_wrong_half": _frac(fixes, np.array([f["wrong_half_bearings"] > 0 for f in fixes])),
         "fixes_with_wrong_half_at_fix": _frac(fixes, np.array([f["wrong_half_at_fix"] > 0 for f in fixes])),
         "bounds": {
-            "runs": len(runs), "labelled": len(labelled), "within": len(labelled) - len(over), "over": len(over),
+            "runs": len(runs), "labelled": len(labelled), "unlabelled": len(runs) - len(labelled),
+            "within": len(labelled) - len(over), "over": len(over),
             "within_fraction": (len(labelled) - len(over)) / len(labelled) if labelled else None,
             "over_without_why": sum(1 for x in over if not x["why_over"]),
             "label_source": sorted({x["label_source"] for x in runs}),
