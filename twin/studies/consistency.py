@@ -274,29 +274,32 @@ def _plot(results_by: dict, summary: dict, path: Path) -> None:
         for q in (CHI2_2_95, CHI2_2_999):
             a.axvline(q, color="r", ls=":", lw=1)
         frac = s["nees"]
-        a.set(title=f"{name}: {len(v)} fixes, >5.99 {_pct(frac['over_5_99'])} (5 %), >13.8 {_pct(frac['over_13_8'])} "
-                    "(0.1 %)", xlabel="NEES", ylabel="density")
+        a.set_title(f"{name}: {len(v)} fixes\n>5.99 {_pct(frac['over_5_99'])} (5 %), "
+                    f">13.8 {_pct(frac['over_13_8'])} (0.1 %)", fontsize=9)
+        a.set(xlabel="NEES", ylabel="density")
         a.legend(fontsize=7)
         a = row[1]
         q = s["qq"]
         if q["chi2"]:
             a.loglog(q["chi2"], np.maximum(q["nees"], 1e-3), "o", ms=3)
-            lim = [min(q["chi2"][0], 1e-2), max(q["chi2"][-1], max(q["nees"]))]
-            a.loglog(lim, lim, "k", lw=1)
-        a.set(title=f"{name}: QQ against chi-square(2)", xlabel="chi-square(2) quantile", ylabel="NEES")
+            lim = [q["chi2"][0], q["chi2"][-1]]
+            a.loglog(lim, lim, "k", lw=1, label="NEES = quantile")
+            a.legend(fontsize=7)
+        a.set_title(f"{name}: QQ against chi-square(2)", fontsize=9)
+        a.set(xlabel="chi-square(2) quantile", ylabel="NEES")
         a = row[2]
         sig = np.array([f["sigma_major_m"] for f in fixes])
         err = np.array([f["error_m"] for f in fixes])
         if sig.size:
             a.loglog(sig, np.maximum(err, 1e-2), "o", ms=3, alpha=0.6)
-            lim = [max(min(sig.min(), err.min()), 1e-2), max(sig.max(), err.max())]
+            lim = [0.5 * sig.min(), 2.0 * sig.max()]
             for k, ls in ((1, "-"), (3, "--")):
                 a.loglog(lim, [k * lim[0], k * lim[1]], "k", ls=ls, lw=1, label=f"error = {k} sigma")
             a.legend(fontsize=7)
         b = s["bearings"]
-        a.set(title=f"{name}: wrong half {_pct(b['wrong_half_rate'])} of {b['used']} bearings, "
-                    f"bound within {_pct(s['bounds']['within_fraction'])}",
-              xlabel="reported 1-sigma (major axis), m", ylabel="error, m")
+        a.set_title(f"{name}: wrong half {_pct(b['wrong_half_rate'])} of {b['used']} bearings\n"
+                    f"Theorem 5.1 bound held in {_pct(s['bounds']['within_fraction'])} of runs", fontsize=9)
+        a.set(xlabel="reported 1-sigma (major axis), m", ylabel="error, m")
     fig.tight_layout()
     tmp = path.with_name(f".{path.name}.tmp.png")
     fig.savefig(tmp, dpi=90)
