@@ -169,10 +169,10 @@ class HardwareRun:
             yield self.env.timeout(period_s)
 
     def run(self, until_s: float | None = None, truth: Truth | None = None, robots: list[Robot] | None = None,
-            record_period_s: float = 5.0, resume=None, on_start: Callable[[], float] | None = None) -> dict:
+            record_period_s: float = 5.0, resume=None, on_start: Callable[[], float | tuple[float, float]] | None = None) -> dict:
         """Run the mission. ``until_s``: mission time to stop at; ``on_start()`` is called
         as the mission starts (HIL: starts the world's clock) and returns the mission time
-        then (default: env time)."""
+        then (default: env time), or (that time, the UNIX time of it on the devices' clock)."""
         s, env, tel = self.scenario, self.env, self.telemetry
         wall0 = time.perf_counter()
         robots = robots or self.robots
@@ -180,10 +180,17 @@ class HardwareRun:
             from twin.record.attach import scenario_digest
 
             self.digest = scenario_digest(s)
-        mission_t0 = on_start() if on_start is not None else None
+        started = on_start() if on_start is not None else None
+        # on_start may also give the UNIX time its clock started at (the HIL world's clock,
+        # whose devices stamp records by it): then the offset is exact, not two clock reads
+        # with a busy machine's preemption between them
+        mission_t0, unix0 = started if isinstance(started, tuple) else (started, None)
         # mission (HIL: world) time = env time - offset; env time by the wall clock, as device stamps are
-        self.mission_clock = {"env_t_s": self.bridge.wall_now_env() if mission_t0 is not None else env.now,
-                              "mission_t_s": env.now if mission_t0 is None else mission_t0}
+        if unix0 is not None:
+            env_t0 = self.bridge.env_time_of_unix(unix0)
+        else:
+            env_t0 = self.bridge.wall_now_env() if mission_t0 is not None else env.now
+        self.mission_clock = {"env_t_s": env_t0, "mission_t_s": env.now if mission_t0 is None else mission_t0}
         until_env = None if until_s is None else (
             until_s if mission_t0 is None else env.now + until_s - mission_t0)
         if tel.enabled:

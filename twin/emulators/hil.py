@@ -207,10 +207,12 @@ class HilSession:
             t = w.now()
             return {n: r.state(t, self.servos[n].angle_at(t), self.rssi[n].tuned) for n, r in w.robots.items()}
 
-    def start(self) -> float:
-        """The mission starts: the world's clock runs. Returns the world time (mission time)."""
-        self.world.clock.start()
-        return self.world.clock.t0
+    def start(self) -> tuple[float, float]:
+        """The mission starts: the world's clock runs. Returns the world (mission) time and
+        the UNIX time the emulators stamp it with."""
+        clock = self.world.clock
+        clock.start()
+        return clock.t0, clock.unix(clock.t0)
 
     def close(self) -> None:
         for fn in reversed(self._closers):
