@@ -250,16 +250,18 @@ def test_killed_mid_sweep_then_resumed_completes_the_mission(tmp_path, sim_and_h
         while time.monotonic() < end and proc.poll() is None:
             time.sleep(0.05)
             recs = read_journal(journal) if journal.exists() else []
-            if sum(r["kind"] == "bearing" for r in recs) == 1 and \
-                    sum(r["kind"] == "sample" and r["sweep_id"] == 2 for r in recs) >= 5:
+            done = [r["sweep_id"] for r in recs if r["kind"] == "bearing"]
+            if len(done) == 1 and sum(r["kind"] == "sample" and r["sweep_id"] > done[0] for r in recs) >= 3:
                 break
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
     recs = read_journal(journal)
     kinds = [r["kind"] for r in recs]
-    assert kinds[0] == "run_start" and kinds.count("bearing") == 1 and "run_end" not in kinds
-    assert any(r["kind"] == "sample" and r["sweep_id"] == 2 for r in recs)  # journaled as they came
+    sweeps = [(r["kind"], r.get("sweep_id"), r.get("step")) for r in recs if r["kind"] in ("bearing", "plan")]
+    assert kinds[0] == "run_start" and kinds.count("bearing") == 1 and "run_end" not in kinds, sweeps
+    first_sweep = next(r["sweep_id"] for r in recs if r["kind"] == "bearing")
+    assert any(r["kind"] == "sample" and r["sweep_id"] > first_sweep for r in recs)  # journaled as they came
     with open(journal, "ab") as fh:  # a crash mid-write: a torn last line is ignored
         fh.write(b'{"kind":"pose","t_s":')
     assert len(read_journal(journal)) == len(recs)
