@@ -30,7 +30,7 @@ from collections import deque
 
 import simpy
 
-from twin.devices import Listening, Pulse
+from twin.devices import DwellScan, Listening, Pulse
 
 from .bridge import LIVENESS_WALL_S, Bridge
 from .errors import ReceiverSilent
@@ -143,6 +143,10 @@ class LineReceiver:
 
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
         return self.env.process(self._listen(float(frequency_mhz), float(dwell_s)))
+
+    def scan(self, frequency_mhz: float, dwell_s: float) -> DwellScan:
+        """``twin.devices.Receiver.scan`` dwell by dwell: a real analyser reports each window as it ends."""
+        return DwellScan(self, frequency_mhz, dwell_s)
 
     def _listen(self, f: float, dwell_s: float):
         env = self.env

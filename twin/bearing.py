@@ -43,7 +43,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from twin.devices import DeviceError, Pose, Robot
+from twin.devices import DeviceError, DwellScan, Pose, Robot
 from twin.physics.servo import sweep_angles
 
 TWO_PI = 2.0 * math.pi
@@ -219,26 +219,22 @@ def measure_bearing(env, robot: Robot, frequency_mhz: float, params: BearingPara
     ``result = yield env.process(measure_bearing(env, robot, f, params))``; value: BearingResult.
     A device call that fails (``DeviceError``: servo stall, silent receiver, timeout) ends
     the sweep with a failed bearing whose reason is the error. ``on_sample(sample)`` is
-    called as each angle's sample is taken (the journal writes it then)."""
+    called as each angle's sample is taken (the journal writes it then); the dwells go
+    through ``receiver.scan``, so a receiver that computes a sweep's pulses together (the
+    simulated one) gives its samples, in order, when the sweep is over."""
     t_start = env.now
     pose0 = robot.vehicle.pose()
     servo = robot.servo
     angles = sweep_angles(servo.angle(), servo.min_angle_rad, servo.max_angle_rad, math.radians(params.step_deg))
+    scan_of = getattr(robot.receiver, "scan", None)  # duck-typed receivers without one go dwell by dwell
+    scan = scan_of(frequency_mhz, params.dwell_s) if scan_of is not None else DwellScan(
+        robot.receiver, frequency_mhz, params.dwell_s)
     samples: list[BearingSample] = []
-    floor = None
-    for target in angles:
-        try:
-            reached = yield servo.rotate_to(target)
-        except DeviceError as exc:
-            return _device_failed(exc, samples, pose0, t_start, env.now - t_start, frequency_mhz, floor)
-        servo_rad = float(reached) if reached is not None else servo.angle()
-        heading = robot.vehicle.pose().heading_rad  # once per step: a boat yaws during a sweep
-        t_dwell = env.now
-        try:
-            listening = yield robot.receiver.listen(frequency_mhz, params.dwell_s)
-        except DeviceError as exc:
-            return _device_failed(exc, samples, pose0, t_start, env.now - t_start, frequency_mhz, floor)
-        floor = listening.noise_floor_dbm
+    waiting: list = []  # steps whose Listening the scan gives later (or that follow one)
+    floor = [None]
+
+    def take(servo_rad: float, heading: float, t_dwell: float, listening) -> None:
+        floor[0] = listening.noise_floor_dbm
         vals = [p.rssi_dbm for p in listening.pulses]
         if vals and len(vals) >= params.min_pulses:
             rssi = sum(vals) / len(vals) if params.aggregate == "mean" else max(vals)
@@ -247,7 +243,32 @@ def measure_bearing(env, robot: Robot, frequency_mhz: float, params: BearingPara
         samples.append(BearingSample(_wrap(heading + servo_rad), servo_rad, float(rssi), len(vals), t_dwell))
         if on_sample is not None:
             on_sample(samples[-1])
-    return _conclude(samples, pose0, t_start, env.now - t_start, frequency_mhz, floor, params)
+
+    failed = None
+    for target in angles:
+        try:
+            reached = yield servo.rotate_to(target)
+        except DeviceError as exc:
+            failed = exc
+            break
+        servo_rad = float(reached) if reached is not None else servo.angle()
+        heading = robot.vehicle.pose().heading_rad  # once per step: a boat yaws during a sweep
+        t_dwell = env.now
+        try:
+            listening = yield scan.listen()
+        except DeviceError as exc:
+            failed = exc
+            break
+        if listening is None or waiting:
+            waiting.append((servo_rad, heading, t_dwell, listening))
+        else:
+            take(servo_rad, heading, t_dwell, listening)
+    later = iter(scan.results())
+    for servo_rad, heading, t_dwell, listening in waiting:
+        take(servo_rad, heading, t_dwell, next(later) if listening is None else listening)
+    if failed is not None:
+        return _device_failed(failed, samples, pose0, t_start, env.now - t_start, frequency_mhz, floor[0])
+    return _conclude(samples, pose0, t_start, env.now - t_start, frequency_mhz, floor[0], params)
 
 
 def _device_failed(exc, samples, pose0, t_start, duration, frequency_mhz, floor) -> BearingResult:

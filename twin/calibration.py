@@ -46,7 +46,7 @@ import numpy as np
 import simpy
 
 from twin.bearing import BearingParams, BearingResult, measure_bearing
-from twin.devices import GotoResult, Listening, Pose, Pulse, Robot
+from twin.devices import DwellScan, GotoResult, Listening, Pose, Pulse, Robot
 from twin.physics.antenna import LoopAntenna
 from twin.physics.propagation import DEFAULT_TX_POWER_DBM, Propagation
 from twin.physics.radio import TagRadio, listen
@@ -138,6 +138,10 @@ class HarnessReceiver:
 
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
         return self.env.process(self._listen(frequency_mhz, dwell_s))
+
+    def scan(self, frequency_mhz: float, dwell_s: float) -> DwellScan:
+        """``twin.devices.Receiver.scan`` dwell by dwell: its draws come from one generator in call order."""
+        return DwellScan(self, frequency_mhz, dwell_s)
 
     def _listen(self, frequency_mhz: float, dwell_s: float):
         t0, t1 = self.model.window(self.env.now, dwell_s)

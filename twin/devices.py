@@ -124,6 +124,28 @@ class Receiver(Protocol):
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
         """Tune to a frequency and collect pulses for ``dwell_s`` seconds. Value: Listening."""
 
+    def scan(self, frequency_mhz: float, dwell_s: float) -> "DwellScan":
+        """A sweep's listening on one frequency (a bearing: one dwell per servo step), whose
+        pulses a receiver may compute together once the sweep is over (see ``DwellScan``)."""
+
+
+class DwellScan:
+    """``Receiver.scan`` dwell by dwell, for receivers that hear as they go (hardware, HIL):
+    ``listen()`` is ``receiver.listen(frequency_mhz, dwell_s)``, its value the Listening;
+    nothing is left for ``results()``. A receiver that batches (the simulated one) returns
+    an object with the same two methods whose ``listen()`` events take the same time but
+    have the value None: their Listenings come, in order, from ``results()`` (call it
+    once, after the last listen, also when a device error ended the sweep early)."""
+
+    def __init__(self, receiver: "Receiver", frequency_mhz: float, dwell_s: float) -> None:
+        self.receiver, self.frequency_mhz, self.dwell_s = receiver, float(frequency_mhz), float(dwell_s)
+
+    def listen(self) -> simpy.Event:
+        return self.receiver.listen(self.frequency_mhz, self.dwell_s)
+
+    def results(self) -> list[Listening]:
+        return []
+
 
 @runtime_checkable
 class Gps(Protocol):

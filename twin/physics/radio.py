@@ -175,6 +175,62 @@ def hear_tag(tag: TagRadio, tag_xy, depth_m: float, t: np.ndarray, rx_xy, antenn
     return (t[kept], r) if r.size else None
 
 
+def hear_tag_at_rest(tag: TagRadio, windows, antenna: LoopAntenna, propagation: Propagation,
+                     receiver: ReceiverModel, noise, audible_dbm: float, fading_max_db: float) -> list:
+    """``hear_tag`` for several windows of a robot at rest, in one vectorized draw and
+    measurement: ``windows`` is a list of ``(t, tag_xy, depth_m, rx_xy, loop_world_rad)``
+    (pulse starts, non-empty; a position and loop angle per window) and ``noise(t_all)``
+    the noise source of all their pulses, which must draw per pulse (keyed noise,
+    ``twin.sim.pulses.PulseNoise``: a pulse's draws do not depend on its neighbours).
+    Returns per window what ``hear_tag`` returns for it alone, bit for bit: the same
+    per-window floats (loss, shadowing, gain at the window's one loop angle in plain
+    floats), the same drops, the same elementwise draws and measurement."""
+    out: list = [None] * len(windows)
+    top_gain = _max_gain_db(tag, antenna)
+    live = []  # (window index, pulse starts, base dBm, (rx x, rx y), theta, loop angle)
+    for j, (t, tag_xy, depth, rx, alpha) in enumerate(windows):
+        rx0, rx1 = float(rx[0]), float(rx[1])
+        dx, dy = float(tag_xy[0]) - rx0, float(tag_xy[1]) - rx1
+        base = tag.tx_power_dbm - propagation.loss_db(math.hypot(dx, dy), depth)
+        if tag.shadowing is not None:
+            base += tag.shadowing.at(rx0, rx1)
+        if base + fading_max_db + top_gain < audible_dbm:
+            continue  # even the largest draw could not lift it: no draws needed
+        live.append((j, t, base, rx0, rx1, math.atan2(dy, dx), float(alpha)))
+    if not live:
+        return out
+    t_all = np.concatenate([w[1] for w in live])
+    rng = noise(t_all)
+    fading = fading_db(rng, t_all.size, propagation.fading_sigma_db)
+    level = np.empty(t_all.size)
+    bounds, i = [], 0
+    for j, t, base, rx0, rx1, theta, a0 in live:
+        sl = slice(i, i + t.size)
+        i += t.size
+        bounds.append(sl)
+        if base + float(fading[sl].max()) + top_gain < audible_dbm:
+            level[sl] = -math.inf  # dropped as hear_tag drops it; measured below only to keep the draws aligned
+            continue
+        if _scattered(tag, antenna):
+            amps, thetas = tag.multipath.at_list(rx0, rx1)
+            k = _scale(tag, antenna)
+            if k != 1.0:
+                amps = [a * k for a in amps]
+            gain = antenna.gain_at_db(a0, theta, amps, thetas)
+        else:
+            gain = antenna.gain_at_db(a0, theta)
+        level[sl] = base + gain
+    r, kept = receiver.measure(level + fading, rng)
+    i = 0
+    for (j, t, *_), sl in zip(live, bounds):
+        k = kept[sl]
+        n = int(np.count_nonzero(k))
+        if n:
+            out[j] = (t[k], r[i:i + n])
+        i += n
+    return out
+
+
 def listen(frequency_mhz: float, t0: float, t1: float, sources: Iterable[Source], rx_xy, antenna_world_rad,
            antenna: LoopAntenna, propagation: Propagation, receiver: ReceiverModel,
            rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

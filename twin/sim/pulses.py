@@ -177,13 +177,47 @@ class KeyedListener:
             ids = tag.schedule.pulse_times(t0, t1)
             if ids.size == 0:
                 continue
-            tk = self._tag_keys.get(tag.frequency_mhz)
-            if tk is None:
-                tk = self._tag_keys[tag.frequency_mhz] = _tag_key(self.key, tag.frequency_mhz)
             got = radio.hear_tag(tag, tag_xy, depth, ids, rx_xy, antenna_world_rad, antenna, propagation, self._quiet,
-                                 PulseNoise(tk, ids), audible, fading_max)
+                                 PulseNoise(self._tag_key(tag.frequency_mhz), ids), audible, fading_max)
             if got is not None:
                 ts.append(got[0])
                 rs.append(got[1])
         fa_t, fa_r = self.false_alarms(f_mhz, t0, t1)
         return radio.merge_pulses(ts, rs, fa_t, fa_r)
+
+    def _tag_key(self, frequency_mhz: float) -> int:
+        tk = self._tag_keys.get(frequency_mhz)
+        if tk is None:
+            tk = self._tag_keys[frequency_mhz] = _tag_key(self.key, frequency_mhz)
+        return tk
+
+    def listen_at_rest(self, f_mhz: float, windows, antenna, propagation) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``listen`` of several windows of a robot at rest, each ``(t0, t1, sources, rx_xy,
+        loop_world_rad)``, computed together: one keyed draw and measurement per tag for
+        all its windows (``radio.hear_tag_at_rest``). The same pulses as one ``listen``
+        per window, bit for bit (tested)."""
+        model = self.model
+        fading_max = NORMAL_MAX * propagation.fading_sigma_db if propagation.fading_sigma_db > 0 else 0.0
+        per_tag: dict[int, tuple] = {}  # source index -> (tag, [window index], [window])
+        for i, (t0, t1, sources, rx, alpha) in enumerate(windows):
+            for k, (tag, tag_xy, depth) in enumerate(sources):
+                if not model.hears(f_mhz, tag.frequency_mhz):
+                    continue
+                ids = tag.schedule.pulse_times(t0, t1)
+                if ids.size:
+                    entry = per_tag.setdefault(k, (tag, [], []))
+                    entry[1].append(i)
+                    entry[2].append((ids, tag_xy, depth, rx, alpha))
+        heard: list[dict] = [{} for _ in windows]
+        for k, (tag, which, wins) in per_tag.items():
+            tk = self._tag_key(tag.frequency_mhz)
+            got = radio.hear_tag_at_rest(tag, wins, antenna, propagation, self._quiet, lambda t: PulseNoise(tk, t),
+                                         self._audible, fading_max)
+            for i, g in zip(which, got):
+                if g is not None:
+                    heard[i][k] = g
+        out = []
+        for (t0, t1, *_), h in zip(windows, heard):
+            fa_t, fa_r = self.false_alarms(f_mhz, t0, t1)
+            out.append(radio.merge_pulses([h[k][0] for k in sorted(h)], [h[k][1] for k in sorted(h)], fa_t, fa_r))
+        return out

@@ -28,30 +28,86 @@ class SimReceiver:
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
         """One timeout event (tuning, if the frequency changes, then the dwell) whose value
         is filled in when it fires: what was heard is computed once the window is over."""
+        f, dwell_s, t0, done = self._dwell(frequency_mhz, dwell_s)
+        done.callbacks.append(lambda ev: setattr(ev, "_value", self._heard(f, t0, dwell_s, float(self.env.now))))
+        return done
+
+    def scan(self, frequency_mhz: float, dwell_s: float) -> "_SimScan":
+        """``twin.devices.Receiver.scan``: the windows heard at rest are computed together
+        when the sweep asks for its results (``KeyedListener.listen_at_rest``)."""
+        return _SimScan(self, float(frequency_mhz), float(dwell_s))
+
+    def _dwell(self, frequency_mhz: float, dwell_s: float):
+        """``(f, dwell_s, t0, event)``: the timeout of one listen, tuning first if the
+        frequency changes; ``t0`` is the start of its listening window."""
         f, dwell_s = float(frequency_mhz), float(dwell_s)
         tune = self.model.tune_s if self._tuned != f else 0.0
         self._tuned = f
-        t0 = float(self.env.now) + tune
-        done = self.env.timeout(tune + dwell_s)
-        done.callbacks.append(lambda ev: setattr(ev, "_value", self._heard(f, t0, dwell_s, float(self.env.now))))
-        return done
+        return f, dwell_s, float(self.env.now) + tune, self.env.timeout(tune + dwell_s)
+
+    def _sources(self, f: float, t0: float, t1: float) -> list:
+        """The tags this frequency hears (found once per frequency), with the fish's
+        positions at the middle of the window."""
+        heard = self._in_passband.get(f)
+        if heard is None:
+            heard = self._in_passband[f] = [src for src in self.sources if self.model.hears(f, src[0].frequency_mhz)]
+        return [(tag, fish.position_at(0.5 * (t0 + t1)), depth) for tag, fish, depth in heard]
+
+    def _listening(self, f: float, t0: float, dwell_s: float, t, rssi) -> Listening:
+        pulses = tuple(Pulse(float(a), float(b)) for a, b in zip(t.tolist(), rssi.tolist()))
+        return Listening(f, t0, dwell_s, pulses, self.model.noise_floor_dbm)
 
     def _heard(self, f: float, t0: float, dwell_s: float, t1: float) -> Listening:
         body = self.body
         servo_angle = self.servo.angle()
-        heard = self._in_passband.get(f)
-        if heard is None:  # the tags this frequency hears, once per frequency
-            heard = self._in_passband[f] = [src for src in self.sources if self.model.hears(f, src[0].frequency_mhz)]
         if body.plan is None:  # at rest: one position and heading for the whole window
             rx = body.position_at(t0)
             alpha = body.heading_at(t0) + servo_angle
         else:
             track = _Track(body.plan, servo_angle)
             rx, alpha = track.positions, track.angles
-        sources = [(tag, fish.position_at(0.5 * (t0 + t1)), depth) for tag, fish, depth in heard]
-        t, rssi = self.keyed.listen(f, t0, t1, sources, rx, alpha, self.antenna, self.propagation)
-        pulses = tuple(Pulse(float(a), float(b)) for a, b in zip(t.tolist(), rssi.tolist()))
-        return Listening(f, t0, dwell_s, pulses, self.model.noise_floor_dbm)
+        t, rssi = self.keyed.listen(f, t0, t1, self._sources(f, t0, t1), rx, alpha, self.antenna, self.propagation)
+        return self._listening(f, t0, dwell_s, t, rssi)
+
+
+class _SimScan:
+    """A simulated sweep on one frequency (``SimReceiver.scan``): each listen takes the
+    time ``SimReceiver.listen`` takes and notes, when its window is over, what a listen
+    would have read then (the fish's positions, the robot's position and loop angle);
+    ``results()`` computes every window heard at rest in one batch. A window heard while
+    the robot moved is computed as it ends, as by ``listen``. Same Listenings as
+    ``listen`` dwell by dwell, bit for bit (tested)."""
+
+    def __init__(self, receiver: SimReceiver, frequency_mhz: float, dwell_s: float) -> None:
+        self.receiver, self.frequency_mhz, self.dwell_s = receiver, frequency_mhz, dwell_s
+        self._done: list = []  # a Listening (heard moving) or the window's (t0, t1, sources, rx, alpha)
+
+    def listen(self) -> simpy.Event:
+        rec = self.receiver
+        f, dwell_s, t0, done = rec._dwell(self.frequency_mhz, self.dwell_s)
+        done.callbacks.append(lambda ev: self._done.append(self._window(f, t0, dwell_s, float(rec.env.now))))
+        return done
+
+    def _window(self, f: float, t0: float, dwell_s: float, t1: float):
+        rec = self.receiver
+        body = rec.body
+        if body.plan is not None:
+            return rec._heard(f, t0, dwell_s, t1)
+        rx = body.position_at(t0)
+        return (t0, t1, rec._sources(f, t0, t1), (float(rx[0]), float(rx[1])), body.heading_at(t0) + rec.servo.angle())
+
+    def results(self) -> list[Listening]:
+        rec = self.receiver
+        rest = [w for w in self._done if not isinstance(w, Listening)]
+        heard = iter(rec.keyed.listen_at_rest(self.frequency_mhz, rest, rec.antenna, rec.propagation))
+        out = []
+        for w in self._done:
+            if not isinstance(w, Listening):
+                t, rssi = next(heard)
+                w = rec._listening(self.frequency_mhz, w[0], self.dwell_s, t, rssi)
+            out.append(w)
+        self._done = []
+        return out
 
 
 class _Track:

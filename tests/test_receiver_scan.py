@@ -1,0 +1,114 @@
+"""``receiver.scan``: a bearing sweep's pulses computed together once the sweep is over
+are the pulses of one listen per dwell, bit for bit, in the simulation; receivers that
+hear as they go (hardware, HIL, the calibration harness) scan dwell by dwell."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from twin.bearing import BearingParams, measure_bearing
+from twin.devices import DwellScan
+from twin.scenario import load_scenario_text
+from twin.sim.pulses import KeyedListener
+from twin.world import World
+
+# one boat at rest among tags near (heard), at the edge of its range, far (never heard),
+# moving (random walk) and two 1 kHz apart (both in the 5 kHz passband)
+SCENARIO = """
+name: scan-test
+seed: 11
+lake:
+  outline: [[0, 0], [600, 0], [600, 400], [0, 400]]
+tags:
+  - {name: near, frequency_mhz: 48.5, position: [150, 120], depth_m: 0.5}
+  - {name: edge, frequency_mhz: 48.6, position: [230, 100], depth_m: 1.5}
+  - {name: far, frequency_mhz: 48.7, position: [560, 360], depth_m: 3.0}
+  - {name: fish, frequency_mhz: 48.8, position: [120, 150], depth_m: 0.8,
+     motion: {model: random_walk, speed_sigma_mps: 0.3}}
+  - {name: twin, frequency_mhz: 48.501, position: [60, 40], depth_m: 0.7}
+robots:
+  - name: boat1
+    start: {x_m: 100, y_m: 80, heading_deg: 20}
+mission:
+  controller: scripted
+  duration_s: 1200
+  params:
+    waypoints: [[110, 80]]
+"""
+
+
+class _NoScan:
+    """The simulated receiver seen through ``listen`` alone (a duck-typed receiver)."""
+
+    def __init__(self, receiver) -> None:
+        self.receiver = receiver
+        self.frequencies_mhz = receiver.frequencies_mhz
+
+    def listen(self, frequency_mhz, dwell_s):
+        return self.receiver.listen(frequency_mhz, dwell_s)
+
+
+def _sweeps(batched: bool, false_alarm_hz: float = 0.0):
+    world = World(load_scenario_text(SCENARIO))
+    robot = world.robots[0]
+    rx = robot.receiver
+    if false_alarm_hz:
+        rx.model = replace(rx.model, false_alarm_rate_hz=false_alarm_hz)
+        rx.keyed = KeyedListener(rx.keyed.key, rx.model)
+    if not batched:
+        robot = replace(robot, receiver=_NoScan(rx))
+    env, results = world.env, []
+
+    def mission():
+        for f in (48.5, 48.6, 48.7, 48.8, 48.5):
+            res = yield env.process(measure_bearing(env, robot, f, BearingParams(dwell_s=2.0)))
+            results.append(res)
+
+    env.process(mission())
+    env.run()
+    return results
+
+
+@pytest.mark.parametrize("false_alarm_hz", [0.0, 0.3])
+def test_a_batched_sweep_gives_the_samples_of_one_listen_per_dwell(false_alarm_hz):
+    batched, alone = _sweeps(True, false_alarm_hz), _sweeps(False, false_alarm_hz)
+    assert len(batched) == len(alone) == 5
+    for b, a in zip(batched, alone):
+        assert b.samples == a.samples  # rssi means (nan where unheard), pulse counts, angles, times
+        assert (b.ok, b.reason, b.z_rad, b.peak_rssi_dbm) == (a.ok, a.reason, a.z_rad, a.peak_rssi_dbm)
+    counts = [sum(s.n_pulses for s in r.samples) for r in batched]
+    assert counts[0] > 40 and counts[4] > 40  # the near tag and its neighbour in the passband
+    assert counts[2] == (0 if false_alarm_hz == 0 else counts[2]) and counts[3] > 0
+    if false_alarm_hz:
+        assert counts[2] > 0  # the far tag's frequency heard only the false alarms
+
+
+def test_pulses_at_rest_batched_are_those_of_each_window_alone():
+    world = World(load_scenario_text(SCENARIO))
+    rx = world.robots[0].receiver
+    keyed = KeyedListener(rx.keyed.key, replace(rx.model, false_alarm_rate_hz=0.2))
+    sources = [(tag, fish.position_at(0.0), depth) for tag, fish, depth in rx.sources]
+    starts = np.arange(30.0, 230.0, 3.75)
+    for xy in [(100.0, 80.0), (140.0, 110.0), (400.0, 300.0)]:
+        for f in (48.5, 48.6, 48.7, 48.8):
+            windows = [(t0, t0 + 3.0, sources, xy, 0.2 + 0.26 * i) for i, t0 in enumerate(starts)]
+            together = keyed.listen_at_rest(f, windows, rx.antenna, rx.propagation)
+            for (t0, t1, src, rxy, alpha), (t, r) in zip(windows, together):
+                t1_, r1 = keyed.listen(f, t0, t1, src, np.array(rxy), alpha, rx.antenna, rx.propagation)
+                assert np.array_equal(t, t1_) and np.array_equal(r, r1)
+
+
+def test_receivers_that_hear_as_they_go_scan_dwell_by_dwell():
+    """The fallback (the hardware receiver's and the calibration harness's scan; the HIL
+    tests take bearings through the hardware one): each listen is the receiver's own."""
+    world = World(load_scenario_text(SCENARIO))
+    rx = world.robots[0].receiver
+    scan = DwellScan(rx, 48.5, 2.0)
+    ev = scan.listen()
+    world.env.run(ev)
+    assert ev.value.frequency_mhz == 48.5 and math.isclose(ev.value.dwell_s, 2.0)
+    assert scan.results() == []
