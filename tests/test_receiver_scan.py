@@ -112,3 +112,54 @@ def test_receivers_that_hear_as_they_go_scan_dwell_by_dwell():
     world.env.run(ev)
     assert ev.value.frequency_mhz == 48.5 and math.isclose(ev.value.dwell_s, 2.0)
     assert scan.results() == []
+
+
+def test_pulses_of_a_pass_while_driving_batched_are_those_of_each_window_alone():
+    from twin.physics.vehicle import BOAT, plan_motion
+    from twin.sim.receiver import _Track
+
+    world = World(load_scenario_text(SCENARIO))
+    rx = world.robots[0].receiver
+    keyed = KeyedListener(rx.keyed.key, replace(rx.model, false_alarm_rate_hz=0.2))
+    plan = plan_motion([(20.0, 30.0), (160.0, 110.0), (420.0, 150.0)], limits=BOAT, t0_s=10.0)
+    freqs = (48.5, 48.6, 48.7, 48.8, 48.501)
+    t, windows = 12.0, []
+    for _ in range(8):  # eight passes over the list: 40 windows along the drive
+        for f in freqs:
+            windows.append((f, t + 0.03, t + 2.03, [(tag, fish.position_at(t + 1.03), depth)
+                                                    for tag, fish, depth in rx.sources]))
+            t += 2.03
+    got = keyed.listen_moving(windows, plan, 0.7, rx.antenna, rx.propagation)
+    track = _Track(plan, 0.7)
+    heard = 0
+    for (f, t0, t1, src), (tt, r) in zip(windows, got):
+        t1_, r1 = keyed.listen(f, t0, t1, src, track.positions, track.angles, rx.antenna, rx.propagation)
+        assert np.array_equal(tt, t1_) and np.array_equal(r, r1)
+        heard += tt.size
+    assert heard > 30
+
+
+def _drive(ahead: bool):
+    from twin.missions.scanning import drive_and_scan
+
+    world = World(load_scenario_text(SCENARIO))
+    robot = world.robots[0]
+    if not ahead:
+        robot = replace(robot, receiver=_NoScan(robot.receiver))
+    env, out = world.env, []
+
+    def mission():
+        for goal in [(300.0, 200.0), (80.0, 300.0), (500.0, 60.0)]:
+            res = yield env.process(drive_and_scan(env, robot, goal, lambda: (48.5, 48.6, 48.7, 48.8, 48.501), 2.0,
+                                                   lambda d: None, (math.pi / 2, 0.0), keep_dwells=True))
+            out.append(res)
+
+    env.process(mission())
+    env.run()
+    return out
+
+
+def test_driving_with_the_pass_computed_ahead_hears_what_each_listen_would():
+    ahead, alone = _drive(True), _drive(False)
+    assert [a.dwells for a in ahead] == [a.dwells for a in alone]
+    assert sum(d.n_pulses for a in ahead for d in a.dwells) > 30

@@ -65,6 +65,7 @@ def drive_and_scan(env, robot: Robot, goal_xy, frequencies: Callable[[], Sequenc
     reason = None
     k = 0
     last = None  # the pose at the end of the previous dwell: the start of the next one
+    expect = getattr(robot.receiver, "expect", None)  # a receiver that computes a pass ahead (simulated)
     while not move.triggered and reason is None:
         freqs = list(frequencies())
         if not freqs:
@@ -73,6 +74,8 @@ def drive_and_scan(env, robot: Robot, goal_xy, frequencies: Callable[[], Sequenc
         k += 1
         if abs(servo.angle() - want) > 1e-3:
             yield servo.rotate_to(want)
+        if expect is not None:
+            expect(freqs, dwell_s)
         for f in freqs:
             if move.triggered:
                 break

@@ -21,7 +21,7 @@ from typing import Iterable
 import numpy as np
 
 from .antenna import LoopAntenna, SiteMultipath
-from .propagation import DEFAULT_TX_POWER_DBM, Propagation, ShadowingField, fading_db
+from .propagation import DEFAULT_TX_POWER_DBM, Propagation, ShadowingField, fading_db, path_loss_db
 from .receiver import ReceiverModel
 from .tag import TagSchedule
 
@@ -228,6 +228,99 @@ def hear_tag_at_rest(tag: TagRadio, windows, antenna: LoopAntenna, propagation: 
         if n:
             out[j] = (t[k], r[i:i + n])
         i += n
+    return out
+
+
+def _alike(tags: list[TagRadio], antenna: LoopAntenna) -> bool:
+    """Tags whose fields can be evaluated in one stacked call: all with shadowing and
+    scattered waves of the same shapes (every tag of a scenario)."""
+    t0 = tags[0]
+    if t0.shadowing is None or not _scattered(t0, antenna):
+        return False
+    shape = (t0.shadowing.sigma_db, t0.shadowing._field.n_fields, t0.shadowing._field.n_features,
+             t0.multipath.n_paths, t0.multipath._both._shape)
+    return all(t.shadowing is not None and _scattered(t, antenna)
+               and (t.shadowing.sigma_db, t.shadowing._field.n_fields, t.shadowing._field.n_features,
+                    t.multipath.n_paths, t.multipath._both._shape) == shape for t in tags)
+
+
+def hear_tags_moving(hits, poses, servo_rad: float, antenna: LoopAntenna, propagation: Propagation,
+                     receiver: ReceiverModel, noise, audible_dbm: float, fading_max_db: float) -> list | None:
+    """``hear_tag`` for the windows of several tags heard from one moving robot, in one
+    vectorized evaluation: ``hits`` is a list of ``(tag, t, tag_xy, depth_m)`` (pulse
+    starts, non-empty), ``poses(t_all)`` the robot's ``(positions (N, 2), headings (N,))``
+    at all their pulses (``MotionPlan.poses_at``), the loop at heading + ``servo_rad``,
+    and ``noise(t_all, keys)`` draws per pulse (keyed noise; ``keys``: each pulse's hit
+    index). Each tag's shadowing and scattering fields are evaluated on its own pulses
+    with the same elementwise operations as ``GaussianFieldBank.at_many``, so every
+    window gets what ``hear_tag`` gives it alone, bit for bit (tested). Returns the
+    per-hit results, or None when the tags' fields differ in shape (then hear each)."""
+    tags = [h[0] for h in hits]
+    if not _alike(tags, antenna):
+        return None
+    sizes = np.array([h[1].size for h in hits])
+    row = np.repeat(np.arange(len(hits)), sizes)  # hit index of each pulse
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    t_all = np.concatenate([h[1] for h in hits])
+    xy, heading = poses(t_all)
+    txy = np.array([(float(h[2][0]), float(h[2][1])) for h in hits])[row]
+    dx, dy = txy[:, 0] - xy[:, 0], txy[:, 1] - xy[:, 1]
+    cover = np.array([propagation.cover_db(h[3]) for h in hits])[row]
+    tx = np.array([t.tx_power_dbm for t in tags])[row]
+    loss = path_loss_db(np.hypot(dx, dy), propagation.frequency_mhz, propagation.exponent,
+                        propagation.breakpoint_m) + cover
+    base = tx - loss
+    sh = [t.shadowing._field for t in tags]
+    arg = xy[:, :1] * np.stack([b._w0 for b in sh])[row] + xy[:, 1:] * np.stack([b._w1 for b in sh])[row] \
+        + np.stack([b._phi for b in sh])[row]
+    b0 = sh[0]
+    base = base + (np.cos(arg).reshape(len(xy), b0.n_fields, b0.n_features).sum(axis=2) * b0._scale)[:, 0] \
+        * tags[0].shadowing.sigma_db
+    top_gain = np.array([_max_gain_db(t, antenna) for t in tags])
+    top = np.maximum.reduceat(base, starts)
+    live = top + fading_max_db + top_gain >= audible_dbm
+    out: list = [None] * len(hits)
+    if not live.any():
+        return out
+    keep = live[row]  # the pulses of the hits the largest draw could lift
+    if not keep.all():
+        hits_live = np.flatnonzero(live)
+        remap = np.full(len(hits), -1)
+        remap[hits_live] = np.arange(hits_live.size)
+        row, t_all, xy, heading, dx, dy, base = (a[keep] for a in (row, t_all, xy, heading, dx, dy, base))
+        tags = [tags[i] for i in hits_live]
+        top_gain = top_gain[hits_live]
+        sizes = sizes[hits_live]
+        starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+        row = remap[row]
+    else:
+        hits_live = np.arange(len(hits))
+    rng = noise(t_all, hits_live[row])
+    n = t_all.size
+    fading = fading_db(rng, n, propagation.fading_sigma_db)
+    audible = np.maximum.reduceat(base + fading, starts) + top_gain >= audible_dbm
+    alpha = heading + servo_rad
+    theta = np.arctan2(dy, dx)
+    mps = [t.multipath for t in tags]
+    arg = xy[:, :1] * np.stack([m._both._w0 for m in mps])[row] + xy[:, 1:] * np.stack([m._both._w1 for m in mps])[row] \
+        + np.stack([m._both._phi for m in mps])[row]
+    g, d = mps[0]._both._split(np.cos(arg))
+    k = mps[0].n_paths
+    phase = np.arctan2(g[:, k:], g[:, :k])
+    rho = np.array([m._rho for m in mps])[row][:, None]
+    amps = rho * np.exp(1j * phase)
+    thetas = np.arctan2(d[:, k:], d[:, :k])
+    scale = np.array([_scale(t, antenna) for t in tags])[row][:, None]
+    gain = antenna.gain_multipath_db(alpha, theta, amps * scale, thetas)
+    level = np.where(audible[row], base + gain, -math.inf)  # a dropped hit is measured only to keep the draws aligned
+    r, kept = receiver.measure(level + fading, rng)
+    i = 0
+    for j, s0, m in zip(hits_live.tolist(), starts.tolist(), sizes.tolist()):
+        kk = kept[s0:s0 + m]
+        c = int(np.count_nonzero(kk))
+        if c:
+            out[j] = (t_all[s0:s0 + m][kk], r[i:i + c])
+        i += c
     return out
 
 

@@ -58,14 +58,17 @@ def stream_key(rng: np.random.Generator) -> int:
 class PulseNoise:
     """Stands in for ``np.random.Generator`` in ``radio.listen`` for one tag's pulses
     (``ids``: their start times): draw ``k`` (k < ``ROWS``) of size ``len(ids)`` is a
-    function of (key, k, pulse). Other draws come from a generator seeded by (key, k, pulses)."""
+    function of (key, k, pulse). Other draws come from a generator seeded by (key, k, pulses).
+    ``key`` may be a uint64 array, one per pulse (several tags' pulses in one call): then
+    only the per-pulse rows can be drawn."""
 
     ROWS = 4
 
-    def __init__(self, key: int, ids: np.ndarray) -> None:
-        self.key = np.uint64(key & 0xFFFFFFFFFFFFFFFF)
+    def __init__(self, key, ids: np.ndarray) -> None:
         self.ids = np.ascontiguousarray(ids, dtype=np.float64).view(np.uint64)
         self.n = self.ids.size
+        self.many = isinstance(key, np.ndarray)  # one key per pulse (several tags' pulses at once)
+        self.key = key.astype(np.uint64) if self.many else np.uint64(key & 0xFFFFFFFFFFFFFFFF)
         self._m = None  # the first mix of every pulse, shared by the rows
         self.calls = 0
 
@@ -73,7 +76,7 @@ class PulseNoise:
         """Row ``k``: ((mix(mix(id ^ key) + salt_k) >> 11) + 1/2) 2^-53, capped below 1.
         A few pulses in plain integers, many in uint64 arrays (which wrap silently): the
         same bits either way."""
-        if self.n <= 16:
+        if self.n <= 16 and not self.many:
             if self._m is None:
                 key = int(self.key)
                 self._m = [_mix_int(i ^ key) for i in self.ids.tolist()]
@@ -98,6 +101,8 @@ class PulseNoise:
         return ndtri(u)
 
     def _fallback(self) -> np.random.Generator:
+        if self.many:
+            raise ValueError("keyed noise of several tags draws only its per-pulse rows")
         words = [int(self.key) & 0xFFFFFFFF, int(self.key) >> 32, self.calls,
                  int(np.bitwise_xor.reduce(self.ids)) & 0xFFFFFFFF if self.n else 0]
         self.calls += 1
@@ -219,5 +224,37 @@ class KeyedListener:
         out = []
         for (t0, t1, *_), h in zip(windows, heard):
             fa_t, fa_r = self.false_alarms(f_mhz, t0, t1)
+            out.append(radio.merge_pulses([h[k][0] for k in sorted(h)], [h[k][1] for k in sorted(h)], fa_t, fa_r))
+        return out
+
+    def listen_moving(self, windows, plan, servo_rad: float, antenna, propagation):
+        """``listen`` of several windows, each ``(f_mhz, t0, t1, sources)``, of one robot
+        driving one motion plan (``MotionPlan.poses_at``) with the loop at heading +
+        ``servo_rad``: every tag's pulses in one vectorized evaluation
+        (``radio.hear_tags_moving``), the same as one ``listen`` per window, bit for bit
+        (tested). None when the tags' fields differ in shape (then listen to each)."""
+        model = self.model
+        fading_max = NORMAL_MAX * propagation.fading_sigma_db if propagation.fading_sigma_db > 0 else 0.0
+        hits, where = [], []  # (tag, pulse starts, tag_xy, depth), (window index, source index)
+        for i, (f, t0, t1, sources) in enumerate(windows):
+            for k, (tag, tag_xy, depth) in enumerate(sources):
+                if model.hears(f, tag.frequency_mhz):
+                    ids = tag.schedule.pulse_times(t0, t1)
+                    if ids.size:
+                        hits.append((tag, ids, tag_xy, depth))
+                        where.append((i, k))
+        heard: list[dict] = [{} for _ in windows]
+        if hits:
+            keys = np.array([self._tag_key(h[0].frequency_mhz) for h in hits], dtype=np.uint64)
+            got = radio.hear_tags_moving(hits, plan.poses_at, servo_rad, antenna, propagation, self._quiet,
+                                         lambda t, rows: PulseNoise(keys[rows], t), self._audible, fading_max)
+            if got is None:
+                return None
+            for (i, k), g in zip(where, got):
+                if g is not None:
+                    heard[i][k] = g
+        out = []
+        for (f, t0, t1, _), h in zip(windows, heard):
+            fa_t, fa_r = self.false_alarms(f, t0, t1)
             out.append(radio.merge_pulses([h[k][0] for k in sorted(h)], [h[k][1] for k in sorted(h)], fa_t, fa_r))
         return out

@@ -24,6 +24,7 @@ class SimReceiver:
         self._tuned: float | None = None
         self._in_passband: dict[float, list] = {}
         self.keyed = KeyedListener(stream_key(rng), model)
+        self._ahead: dict = {}  # (f, t0, t1) -> (plan, servo angle, dwell, t, rssi): see ``expect``
 
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
         """One timeout event (tuning, if the frequency changes, then the dwell) whose value
@@ -36,6 +37,29 @@ class SimReceiver:
         """``twin.devices.Receiver.scan``: the windows heard at rest are computed together
         when the sweep asks for its results (``KeyedListener.listen_at_rest``)."""
         return _SimScan(self, float(frequency_mhz), float(dwell_s))
+
+    def expect(self, frequencies_mhz, dwell_s: float) -> None:
+        """A hint (``drive_and_scan``, a pass over its list): the next listens are one
+        per frequency, in order, from now. While the robot drives, their windows are
+        computed now, together (``KeyedListener.listen_moving``); a listen takes its
+        window's pulses only if it comes as foreseen (frequency, window, motion plan and
+        servo angle), else it hears its own. The same Listenings either way (tested)."""
+        self._ahead = {}
+        body = self.body
+        if body.plan is None or len(frequencies_mhz) < 2:
+            return
+        plan, servo = body.plan, self.servo.angle()
+        dwell_s = float(dwell_s)
+        now, tuned, windows = float(self.env.now), self._tuned, []
+        for f in frequencies_mhz:
+            f = float(f)
+            tune = self.model.tune_s if tuned != f else 0.0
+            tuned = f
+            t0, now = now + tune, now + (tune + dwell_s)  # as the listen's timeout will fire
+            windows.append((f, t0, now, self._sources(f, t0, now)))
+        got = self.keyed.listen_moving(windows, plan, servo, self.antenna, self.propagation)
+        for (f, t0, t1, _), (t, rssi) in zip(windows, got or ()):
+            self._ahead[(f, t0, t1)] = (plan, servo, dwell_s, t, rssi)
 
     def _dwell(self, frequency_mhz: float, dwell_s: float):
         """``(f, dwell_s, t0, event)``: the timeout of one listen, tuning first if the
@@ -60,6 +84,10 @@ class SimReceiver:
     def _heard(self, f: float, t0: float, dwell_s: float, t1: float) -> Listening:
         body = self.body
         servo_angle = self.servo.angle()
+        if self._ahead and body.plan is not None:
+            got = self._ahead.pop((f, t0, t1), None)
+            if got is not None and got[0] is body.plan and got[1] == servo_angle and got[2] == dwell_s:
+                return self._listening(f, t0, dwell_s, got[3], got[4])
         if body.plan is None:  # at rest: one position and heading for the whole window
             rx = body.position_at(t0)
             alpha = body.heading_at(t0) + servo_angle
