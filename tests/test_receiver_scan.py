@@ -139,7 +139,7 @@ def test_pulses_of_a_pass_while_driving_batched_are_those_of_each_window_alone()
     assert heard > 30
 
 
-def _drive(ahead: bool):
+def _drive(ahead: bool, servo_angles, freqs):
     from twin.missions.scanning import drive_and_scan
 
     world = World(load_scenario_text(SCENARIO))
@@ -150,16 +150,27 @@ def _drive(ahead: bool):
 
     def mission():
         for goal in [(300.0, 200.0), (80.0, 300.0), (500.0, 60.0)]:
-            res = yield env.process(drive_and_scan(env, robot, goal, lambda: (48.5, 48.6, 48.7, 48.8, 48.501), 2.0,
-                                                   lambda d: None, (math.pi / 2, 0.0), keep_dwells=True))
+            res = yield env.process(drive_and_scan(env, robot, goal, lambda: freqs, 2.0, lambda d: None,
+                                                   servo_angles, keep_dwells=True))
             out.append(res)
+        # stopped by a detection mid-pass: what was computed ahead is not used
+        res = yield env.process(drive_and_scan(env, robot, (100.0, 100.0), lambda: freqs, 2.0,
+                                               lambda d: "heard" if d.n_pulses else None, servo_angles,
+                                               keep_dwells=True))
+        out.append(res)
 
     env.process(mission())
     env.run()
     return out
 
 
-def test_driving_with_the_pass_computed_ahead_hears_what_each_listen_would():
-    ahead, alone = _drive(True), _drive(False)
+@pytest.mark.parametrize("servo_angles, freqs", [
+    ((math.pi / 2, 0.0), (48.5, 48.6, 48.7, 48.8, 48.501)),  # the servo turns between passes
+    ((math.pi / 2,), (48.5, 48.6, 48.7, 48.8, 48.501)),  # passes repeat: computed across them
+    ((0.3,), (48.5,)),  # one frequency (a local search): consecutive dwells, no tuning
+])
+def test_driving_with_the_passes_computed_ahead_hears_what_each_listen_would(servo_angles, freqs):
+    ahead, alone = _drive(True, servo_angles, freqs), _drive(False, servo_angles, freqs)
     assert [a.dwells for a in ahead] == [a.dwells for a in alone]
+    assert [a.stopped_by for a in ahead] == [None, None, None, "heard"]
     assert sum(d.n_pulses for a in ahead for d in a.dwells) > 30

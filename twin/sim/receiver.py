@@ -14,7 +14,33 @@ from twin.devices import Listening, Pulse
 from twin.sim.pulses import KeyedListener, stream_key
 
 
+class _Foreseen:
+    """The windows ``(f, t0, t1)`` of listens on ``freqs`` in turn from ``t_s`` (over and
+    over with ``repeat``), each ``dwell_s`` after tuning when the frequency changes, at
+    the times their timeouts will fire."""
+
+    def __init__(self, freqs, dwell_s: float, repeat: bool, t_s: float, tuned, tune_s: float) -> None:
+        self.freqs, self.dwell_s, self.repeat = freqs, dwell_s, repeat
+        self._now, self._tuned, self._tune_s, self._i = t_s, tuned, tune_s, 0
+
+    def __iter__(self):
+        return self
+
+    def __next__(self) -> tuple[float, float, float]:
+        n = len(self.freqs)
+        if n == 0 or (self._i >= n and not self.repeat):
+            raise StopIteration
+        f = self.freqs[self._i % n]
+        self._i += 1
+        tune = self._tune_s if self._tuned != f else 0.0
+        self._tuned = f
+        t0, self._now = self._now + tune, self._now + (tune + self.dwell_s)
+        return f, t0, self._now
+
+
 class SimReceiver:
+    AHEAD = 32  # windows computed together at most (a pass of 15 tags, or a drive on one frequency)
+
     def __init__(self, env, body, servo, sources, antenna, propagation, model, rng, frequencies_mhz) -> None:
         self.env, self.body, self.servo = env, body, servo
         self.sources = sources  # list of (TagRadio, FishMotion, depth_m)
@@ -25,6 +51,7 @@ class SimReceiver:
         self._in_passband: dict[float, list] = {}
         self.keyed = KeyedListener(stream_key(rng), model)
         self._ahead: dict = {}  # (f, t0, t1) -> (plan, servo angle, dwell, t, rssi): see ``expect``
+        self._foreseen = None  # the listens ``expect`` foresees: an iterator of (f, t0, t1)
 
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
         """One timeout event (tuning, if the frequency changes, then the dwell) whose value
@@ -38,28 +65,47 @@ class SimReceiver:
         when the sweep asks for its results (``KeyedListener.listen_at_rest``)."""
         return _SimScan(self, float(frequency_mhz), float(dwell_s))
 
-    def expect(self, frequencies_mhz, dwell_s: float) -> None:
-        """A hint (``drive_and_scan``, a pass over its list): the next listens are one
-        per frequency, in order, from now. While the robot drives, their windows are
-        computed now, together (``KeyedListener.listen_moving``); a listen takes its
-        window's pulses only if it comes as foreseen (frequency, window, motion plan and
-        servo angle), else it hears its own. The same Listenings either way (tested)."""
-        self._ahead = {}
-        body = self.body
-        if body.plan is None or len(frequencies_mhz) < 2:
-            return
-        plan, servo = body.plan, self.servo.angle()
-        dwell_s = float(dwell_s)
-        now, tuned, windows = float(self.env.now), self._tuned, []
-        for f in frequencies_mhz:
-            f = float(f)
-            tune = self.model.tune_s if tuned != f else 0.0
-            tuned = f
-            t0, now = now + tune, now + (tune + dwell_s)  # as the listen's timeout will fire
-            windows.append((f, t0, now, self._sources(f, t0, now)))
+    def expect(self, frequencies_mhz, dwell_s: float, repeat: bool = False) -> None:
+        """A hint (``drive_and_scan``): the next listens are one per frequency, in order,
+        from now (``repeat``: the list over and over). A listen while the robot drives
+        that finds its window foreseen but not yet computed computes it together with the
+        foreseen windows after it (up to ``AHEAD`` of them, before the motion plan ends),
+        on the present plan and servo angle, in one vectorized call
+        (``KeyedListener.listen_moving``); a later listen takes its window's pulses only
+        if it comes as foreseen (frequency, window, plan, servo angle), else it hears its
+        own. The same Listenings either way (tested)."""
+        freqs = tuple(float(f) for f in frequencies_mhz)
+        self._foreseen = _Foreseen(freqs, float(dwell_s), repeat, float(self.env.now), self._tuned, self.model.tune_s)
+        if len(self._ahead) > 4 * self.AHEAD:
+            now = float(self.env.now)
+            self._ahead = {k: v for k, v in self._ahead.items() if k[1] >= now}
+
+    def _compute_ahead(self, f: float, t0: float, t1: float, dwell_s: float, plan, servo: float):
+        """The foreseen windows from ``(f, t0, t1)`` on, computed together (see ``expect``);
+        the entry of this one, or None when it was not foreseen."""
+        foreseen = self._foreseen
+        if foreseen is None:
+            return None
+        for w in foreseen:  # listens come in order: skip what was passed over
+            if w[1] >= t0:
+                break
+        else:
+            w = None
+        if w != (f, t0, t1) or dwell_s != foreseen.dwell_s:
+            self._foreseen = None
+            return None
+        windows = [(f, t0, t1, self._sources(f, t0, t1))]
+        for w in foreseen:
+            if len(windows) >= self.AHEAD or w[1] >= plan.t_end:
+                break
+            windows.append((w[0], w[1], w[2], self._sources(*w)))
         got = self.keyed.listen_moving(windows, plan, servo, self.antenna, self.propagation)
-        for (f, t0, t1, _), (t, rssi) in zip(windows, got or ()):
-            self._ahead[(f, t0, t1)] = (plan, servo, dwell_s, t, rssi)
+        if got is None:
+            self._foreseen = None
+            return None
+        for (fw, a, b, _), (t, rssi) in zip(windows, got):
+            self._ahead[(fw, a, b)] = (plan, servo, dwell_s, t, rssi)
+        return self._ahead.pop((f, t0, t1))
 
     def _dwell(self, frequency_mhz: float, dwell_s: float):
         """``(f, dwell_s, t0, event)``: the timeout of one listen, tuning first if the
@@ -84,9 +130,11 @@ class SimReceiver:
     def _heard(self, f: float, t0: float, dwell_s: float, t1: float) -> Listening:
         body = self.body
         servo_angle = self.servo.angle()
-        if self._ahead and body.plan is not None:
+        if body.plan is not None and (self._ahead or self._foreseen is not None):
             got = self._ahead.pop((f, t0, t1), None)
-            if got is not None and got[0] is body.plan and got[1] == servo_angle and got[2] == dwell_s:
+            if got is None or got[0] is not body.plan or got[1] != servo_angle or got[2] != dwell_s:
+                got = self._compute_ahead(f, t0, t1, dwell_s, body.plan, servo_angle)
+            if got is not None:
                 return self._listening(f, t0, dwell_s, got[3], got[4])
         if body.plan is None:  # at rest: one position and heading for the whole window
             rx = body.position_at(t0)
