@@ -244,17 +244,43 @@ def _alike(tags: list[TagRadio], antenna: LoopAntenna) -> bool:
                     t.multipath.n_paths, t.multipath._both._shape) == shape for t in tags)
 
 
+class TagFields:
+    """The shadowing and scattering field weights of many tags stacked (row ``i``: the
+    ``i``-th tag seen), so that ``hear_tags_moving`` evaluates each pulse's fields with
+    its own tag's weights in one call. Rebuilt when a new tag is seen."""
+
+    def __init__(self) -> None:
+        self._index: dict[int, int] = {}
+        self._tags: list[TagRadio] = []  # kept: their ids stay theirs
+        self.sw0 = self.sw1 = self.sphi = self.mw0 = self.mw1 = self.mphi = self.rho = None
+
+    def rows(self, tags: list[TagRadio]) -> np.ndarray:
+        if any(id(t) not in self._index for t in tags):
+            for t in tags:
+                if id(t) not in self._index:
+                    self._index[id(t)] = len(self._tags)
+                    self._tags.append(t)
+            sh = [t.shadowing._field for t in self._tags]
+            mp = [t.multipath._both for t in self._tags]
+            self.sw0, self.sw1, self.sphi = (np.stack([getattr(b, k) for b in sh]) for k in ("_w0", "_w1", "_phi"))
+            self.mw0, self.mw1, self.mphi = (np.stack([getattr(b, k) for b in mp]) for k in ("_w0", "_w1", "_phi"))
+            self.rho = np.array([t.multipath._rho for t in self._tags])
+        return np.array([self._index[id(t)] for t in tags])
+
+
 def hear_tags_moving(hits, poses, servo_rad: float, antenna: LoopAntenna, propagation: Propagation,
-                     receiver: ReceiverModel, noise, audible_dbm: float, fading_max_db: float) -> list | None:
+                     receiver: ReceiverModel, noise, audible_dbm: float, fading_max_db: float,
+                     fields: TagFields) -> list | None:
     """``hear_tag`` for the windows of several tags heard from one moving robot, in one
     vectorized evaluation: ``hits`` is a list of ``(tag, t, tag_xy, depth_m)`` (pulse
     starts, non-empty), ``poses(t_all)`` the robot's ``(positions (N, 2), headings (N,))``
     at all their pulses (``MotionPlan.poses_at``), the loop at heading + ``servo_rad``,
     and ``noise(t_all, keys)`` draws per pulse (keyed noise; ``keys``: each pulse's hit
     index). Each tag's shadowing and scattering fields are evaluated on its own pulses
-    with the same elementwise operations as ``GaussianFieldBank.at_many``, so every
-    window gets what ``hear_tag`` gives it alone, bit for bit (tested). Returns the
-    per-hit results, or None when the tags' fields differ in shape (then hear each)."""
+    (weights from ``fields``) with the same elementwise operations as
+    ``GaussianFieldBank.at_many``, so every window gets what ``hear_tag`` gives it
+    alone, bit for bit (tested). Returns the per-hit results, or None when the tags'
+    fields differ in shape (then hear each)."""
     tags = [h[0] for h in hits]
     if not _alike(tags, antenna):
         return None
@@ -263,59 +289,46 @@ def hear_tags_moving(hits, poses, servo_rad: float, antenna: LoopAntenna, propag
     starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
     t_all = np.concatenate([h[1] for h in hits])
     xy, heading = poses(t_all)
+    ti = fields.rows(tags)[row]  # each pulse's row in the stacked fields
     txy = np.array([(float(h[2][0]), float(h[2][1])) for h in hits])[row]
     dx, dy = txy[:, 0] - xy[:, 0], txy[:, 1] - xy[:, 1]
     cover = np.array([propagation.cover_db(h[3]) for h in hits])[row]
     tx = np.array([t.tx_power_dbm for t in tags])[row]
-    loss = path_loss_db(np.hypot(dx, dy), propagation.frequency_mhz, propagation.exponent,
-                        propagation.breakpoint_m) + cover
-    base = tx - loss
-    sh = [t.shadowing._field for t in tags]
-    arg = xy[:, :1] * np.stack([b._w0 for b in sh])[row] + xy[:, 1:] * np.stack([b._w1 for b in sh])[row] \
-        + np.stack([b._phi for b in sh])[row]
-    b0 = sh[0]
+    base = tx - (path_loss_db(np.hypot(dx, dy), propagation.frequency_mhz, propagation.exponent,
+                              propagation.breakpoint_m) + cover)
+    b0 = tags[0].shadowing._field
+    arg = xy[:, :1] * fields.sw0[ti] + xy[:, 1:] * fields.sw1[ti] + fields.sphi[ti]
     base = base + (np.cos(arg).reshape(len(xy), b0.n_fields, b0.n_features).sum(axis=2) * b0._scale)[:, 0] \
         * tags[0].shadowing.sigma_db
     top_gain = np.array([_max_gain_db(t, antenna) for t in tags])
-    top = np.maximum.reduceat(base, starts)
-    live = top + fading_max_db + top_gain >= audible_dbm
+    live = np.maximum.reduceat(base, starts) + fading_max_db + top_gain >= audible_dbm
     out: list = [None] * len(hits)
     if not live.any():
         return out
-    keep = live[row]  # the pulses of the hits the largest draw could lift
-    if not keep.all():
-        hits_live = np.flatnonzero(live)
-        remap = np.full(len(hits), -1)
-        remap[hits_live] = np.arange(hits_live.size)
-        row, t_all, xy, heading, dx, dy, base = (a[keep] for a in (row, t_all, xy, heading, dx, dy, base))
-        tags = [tags[i] for i in hits_live]
-        top_gain = top_gain[hits_live]
-        sizes = sizes[hits_live]
-        starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
-        row = remap[row]
-    else:
-        hits_live = np.arange(len(hits))
-    rng = noise(t_all, hits_live[row])
-    n = t_all.size
-    fading = fading_db(rng, n, propagation.fading_sigma_db)
-    audible = np.maximum.reduceat(base + fading, starts) + top_gain >= audible_dbm
-    alpha = heading + servo_rad
-    theta = np.arctan2(dy, dx)
-    mps = [t.multipath for t in tags]
-    arg = xy[:, :1] * np.stack([m._both._w0 for m in mps])[row] + xy[:, 1:] * np.stack([m._both._w1 for m in mps])[row] \
-        + np.stack([m._both._phi for m in mps])[row]
-    g, d = mps[0]._both._split(np.cos(arg))
-    k = mps[0].n_paths
-    phase = np.arctan2(g[:, k:], g[:, :k])
-    rho = np.array([m._rho for m in mps])[row][:, None]
-    amps = rho * np.exp(1j * phase)
-    thetas = np.arctan2(d[:, k:], d[:, :k])
-    scale = np.array([_scale(t, antenna) for t in tags])[row][:, None]
-    gain = antenna.gain_multipath_db(alpha, theta, amps * scale, thetas)
-    level = np.where(audible[row], base + gain, -math.inf)  # a dropped hit is measured only to keep the draws aligned
+    keep = live[row]  # the pulses of the hits the largest draw could lift: drawn and measured
+    rows_live = np.flatnonzero(live)
+    t_all, xy, heading, dx, dy, base, ti, row = (a[keep] for a in (t_all, xy, heading, dx, dy, base, ti, row))
+    sizes = sizes[rows_live]
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    rng = noise(t_all, row)
+    fading = fading_db(rng, t_all.size, propagation.fading_sigma_db)
+    heard = np.maximum.reduceat(base + fading, starts) + top_gain[rows_live] >= audible_dbm
+    level = np.full(t_all.size, -math.inf)  # a dropped hit is measured only to keep the draws aligned
+    on = heard[np.repeat(np.arange(rows_live.size), sizes)]
+    if on.any():
+        xy_on, ti_on = xy[on], ti[on]
+        arg = xy_on[:, :1] * fields.mw0[ti_on] + xy_on[:, 1:] * fields.mw1[ti_on] + fields.mphi[ti_on]
+        mp0 = tags[0].multipath
+        g, d = mp0._both._split(np.cos(arg))
+        k = mp0.n_paths
+        amps = fields.rho[ti_on][:, None] * np.exp(1j * np.arctan2(g[:, k:], g[:, :k]))
+        thetas = np.arctan2(d[:, k:], d[:, :k])
+        scale = np.array([_scale(t, antenna) for t in tags])[row[on]][:, None]
+        gain = antenna.gain_multipath_db(heading[on] + servo_rad, np.arctan2(dy[on], dx[on]), amps * scale, thetas)
+        level[on] = base[on] + gain
     r, kept = receiver.measure(level + fading, rng)
     i = 0
-    for j, s0, m in zip(hits_live.tolist(), starts.tolist(), sizes.tolist()):
+    for j, s0, m in zip(rows_live.tolist(), starts.tolist(), sizes.tolist()):
         kk = kept[s0:s0 + m]
         c = int(np.count_nonzero(kk))
         if c:

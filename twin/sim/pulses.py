@@ -145,6 +145,7 @@ class KeyedListener:
         self._fa: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self._tag_keys: dict[float, int] = {}
         self._audible = model.audible_above_dbm()
+        self._fields = radio.TagFields()  # the tags' field weights, stacked for listen_moving
 
     def false_alarms(self, f_mhz: float, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
         m = self.model
@@ -247,7 +248,8 @@ class KeyedListener:
         if hits:
             keys = np.array([self._tag_key(h[0].frequency_mhz) for h in hits], dtype=np.uint64)
             got = radio.hear_tags_moving(hits, plan.poses_at, servo_rad, antenna, propagation, self._quiet,
-                                         lambda t, rows: PulseNoise(keys[rows], t), self._audible, fading_max)
+                                         lambda t, rows: PulseNoise(keys[rows], t), self._audible, fading_max,
+                                         self._fields)
             if got is None:
                 return None
             for (i, k), g in zip(where, got):

@@ -99,6 +99,8 @@ class SimReceiver:
             if len(windows) >= self.AHEAD or w[1] >= plan.t_end:
                 break
             windows.append((w[0], w[1], w[2], self._sources(*w)))
+        if len(windows) < 2:  # a drive about to end: one window costs less alone
+            return None
         got = self.keyed.listen_moving(windows, plan, servo, self.antenna, self.propagation)
         if got is None:
             self._foreseen = None
