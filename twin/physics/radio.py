@@ -76,6 +76,18 @@ def _max_gain_db(tag: TagRadio, antenna: LoopAntenna) -> float:
     return antenna.peak_gain_dbi + 20.0 * math.log10(1.0 + amp)
 
 
+def _gain_still_db(tag: TagRadio, antenna: LoopAntenna, rx0: float, rx1: float, alpha: float, theta: float) -> float:
+    """The loop's gain (dB) at one loop angle from a receiver at rest, scattered waves
+    included, in plain floats (``LoopAntenna.gain_at_db``)."""
+    if not _scattered(tag, antenna):
+        return antenna.gain_at_db(alpha, theta)
+    amps, thetas = tag.multipath.at_list(rx0, rx1)
+    k = _scale(tag, antenna)
+    if k != 1.0:
+        amps = [a * k for a in amps]
+    return antenna.gain_at_db(alpha, theta, amps, thetas)
+
+
 def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_rad,
                     antenna: LoopAntenna, propagation: Propagation, rng: np.random.Generator,
                     audible_dbm: float | None = None, fading_max_db: float | None = None) -> np.ndarray | None:
@@ -123,14 +135,7 @@ def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_
             return None
         a0 = float(alpha[0]) if n else 0.0
         if n and (n == 1 or float(alpha.min()) == float(alpha.max())):  # at rest, loop still
-            if _scattered(tag, antenna):
-                amps, thetas = tag.multipath.at_list(rx0, rx1)
-                k = _scale(tag, antenna)
-                if k != 1.0:
-                    amps = [a * k for a in amps]
-                gain = antenna.gain_at_db(a0, theta, amps, thetas)
-            else:
-                gain = antenna.gain_at_db(a0, theta)
+            gain = _gain_still_db(tag, antenna, rx0, rx1, a0, theta)
         elif _scattered(tag, antenna):
             amps, thetas = tag.multipath.at(rx0, rx1)
             gain = antenna.gain_multipath_db(alpha, theta, amps * _scale(tag, antenna), thetas)
@@ -211,15 +216,7 @@ def hear_tag_at_rest(tag: TagRadio, windows, antenna: LoopAntenna, propagation: 
         if base + float(fading[sl].max()) + top_gain < audible_dbm:
             level[sl] = -math.inf  # dropped as hear_tag drops it; measured below only to keep the draws aligned
             continue
-        if _scattered(tag, antenna):
-            amps, thetas = tag.multipath.at_list(rx0, rx1)
-            k = _scale(tag, antenna)
-            if k != 1.0:
-                amps = [a * k for a in amps]
-            gain = antenna.gain_at_db(a0, theta, amps, thetas)
-        else:
-            gain = antenna.gain_at_db(a0, theta)
-        level[sl] = base + gain
+        level[sl] = base + _gain_still_db(tag, antenna, rx0, rx1, a0, theta)
     r, kept = receiver.measure(level + fading, rng)
     i = 0
     for (j, t, *_), sl in zip(live, bounds):
