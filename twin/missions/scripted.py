@@ -120,15 +120,30 @@ def _goto(env, robot, ctx, params: ScriptedParams, x: float, y: float, what: str
 
 def run(env, robots, ctx):
     """SimPy process: the first robot visits the waypoints; the others stay at home."""
-    from twin.bearing import BearingParams, measure_bearing
-    from twin.estimation import make_estimator
-
     robot = robots[0]
     params: ScriptedParams = ctx.settings
     waypoints = params.waypoints or default_waypoints(ctx.water)
-    n_steps = len(waypoints) * params.laps  # step i visits waypoints[i % len(waypoints)]
+    estimators = yield env.process(visit(env, robot, ctx, params, waypoints, params.laps, "scripted"))
+    if estimators is not None and params.return_home:
+        ctx.phase(robot.name, "return home")
+        res = yield robot.vehicle.goto(*robot.home_xy_m)
+        ctx.returned_home[robot.name] = res.reached
+
+
+def visit(env, robot, ctx, params, waypoints, laps: int, label: str, estimator: str | None = None):
+    """SimPy process: ``robot`` visits ``waypoints`` ``laps`` times, scanning every tag's
+    frequency at each and taking a bearing on each tag heard (at most
+    ``params.max_bearings_per_waypoint``), each tag estimated by ``estimator`` (the
+    scenario's by default). ``params`` carries ``scan_dwell_s``, ``max_bearings_per_waypoint``,
+    ``link_wait_s``, ``link_retry_s`` and ``resume_radius_m``; ``label`` names the phase and
+    the plans. Checkpoints and resumes as the module says. Value: {tag name: estimator},
+    or None when the vehicle link stayed lost (the mission ends holding position)."""
+    from twin.bearing import BearingParams, measure_bearing
+    from twin.estimation import make_estimator
+
+    n_steps = len(waypoints) * laps  # step i visits waypoints[i % len(waypoints)]
     tags = {t.name: t for t in ctx.tags}
-    estimators = {t.name: make_estimator(ctx.estimator) for t in ctx.tags}
+    estimators = {t.name: make_estimator(estimator or ctx.estimator) for t in ctx.tags}
     bparams = BearingParams.for_robot(ctx.scenario.robot(robot.name))
     reserve = ctx.scenario.robot(robot.name).battery.reserve_soc
     start, pending, done = 0, None, set()  # done: (step, tag) of bearings taken
@@ -151,10 +166,10 @@ def run(env, robots, ctx):
                     raise ValueError(f"step {start} is not a step of the plan's {n_steps}")
                 if pending is not None and not (isinstance(pending, list) and all(n in tags for n in pending)):
                     raise ValueError(f"pending: {pending!r:.40} is not a list of the scenario's tags")
-        ctx.phase(robot.name, "scripted", f"resumed at step {start + 1} of {n_steps}, "
+        ctx.phase(robot.name, label, f"resumed at step {start + 1} of {n_steps}, "
                                           f"{len(ctx.resumed.bearings)} bearings from the journal")
     else:
-        ctx.phase(robot.name, "scripted", f"{len(waypoints)} waypoints, {params.laps} lap(s)")
+        ctx.phase(robot.name, label, f"{len(waypoints)} waypoints, {laps} lap(s)")
     for i in range(start, n_steps):
         x, y = waypoints[i % len(waypoints)]
         what = f"waypoint {i + 1}"
@@ -164,13 +179,13 @@ def run(env, robots, ctx):
                 ctx.log(f"{robot.name}: battery at its {reserve:.0%} reserve: going home", level="warn", robot=robot.name)
                 break
             ctx.telemetry.emit("plan", env.now, robot=robot.name, next_xy_m=[x, y],
-                               why=f"scripted waypoint {i % len(waypoints) + 1}")
+                               why=f"{label} waypoint {i % len(waypoints) + 1}")
             res = yield env.process(_goto(env, robot, ctx, params, x, y, what))
             if not res.reached:
                 if res.reason == "link lost":
                     ctx.log(f"{robot.name}: vehicle link still lost after {params.link_wait_s:g} s: holding, "
                             "mission ends", level="error", robot=robot.name)
-                    return
+                    return None
                 ctx.log(f"{robot.name}: {what} not reached: {res.reason}", level="warn", robot=robot.name)
                 if res.reason == "battery empty":
                     break
@@ -208,7 +223,4 @@ def run(env, robots, ctx):
         pending = None
     else:
         ctx.checkpoint(robot.name, n_steps, {"step": n_steps, "pending": None})
-    if params.return_home:
-        ctx.phase(robot.name, "return home")
-        res = yield robot.vehicle.goto(*robot.home_xy_m)
-        ctx.returned_home[robot.name] = res.reached
+    return estimators
