@@ -287,7 +287,7 @@ class HardwareRun:
             "sim_time_s": float(env.now), "wall_time_s": wall_s, "events": 0,
             "tags_detected": sum(t["detected"] for t in tags.values()),
             "tags_localized": sum(t["localized"] for t in tags.values()),
-            "robots": robots, "tags": tags,
+            "robots": robots, "tags": tags, **(ctx.sections if ctx else {}),
             "messages": {"sent": sum(r.radio.sent for r in self.robots),
                          "delivered": sum(r.radio.received for r in self.robots), "dropped": 0, "by_reason": {}},
             "log": (ctx.events[-50:] if ctx else []),

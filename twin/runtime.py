@@ -73,6 +73,7 @@ class MissionContext:
         self.duration_s = scenario.mission.duration_s
         self.outcomes = {t.name: TagOutcome(t.name, t.frequency_mhz) for t in self.tags}
         self.localizations: list[dict] = []  # one ``localization`` record per beta-cautious run (summary)
+        self.sections: dict[str, Any] = {}  # a controller's own summary sections (``gather``)
         self.bearings: dict[str, int] = {r.name: 0 for r in robots}
         self.failed_bearings: dict[str, int] = {r.name: 0 for r in robots}
         self.returned_home: dict[str, bool | None] = {r.name: None for r in robots}

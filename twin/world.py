@@ -246,6 +246,7 @@ class World:
             "robots": robots,
             "tags": tags,
             "localization": [dict(r) for r in ctx.localizations],
+            **ctx.sections,
             "messages": {"sent": counts["sent"], "delivered": counts["delivered"], "dropped": counts["dropped"],
                          "by_reason": {k[9:]: v for k, v in sorted(counts.items()) if k.startswith("dropped: ")}},
             "log": ctx.events[-50:],

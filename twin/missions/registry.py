@@ -14,6 +14,7 @@ from typing import Any
 CONTROLLERS: dict[str, tuple[str, str]] = {
     "scripted": ("twin.missions.scripted", "ScriptedParams"),
     "executive": ("twin.missions.executive", "ExecutiveParams"),
+    "gather": ("twin.missions.gather", "GatherParams"),
 }
 
 

@@ -118,32 +118,41 @@ def _goto(env, robot, ctx, params: ScriptedParams, x: float, y: float, what: str
     return GotoResult(False, "link lost")
 
 
+@dataclass(frozen=True)
+class Visited:
+    estimators: dict  # tag name -> its estimator
+    times_s: dict[str, list[float]]  # tag name -> start time of each bearing the estimator accepted
+
+
 def run(env, robots, ctx):
     """SimPy process: the first robot visits the waypoints; the others stay at home."""
     robot = robots[0]
     params: ScriptedParams = ctx.settings
     waypoints = params.waypoints or default_waypoints(ctx.water)
-    estimators = yield env.process(visit(env, robot, ctx, params, waypoints, params.laps, "scripted"))
-    if estimators is not None and params.return_home:
+    visited = yield env.process(visit(env, robot, ctx, params, waypoints, params.laps, "scripted"))
+    if visited is not None and params.return_home:
         ctx.phase(robot.name, "return home")
         res = yield robot.vehicle.goto(*robot.home_xy_m)
         ctx.returned_home[robot.name] = res.reached
 
 
-def visit(env, robot, ctx, params, waypoints, laps: int, label: str, estimator: str | None = None):
+def visit(env, robot, ctx, params, waypoints, laps: int, label: str, make_estimator=None,
+          provisional: str | None = None):
     """SimPy process: ``robot`` visits ``waypoints`` ``laps`` times, scanning every tag's
     frequency at each and taking a bearing on each tag heard (at most
-    ``params.max_bearings_per_waypoint``), each tag estimated by ``estimator`` (the
-    scenario's by default). ``params`` carries ``scan_dwell_s``, ``max_bearings_per_waypoint``,
+    ``params.max_bearings_per_waypoint``), each tag estimated by an estimator from
+    ``make_estimator()`` (the scenario's by default) and each estimate recorded
+    (``provisional``: as not trusted yet, for that reason). ``params`` carries ``scan_dwell_s``, ``max_bearings_per_waypoint``,
     ``link_wait_s``, ``link_retry_s`` and ``resume_radius_m``; ``label`` names the phase and
-    the plans. Checkpoints and resumes as the module says. Value: {tag name: estimator},
-    or None when the vehicle link stayed lost (the mission ends holding position)."""
+    the plans. Checkpoints and resumes as the module says. Value: ``Visited`` (each tag's
+    estimator, and the start times of the bearings it accepted), or None when the vehicle link stayed lost (the mission ends holding position)."""
     from twin.bearing import BearingParams, measure_bearing
-    from twin.estimation import make_estimator
+    from twin.estimation import make_estimator as make
 
     n_steps = len(waypoints) * laps  # step i visits waypoints[i % len(waypoints)]
     tags = {t.name: t for t in ctx.tags}
-    estimators = {t.name: make_estimator(estimator or ctx.estimator) for t in ctx.tags}
+    estimators = {t.name: make_estimator() if make_estimator else make(ctx.estimator) for t in ctx.tags}
+    times: dict[str, list[float]] = {t.name: [] for t in ctx.tags}
     bparams = BearingParams.for_robot(ctx.scenario.robot(robot.name))
     reserve = ctx.scenario.robot(robot.name).battery.reserve_soc
     start, pending, done = 0, None, set()  # done: (step, tag) of bearings taken
@@ -154,10 +163,13 @@ def visit(env, robot, ctx, params, waypoints, laps: int, label: str, estimator: 
             if rec.get("step") is not None:
                 done.add((rec["step"], rec["tag"]))
             if rec.get("ok"):
-                estimators[rec["tag"]].update(rec["z_rad"], tuple(rec["sensor_xy_m"]), ambiguous=True)
+                upd = estimators[rec["tag"]].update(rec["z_rad"], tuple(rec["sensor_xy_m"]), ambiguous=True)
+                if upd.accepted:
+                    times[rec["tag"]].append(float(rec["t_s"]) - float(rec.get("duration_s") or 0.0))
         for name, est in estimators.items():  # an estimate the crash kept from the journal
             if est.ready and ctx.outcomes[name].n_bearings < len(est.measurements):
-                ctx.record_estimate(tags[name], est.estimate(), est.covariance(), len(est.measurements), est.name)
+                ctx.record_estimate(tags[name], est.estimate(), est.covariance(), len(est.measurements), est.name,
+                                    untrusted=provisional)
         state = ctx.resumed.state(robot.name)
         if state:
             with ctx.resumed.restoring(robot.name):
@@ -211,6 +223,8 @@ def visit(env, robot, ctx, params, waypoints, laps: int, label: str, estimator: 
             if result.ok:
                 upd = est.update(result.z_rad, (result.sensor_pose.x_m, result.sensor_pose.y_m), ambiguous=True)
                 used = upd.z_used_rad
+                if upd.accepted:
+                    times[tag.name].append(float(result.t_start_s))
                 if not upd.accepted:
                     ctx.log(f"{tag.name}: bearing gated ({upd.reason})", level="warn", robot=robot.name)
             else:
@@ -218,9 +232,10 @@ def visit(env, robot, ctx, params, waypoints, laps: int, label: str, estimator: 
             ctx.record_bearing(robot, tag, result, used_rad=used, sweep_id=sweep, step=i,
                                checkpoint={"step": i, "pending": pending[k + 1:]})
             if result.ok and est.ready:
-                ctx.record_estimate(tag, est.estimate(), est.covariance(), len(est.measurements), est.name)
+                ctx.record_estimate(tag, est.estimate(), est.covariance(), len(est.measurements), est.name,
+                                    untrusted=provisional)
             done.add((i, name))
         pending = None
     else:
         ctx.checkpoint(robot.name, n_steps, {"step": n_steps, "pending": None})
-    return estimators
+    return Visited(estimators, times)

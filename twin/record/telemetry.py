@@ -32,6 +32,10 @@ Record kinds and their fields (all positions local ENU metres, angles rad CCW fr
 ``plan``       robot, next_xy_m, why
 ``path``       robot, name ("route", "lanes", "local_search", ...), points_xy_m
 ``circle``     robot, tag, center_xy_m, radius_m, name
+``gather_plan`` robot, regions_xy_m (rings of the regions clipped to the lake), covering_xy_m
+               (Algorithm 9.1's points x), covered_radius_m (2R), locations_xy_m (as moved
+               into water), planned_xy_m (as Algorithm 9.1 put them), tour_xy_m (home,
+               locations in order, home), and the plan's numbers (``GatherPlan.summary``)
 ``log``        level ("info" | "warn" | "error"), text, robot (or None)
 ``checkpoint`` robot, step, state (the controller's JSON state to resume from), truth
                (the world's state to restore, ``twin.sim.snapshot``; None on hardware)
@@ -53,7 +57,8 @@ from __future__ import annotations
 from typing import Any, Callable, Protocol
 
 KINDS = frozenset(
-    "run_start pose tag battery sample bearing estimate detection message link phase plan path circle log checkpoint "
+    "run_start pose tag battery sample bearing estimate detection message link phase plan path circle gather_plan log "
+    "checkpoint "
     "resume run_end".split()
 )
 
