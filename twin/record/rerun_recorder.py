@@ -35,6 +35,7 @@ import rerun as rr
 from . import rerun_colors as colors
 from .rerun_canvas import Canvas, Scene
 from .rerun_estimates import Estimates
+from .rerun_gather import Gather
 from .rerun_log import Log
 from .rerun_map import Map
 from .rerun_names import APPLICATION_ID, SIM_TIME
@@ -99,7 +100,7 @@ class RerunRecorder:
         self.scene = Scene()
         self.canvas = Canvas(self.scene)
         self.drawers = [Robots(self.canvas, track_step_m), Radio(self.canvas, ray_length_m), Estimates(self.canvas),
-                        Plots(self.canvas), Log(self.canvas), Map(self.canvas, track_step_m)]
+                        Plots(self.canvas), Log(self.canvas), Map(self.canvas, track_step_m), Gather(self.canvas)]
         self._handlers: dict[str, list] = {}
         self.counts: dict[str, int] = defaultdict(int)  # records seen per kind
 
