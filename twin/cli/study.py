@@ -25,7 +25,7 @@ def register(subparsers) -> None:
         description="Run a simulation study and write DIR/NAME.csv, .png and .json.",
     )
     p.add_argument("name", choices=sorted(STUDIES), metavar="NAME", help=f"one of: {', '.join(sorted(STUDIES))}")
-    p.add_argument("--trials", type=int, default=None, help="trials per configuration (default 1000)")
+    p.add_argument("--trials", type=int, default=None, help="trials per configuration (default 1000; placesensors 200)")
     p.add_argument("--out", default="out", metavar="DIR", help="output directory (default ./out)")
     p.add_argument("--seed", type=int, default=None,
                    help="random seed (default 0; consistency: the scenario's seed, from which run seeds derive)")
@@ -80,7 +80,7 @@ def run(args) -> int:
         print(f"twin study {args.name}: --seeds, --scenario, --estimators and --set are for the consistency study",
               file=sys.stderr)
         return 2
-    args.trials = 1000 if args.trials is None else args.trials
+    args.trials = getattr(mod, "DEFAULT_TRIALS", 1000) if args.trials is None else args.trials
     args.seed = 0 if args.seed is None else args.seed
     if args.physics:
         if not _world_available() or not hasattr(mod, "run_physics"):

@@ -8,4 +8,5 @@ STUDIES = {
     "beta-cautious": "twin.studies.beta_cautious",
     "consistency": "twin.studies.consistency",
     "local-search": "twin.studies.local_search",
+    "placesensors": "twin.studies.placesensors",
 }

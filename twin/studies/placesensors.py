@@ -1,0 +1,214 @@
+"""Study ``placesensors``: PlaceSensors' guarantee and GatherData's tour (thesis 9.3,
+Figures 9.3b and 9.4; Lemma 9.1, Lemma 9.2, Theorem 9.1).
+
+For sigma in {pi/36, pi/18, pi/12, pi/9} and U* in {4, 8, 16, 32, 64, 128} m^2: the
+three sensors of one covering point x (on the circle of radius R' about x, 120 deg
+apart, Algorithm 9.1) each take one bearing with Gaussian noise of sigma (unambiguous,
+as in 9.3) of a target uniform in the disc D(x, 2R); the iterative batch estimator
+(``twin.estimation.solve_batch``, Eq 3.13-3.14) gives the ML estimate and covariance P.
+Per trial: the uncertainty area ``pi sqrt(det P)`` (at the estimate, as the thesis
+computes it), the error, and Eq 9.4 ``U_sigma(S, w)`` at the true target (Lemma 9.1:
+below 5.5 U* everywhere in the disc). Per configuration: ``mean_area`` (over the
+converged fixes: a fix that ran onto a sensor, ``at_sensor``, the singular peak of the
+likelihood of three bearings when the target is near one of them, has an unbounded
+area; ``mean_area_all`` includes them), ``mean_error_m`` (all trials),
+``fraction_above_5_5U`` (areas above 5.5 U*, all trials; the thesis saw 4 in 1000 at
+U* = 32, sigma = pi/12), ``eq_9_4_max_m2`` and the tour: PlaceSensors over a square of side 10 R (about
+40 covering points) and the LKH tour from a corner (``twin.gather``), its length over
+the Lemma 9.2 bound for the covering discs. Since OPT is at least that bound, the ratio
+is an upper estimate of SOL / OPT, which Theorem 9.1 bounds by 28.9.
+
+One random stream per configuration (``twin.rng``): results do not depend on workers.
+Outputs in ``out_dir``: ``placesensors.csv`` (one row per trial), ``.png`` (Figure 9.4a
+and b, the Figure 9.3b histogram, the tour ratios) and ``.json`` (``configs``: per
+(sigma, U*) ``mean_area``, ``mean_error_m``, ``fraction_above_5_5U``,
+``tour_over_lower_bound`` and more; ``tour_over_lower_bound``: its max and mean).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from twin.lifeline import pool_worker_init
+
+from ..rng import stream
+
+NAME = "placesensors"
+DEFAULT_TRIALS = 200  # per configuration; the thesis' 1000 with --trials 1000
+SIGMAS_RAD = (math.pi / 36, math.pi / 18, math.pi / 12, math.pi / 9)
+U_STARS_M2 = (4.0, 8.0, 16.0, 32.0, 64.0, 128.0)
+TOUR_SQUARE_R = 10.0  # the tour instance: a square of this many R a side
+COLUMNS = ["sigma_deg", "u_star_m2", "trial", "target_x_m", "target_y_m", "estimate_x_m", "estimate_y_m",
+           "status", "area_m2", "error_m", "u_eq_9_4_m2", "above_5_5U"]
+
+
+def _tour_ratio(u_star: float, sigma: float) -> dict:
+    import shapely
+
+    from ..gather.placement import place_sensors
+    from ..gather.tour import plan_tour, tsp_lower_bound_m
+    from ..gather.uncertainty import covering_radius_m
+
+    side = TOUR_SQUARE_R * covering_radius_m(u_star, sigma)
+    pl = place_sensors(shapely.box(0.0, 0.0, side, side), u_star, sigma)
+    tour = plan_tour((0.0, 0.0), pl.locations_xy_m)
+    lb = tsp_lower_bound_m(len(pl.covering_xy_m), pl.disjoint_radius_m)
+    return {"covering_points": len(pl.covering_xy_m), "locations": len(pl.locations_xy_m),
+            "tour_length_m": tour.length_m, "lemma_9_2_lower_bound_m": lb,
+            "tour_over_lower_bound": tour.length_m / lb if lb > 0 else None,
+            "region_u_max_m2": pl.u_max_m2}
+
+
+def _run_config(args) -> tuple[list[dict], dict]:
+    (sigma, u_star), trials, seed = args
+    from ..estimation import solve_batch
+    from ..gather.uncertainty import covering_radius_m, set_uncertainty
+
+    R = covering_radius_m(u_star, sigma)
+    Rp = 2.0 * R / 4.0 ** (1.0 / 3.0)
+    ang = np.arange(3) * 2.0 * math.pi / 3.0
+    sensors = Rp * np.column_stack([np.cos(ang), np.sin(ang)])
+    rng = stream(seed, NAME, round(math.degrees(sigma), 6), u_star)
+    r = 2.0 * R * np.sqrt(rng.uniform(size=trials))
+    th = rng.uniform(0.0, 2.0 * math.pi, size=trials)
+    targets = np.column_stack([r * np.cos(th), r * np.sin(th)])
+    noise = rng.normal(0.0, sigma, size=(trials, 3))
+    u_true = set_uncertainty(sensors, targets, sigma)
+    rows = []
+    for i, w in enumerate(targets):
+        d = w - sensors
+        z = np.arctan2(d[:, 1], d[:, 0]) + noise[i]
+        res = solve_batch(z, sensors, sigma)
+        P = res.cov_m2
+        area = math.pi * math.sqrt(max(P[0, 0] * P[1, 1] - P[0, 1] ** 2, 0.0))
+        rows.append({"sigma_deg": math.degrees(sigma), "u_star_m2": u_star, "trial": i,
+                     "target_x_m": float(w[0]), "target_y_m": float(w[1]),
+                     "estimate_x_m": float(res.estimate_xy_m[0]), "estimate_y_m": float(res.estimate_xy_m[1]),
+                     "status": res.status, "area_m2": area, "error_m": float(np.hypot(*(res.estimate_xy_m - w))),
+                     "u_eq_9_4_m2": float(u_true[i]), "above_5_5U": bool(area > 5.5 * u_star)})
+    area = np.array([r["area_m2"] for r in rows])
+    err = np.array([r["error_m"] for r in rows])
+    conv = np.array([r["status"] == "converged" for r in rows])
+    above = area > 5.5 * u_star
+    summary = {"sigma_rad": sigma, "sigma_deg": math.degrees(sigma), "u_star_m2": u_star, "R_m": R,
+               "R_prime_m": Rp, "trials": trials,
+               "mean_area": float(area[conv].mean()) if conv.any() else None,  # converged fixes
+               "mean_area_all": float(area.mean()), "median_area": float(np.median(area)),
+               "mean_error_m": float(err.mean()),
+               "fraction_above_5_5U": float(np.mean(above)), "above_5_5U": int(np.sum(above)),
+               "converged": int(conv.sum()),
+               "at_sensor": int(sum(r["status"] == "at_sensor" for r in rows)),
+               "above_5_5U_converged": int(np.sum(above & conv)),
+               "eq_9_4_max_m2": float(u_true.max()), "eq_9_4_within_5_5U": bool(u_true.max() < 5.5 * u_star),
+               **_tour_ratio(u_star, sigma)}
+    return rows, summary
+
+
+def run(trials: int = DEFAULT_TRIALS, out_dir: str | os.PathLike = "out", seed: int = 0, workers: int | None = None,
+        plot: bool = True) -> dict:
+    """The study; writes CSV, PNG and JSON into ``out_dir``; returns the summary."""
+    if trials < 1:
+        raise ValueError("trials must be >= 1")
+    t0 = time.perf_counter()
+    workers = min(2, os.cpu_count() or 1) if workers is None else workers
+    jobs = [((s, u), trials, seed) for s in SIGMAS_RAD for u in U_STARS_M2]
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init, initargs=(os.getpid(),)) as ex:
+            parts = list(ex.map(_run_config, jobs))
+    else:
+        parts = [_run_config(j) for j in jobs]
+    rows = [r for p, _ in parts for r in p]
+    configs = [c for _, c in parts]
+    ratios = [c["tour_over_lower_bound"] for c in configs if c["tour_over_lower_bound"] is not None]
+    from ..gather.tour import THEOREM_9_1_FACTOR
+
+    summary = {"study": NAME, "trials": trials, "seed": seed, "runs": len(rows),
+               "sigmas_deg": [math.degrees(s) for s in SIGMAS_RAD], "u_stars_m2": list(U_STARS_M2),
+               "configs": configs,
+               "tour_over_lower_bound": {"max": max(ratios), "mean": float(np.mean(ratios)),
+                                         "theorem_9_1_factor": THEOREM_9_1_FACTOR,
+                                         "note": "tour length / Lemma 9.2 bound >= SOL / OPT: at most 28.9 "
+                                                 "confirms Theorem 9.1 on the instance"},
+               "above_5_5U_total": int(sum(c["above_5_5U"] for c in configs))}
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / f"{NAME}.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    if plot:
+        _plot(summary, rows, out / f"{NAME}.png")
+    summary["wall_time_s"] = time.perf_counter() - t0
+    summary["workers"] = workers
+    (out / f"{NAME}.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _plot(summary: dict, rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cfg = summary["configs"]
+    fig, ax = plt.subplots(1, 4, figsize=(22, 4.8))
+    for u in summary["u_stars_m2"]:
+        cs = [c for c in cfg if c["u_star_m2"] == u]
+        xs = [c["sigma_deg"] for c in cs]
+        line, = ax[0].plot(xs, [np.nan if c["mean_area"] is None else c["mean_area"] for c in cs], "o-",
+                           label=f"U* = {u:g}")
+        ax[0].plot(xs, [5.5 * u] * len(xs), ":", color=line.get_color())
+        ax[1].plot(xs, [c["mean_error_m"] for c in cs], "o-", label=f"U* = {u:g}")
+    ax[0].set(title="Fig 9.4a: mean uncertainty area, converged fixes (dotted: 5.5 U*)", xlabel="sigma (deg)", ylabel="m^2",
+              yscale="log")
+    ax[1].set(title="Fig 9.4b: mean estimation error", xlabel="sigma (deg)", ylabel="m")
+    ax[0].legend(fontsize=8)
+    ax[1].legend(fontsize=8)
+    sel = [r["area_m2"] for r in rows if r["u_star_m2"] == 32.0 and abs(r["sigma_deg"] - 15.0) < 1e-9]
+    if sel:
+        a = np.asarray(sel)
+        over = int(np.sum(a > 5.5 * 32.0))
+        ax[2].hist(np.minimum(a, 250.0), bins=50)
+        ax[2].axvline(5.5 * 32.0, color="r", ls="--", label="5.5 U* = 176")
+        ax[2].set(title=f"Fig 9.3b: U* = 32, sigma = 15 deg: {over} of {len(a)} above 5.5 U*",
+                  xlabel="uncertainty area (m^2, clipped at 250)", ylabel="trials")
+        ax[2].legend()
+    ratios = [c["tour_over_lower_bound"] for c in cfg]
+    ax[3].bar(range(len(cfg)), ratios)
+    ax[3].axhline(summary["tour_over_lower_bound"]["theorem_9_1_factor"], color="r", ls="--",
+                  label="Theorem 9.1: 28.9")
+    ax[3].set(title="tour / Lemma 9.2 bound (square of 10 R)", xlabel="configuration (sigma-major, U*)",
+              ylabel="ratio")
+    ax[3].legend()
+    fig.suptitle(f"PlaceSensors and GatherData, {summary['trials']} trials per configuration")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def report(summary: dict) -> str:
+    """A few readable lines for the terminal."""
+    s = summary
+    lines = [f"placesensors study: {s['runs']} trials ({s['trials']} per configuration), "
+             f"{s['above_5_5U_total']} areas above 5.5 U*",
+             f"{'sigma':>7} {'U*':>6} {'mean area':>10} {'5.5 U*':>7} {'above':>7} {'at sensor':>10} "
+             f"{'mean error':>11} {'Eq 9.4 max':>11} {'tour/LB':>8}"]
+    for c in s["configs"]:
+        mean = "-" if c["mean_area"] is None else f"{c['mean_area']:.1f}"
+        lines.append(f"{c['sigma_deg']:>5.1f}deg {c['u_star_m2']:>6g} {mean:>10} {5.5 * c['u_star_m2']:>7.0f} "
+                     f"{100 * c['fraction_above_5_5U']:>6.1f}% {100 * c['at_sensor'] / c['trials']:>9.1f}% "
+                     f"{c['mean_error_m']:>9.2f} m {c['eq_9_4_max_m2']:>11.1f} {c['tour_over_lower_bound']:>8.2f}")
+    t = s["tour_over_lower_bound"]
+    lines.append(f"tour / Lemma 9.2 bound: max {t['max']:.2f}, mean {t['mean']:.2f} (an upper estimate of SOL / OPT; "
+                 f"Theorem 9.1: at most {t['theorem_9_1_factor']:.1f})")
+    if "wall_time_s" in s:
+        lines.append(f"wall time {s['wall_time_s']:.1f} s ({s['workers']} worker(s))")
+    return "\n".join(lines)
