@@ -102,7 +102,7 @@ def _run_config(args) -> tuple[list[dict], dict]:
                "R_prime_m": Rp, "trials": trials,
                "mean_area": float(area[conv].mean()) if conv.any() else None,  # converged fixes
                "mean_area_all": float(area.mean()), "median_area": float(np.median(area)),
-               "mean_error_m": float(err.mean()),
+               "mean_error_m": float(err.mean()), "median_error_m": float(np.median(err)),
                "fraction_above_5_5U": float(np.mean(above)), "above_5_5U": int(np.sum(above)),
                "converged": int(conv.sum()),
                "at_sensor": int(sum(r["status"] == "at_sensor" for r in rows)),
@@ -166,10 +166,13 @@ def _plot(summary: dict, rows: list[dict], path: Path) -> None:
         line, = ax[0].plot(xs, [np.nan if c["mean_area"] is None else c["mean_area"] for c in cs], "o-",
                            label=f"U* = {u:g}")
         ax[0].plot(xs, [5.5 * u] * len(xs), ":", color=line.get_color())
-        ax[1].plot(xs, [c["mean_error_m"] for c in cs], "o-", label=f"U* = {u:g}")
-    ax[0].set(title="Fig 9.4a: mean uncertainty area, converged fixes (dotted: 5.5 U*)", xlabel="sigma (deg)", ylabel="m^2",
+        ax[0].plot(xs, [c["median_area"] for c in cs], "x--", color=line.get_color())
+        ax[1].plot(xs, [c["mean_error_m"] for c in cs], "o-", color=line.get_color(), label=f"U* = {u:g}")
+        ax[1].plot(xs, [c["median_error_m"] for c in cs], "x--", color=line.get_color())
+    ax[0].set(title="Fig 9.4a: uncertainty area: mean of converged fixes (o),\nmedian of all (x), 5.5 U* (dotted)",
+              xlabel="sigma (deg)", ylabel="m^2", yscale="log")
+    ax[1].set(title="Fig 9.4b: estimation error: mean (o), median (x)", xlabel="sigma (deg)", ylabel="m",
               yscale="log")
-    ax[1].set(title="Fig 9.4b: mean estimation error", xlabel="sigma (deg)", ylabel="m")
     ax[0].legend(fontsize=8)
     ax[1].legend(fontsize=8)
     sel = [r["area_m2"] for r in rows if r["u_star_m2"] == 32.0 and abs(r["sigma_deg"] - 15.0) < 1e-9]
@@ -199,13 +202,14 @@ def report(summary: dict) -> str:
     s = summary
     lines = [f"placesensors study: {s['runs']} trials ({s['trials']} per configuration), "
              f"{s['above_5_5U_total']} areas above 5.5 U*",
-             f"{'sigma':>7} {'U*':>6} {'mean area':>10} {'5.5 U*':>7} {'above':>7} {'at sensor':>10} "
-             f"{'mean error':>11} {'Eq 9.4 max':>11} {'tour/LB':>8}"]
+             f"{'sigma':>7} {'U*':>6} {'mean area':>10} {'median':>7} {'5.5 U*':>7} {'above':>7} {'at sensor':>10} "
+             f"{'mean error':>11} {'median':>8} {'Eq 9.4 max':>11} {'tour/LB':>8}"]
     for c in s["configs"]:
         mean = "-" if c["mean_area"] is None else f"{c['mean_area']:.1f}"
-        lines.append(f"{c['sigma_deg']:>5.1f}deg {c['u_star_m2']:>6g} {mean:>10} {5.5 * c['u_star_m2']:>7.0f} "
-                     f"{100 * c['fraction_above_5_5U']:>6.1f}% {100 * c['at_sensor'] / c['trials']:>9.1f}% "
-                     f"{c['mean_error_m']:>9.2f} m {c['eq_9_4_max_m2']:>11.1f} {c['tour_over_lower_bound']:>8.2f}")
+        lines.append(f"{c['sigma_deg']:>5.1f}deg {c['u_star_m2']:>6g} {mean:>10} {c['median_area']:>7.1f} "
+                     f"{5.5 * c['u_star_m2']:>7.0f} {100 * c['fraction_above_5_5U']:>6.1f}% "
+                     f"{100 * c['at_sensor'] / c['trials']:>9.1f}% {c['mean_error_m']:>9.2f} m "
+                     f"{c['median_error_m']:>6.2f} m {c['eq_9_4_max_m2']:>11.1f} {c['tour_over_lower_bound']:>8.2f}")
     t = s["tour_over_lower_bound"]
     lines.append(f"tour / Lemma 9.2 bound: max {t['max']:.2f}, mean {t['mean']:.2f} (an upper estimate of SOL / OPT; "
                  f"Theorem 9.1: at most {t['theorem_9_1_factor']:.1f})")
