@@ -192,7 +192,7 @@ def _plot(summary: dict, rows: list[dict], path: Path) -> None:
               ylabel="ratio")
     ax[3].legend()
     fig.suptitle(f"PlaceSensors and GatherData, {summary['trials']} trials per configuration")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.04, right=0.99, wspace=0.25, top=0.82)  # tight_layout draws twice
     fig.savefig(path, dpi=80)
     plt.close(fig)
 
