@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from twin.missions.scripted import VisitParams
 from twin.scenario.errors import FieldError
 
 RESUMABLE = True  # twin run --resume JOURNAL continues from the last checkpoint
@@ -35,7 +36,7 @@ MAX_REGION_VERTICES = 500
 
 
 @dataclass
-class GatherParams:
+class GatherParams(VisitParams):
     regions: list[list[Point]] = field(default_factory=list)  # polygons (m) known to hold the tags
     u_star_m2: float = 20.0  # uncertainty threshold U* (m^2): the windy-day trial's (thesis 9.4.2)
     sigma_deg: float = 15.0  # bearing standard deviation the plan assumes (pi/12 on that day)
@@ -46,16 +47,10 @@ class GatherParams:
     position_sigma_m: float = 2.5  # per axis
     position_tau_s: float = 60.0  # its Gauss-Markov correlation time
     common_sigma_deg: float = 2.0  # a bearing error shared by all bearings (compass bias)
-    scan_dwell_s: float = 2.5  # listen per frequency at a location
-    max_bearings_per_waypoint: int = 20
-    link_wait_s: float = 60.0  # vehicle link lost: hold, retrying this long before the mission ends
-    link_retry_s: float = 10.0
-    resume_radius_m: float = 10.0
     return_home: bool = True
 
     def validate(self) -> None:
-        from twin.missions.scripted import MIN_LINK_RETRY_S
-
+        super().validate()  # scan_dwell_s, max_bearings_per_waypoint, link handling
         if not self.regions:
             raise FieldError("regions", "GatherData needs at least one region (polygon of [x, y] m)")
         for i, reg in enumerate(self.regions):
@@ -76,13 +71,6 @@ class GatherParams:
         if not (0 <= self.position_sigma_m <= 1_000 and 0 < self.position_tau_s and 0 <= self.common_sigma_deg < 45):
             raise FieldError("position_sigma_m", "position_sigma_m within [0, 1000] m, position_tau_s positive and "
                                                  "common_sigma_deg within [0, 45) deg")
-        if self.scan_dwell_s <= 0:
-            raise FieldError("scan_dwell_s", "must be positive")
-        if self.max_bearings_per_waypoint < 0:
-            raise FieldError("max_bearings_per_waypoint", "must not be negative")
-        if self.link_wait_s < 0 or self.link_retry_s < MIN_LINK_RETRY_S:
-            raise FieldError("link_retry_s", f"link_retry_s must be at least {MIN_LINK_RETRY_S:g} s and "
-                                             "link_wait_s not negative")
 
     def check_scenario(self, scenario, builder) -> None:
         from twin.gather.uncertainty import covering_radius_m

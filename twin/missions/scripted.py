@@ -31,12 +31,11 @@ MIN_LINK_RETRY_S = 0.1  # shorter retries would not advance the clock (and a rea
 
 
 @dataclass
-class ScriptedParams:
-    waypoints: list[Point] = field(default_factory=list)  # metres; empty: 8 points on a ring inside the lake
-    return_home: bool = True
+class VisitParams:
+    """How ``visit`` listens and takes bearings at each waypoint and rides out a lost link."""
+
     scan_dwell_s: float = 2.5  # listen per frequency at a waypoint (about 2 pulses at 1.1 Hz)
     max_bearings_per_waypoint: int = 20
-    laps: int = 1  # times round the waypoints (until the battery reserve or the duration limit)
     link_wait_s: float = 60.0  # vehicle link lost: hold, retrying this long before the mission ends
     link_retry_s: float = 10.0
     resume_radius_m: float = 10.0  # resumed mid-waypoint farther than this from it: drive back first
@@ -44,13 +43,23 @@ class ScriptedParams:
     def validate(self) -> None:
         if self.scan_dwell_s <= 0:
             raise FieldError("scan_dwell_s", "must be positive")
-        if not 1 <= self.laps <= MAX_LAPS:
-            raise FieldError("laps", f"must be within 1-{MAX_LAPS:,}")
         if self.max_bearings_per_waypoint < 0:
             raise FieldError("max_bearings_per_waypoint", "must not be negative")
         if self.link_wait_s < 0 or self.link_retry_s < MIN_LINK_RETRY_S:
             raise FieldError("link_retry_s", f"link_retry_s must be at least {MIN_LINK_RETRY_S:g} s and "
                                              "link_wait_s not negative")
+
+
+@dataclass
+class ScriptedParams(VisitParams):
+    waypoints: list[Point] = field(default_factory=list)  # metres; empty: 8 points on a ring inside the lake
+    return_home: bool = True
+    laps: int = 1  # times round the waypoints (until the battery reserve or the duration limit)
+
+    def validate(self) -> None:
+        super().validate()
+        if not 1 <= self.laps <= MAX_LAPS:
+            raise FieldError("laps", f"must be within 1-{MAX_LAPS:,}")
 
     def check_scenario(self, scenario, builder) -> None:
         from twin.scenario import lake_polygon
@@ -100,7 +109,7 @@ def _scan(env, robot, ctx, dwell_s: float):
     return heard
 
 
-def _goto(env, robot, ctx, params: ScriptedParams, x: float, y: float, what: str):
+def _goto(env, robot, ctx, params: VisitParams, x: float, y: float, what: str):
     """Process: drive to (x, y); on a lost vehicle link hold, report and retry. Value: GotoResult."""
     res = yield robot.vehicle.goto(x, y)
     if res.reached or res.reason != "link lost":
@@ -136,16 +145,16 @@ def run(env, robots, ctx):
         ctx.returned_home[robot.name] = res.reached
 
 
-def visit(env, robot, ctx, params, waypoints, laps: int, label: str, make_estimator=None,
+def visit(env, robot, ctx, params: VisitParams, waypoints, laps: int, label: str, make_estimator=None,
           provisional: str | None = None):
     """SimPy process: ``robot`` visits ``waypoints`` ``laps`` times, scanning every tag's
     frequency at each and taking a bearing on each tag heard (at most
     ``params.max_bearings_per_waypoint``), each tag estimated by an estimator from
     ``make_estimator()`` (the scenario's by default) and each estimate recorded
-    (``provisional``: as not trusted yet, for that reason). ``params`` carries ``scan_dwell_s``, ``max_bearings_per_waypoint``,
-    ``link_wait_s``, ``link_retry_s`` and ``resume_radius_m``; ``label`` names the phase and
+    (``provisional``: as not trusted yet, for that reason). ``label`` names the phase and
     the plans. Checkpoints and resumes as the module says. Value: ``Visited`` (each tag's
-    estimator, and the start times of the bearings it accepted), or None when the vehicle link stayed lost (the mission ends holding position)."""
+    estimator, and the start times of the bearings it accepted), or None when the vehicle
+    link stayed lost (the mission ends holding position)."""
     from twin.bearing import BearingParams, measure_bearing
     from twin.estimation import make_estimator as make
 

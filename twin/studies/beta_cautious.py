@@ -22,8 +22,6 @@ Theorem 5.1 bound), ``beta-cautious.png`` (Figures 5.7-5.10), ``beta-cautious.js
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import os
 import time
@@ -36,6 +34,7 @@ from twin.lifeline import pool_worker_init
 
 from .. import bounds as B
 from ..rng import stream
+from .output import write_outputs
 
 NAME = "beta-cautious"
 BASE = dict(beta=0.1, gamma=0.1, r0_m=220.0, t_m_s=120.0)
@@ -318,19 +317,8 @@ def run(trials: int = 1000, out_dir: str | os.PathLike = "out", seed: int = 0, w
     base = cfg_rows[_key({**BASE, "filters": False})]
     curves["time_over_bound"] = np.array([r["time_s"] / r["bound_s"] for r in base])
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / f"{NAME}.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        for rows in cfg_rows.values():
-            w.writerows(rows)
-    if plot:
-        _plot(summary, curves, out / f"{NAME}.png")
-    summary["wall_time_s"] = time.perf_counter() - t0
-    summary["workers"] = workers
-    (out / f"{NAME}.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+    return write_outputs(out_dir, NAME, COLUMNS, (r for rows in cfg_rows.values() for r in rows), summary,
+                         (lambda path: _plot(summary, curves, path)) if plot else None, t0, workers)
 
 
 def report(summary: dict) -> str:

@@ -27,8 +27,6 @@ and b, the Figure 9.3b histogram, the tour ratios) and ``.json`` (``configs``: p
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import os
 import time
@@ -40,6 +38,7 @@ import numpy as np
 from twin.lifeline import pool_worker_init
 
 from ..rng import stream
+from .output import write_outputs
 
 NAME = "placesensors"
 DEFAULT_TRIALS = 200  # per configuration; the thesis' 1000 with --trials 1000
@@ -138,18 +137,8 @@ def run(trials: int = DEFAULT_TRIALS, out_dir: str | os.PathLike = "out", seed: 
                                          "note": "tour length / Lemma 9.2 bound >= SOL / OPT: at most 28.9 "
                                                  "confirms Theorem 9.1 on the instance"},
                "above_5_5U_total": int(sum(c["above_5_5U"] for c in configs))}
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / f"{NAME}.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
-    if plot:
-        _plot(summary, rows, out / f"{NAME}.png")
-    summary["wall_time_s"] = time.perf_counter() - t0
-    summary["workers"] = workers
-    (out / f"{NAME}.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+    return write_outputs(out_dir, NAME, COLUMNS, rows, summary,
+                         (lambda path: _plot(summary, rows, path)) if plot else None, t0, workers)
 
 
 def _plot(summary: dict, rows: list[dict], path: Path) -> None:
