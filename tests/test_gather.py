@@ -231,3 +231,26 @@ def test_same_scenario_and_seed_same_plan():
     b = plan_gather(p, lake_polygon(sc), (20.0, 20.0), 1.0, 100.0)
     assert np.array_equal(a.tour_xy_m, b.tour_xy_m) and a.cost_s == b.cost_s
     assert a.cost_s == pytest.approx(a.routed_m / 1.0 + 100.0 * (len(a.tour_xy_m) - 2))
+
+
+def test_a_resumed_gather_ends_as_the_uninterrupted_one(twin_runs, tmp_path):
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from journal_tools import cli, write_journal
+
+    from twin.record.journal import read_journal
+
+    out, runs = twin_runs
+    full = read_journal(out / "s1.jsonl")
+    bear = [i for i, r in enumerate(full) if r["kind"] == "bearing"]
+    cut = bear[len(bear) // 2]  # mid-tour, after a bearing (a checkpoint)
+    write_journal(tmp_path / "cut.jsonl", full[: cut + 1], torn=True)
+    assert cli("run", TWO_REGIONS, "--seed", "1", "--resume", tmp_path / "cut.jsonl", "--quiet",
+               "--summary", tmp_path / "cut.json") == 0
+    got, want = json.loads((tmp_path / "cut.json").read_text()), runs[0]
+    # as the executive's resume: all but wall time, events, the log and the status messages
+    skip = {"wall_time_s", "events", "log", "messages"}
+    assert {k: v for k, v in got.items() if k not in skip} == {k: v for k, v in want.items() if k not in skip}
+    after = [r for r in read_journal(tmp_path / "cut.jsonl")[cut + 1:] if r["kind"] == "bearing"]
+    assert len(after) == len(bear) - len(bear[: len(bear) // 2 + 1])  # no completed bearing repeated

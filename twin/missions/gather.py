@@ -223,7 +223,6 @@ def run(env, robots, ctx):
                 robot=robot.name)
     info["tags"] = {}
     ctx.sections["gather"] = info  # in the summary even when the duration limit ends the tour
-    t0 = env.now
     sigma = math.radians(p.sigma_deg)
 
     def make_est():
@@ -232,7 +231,7 @@ def run(env, robots, ctx):
     waypoints = [tuple(q) for q in plan.tour_xy_m[1:-1].tolist()]
     visited = yield env.process(visit(env, robot, ctx, p, waypoints, 1, "gather", make_estimator=make_est,
                                       provisional="provisional: the tour is not finished"))
-    info["gather_time_s"] = float(env.now - t0)
+    info["tour_end_s"] = float(env.now)  # mission time the tour ended (the same when resumed)
     for tag in ctx.tags:
         est = None if visited is None else visited.estimators.get(tag.name)
         if est is None or not est.ready:

@@ -232,8 +232,8 @@ def visit(env, robot, ctx, params: VisitParams, waypoints, laps: int, label: str
             if result.ok:
                 upd = est.update(result.z_rad, (result.sensor_pose.x_m, result.sensor_pose.y_m), ambiguous=True)
                 used = upd.z_used_rad
-                if upd.accepted:
-                    times[tag.name].append(float(result.t_start_s))
+                if upd.accepted:  # as a resume computes it from the bearing record (t_s, duration_s)
+                    times[tag.name].append(float(env.now) - float(result.duration_s))
                 if not upd.accepted:
                     ctx.log(f"{tag.name}: bearing gated ({upd.reason})", level="warn", robot=robot.name)
             else:
