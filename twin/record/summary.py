@@ -32,6 +32,15 @@ def format_summary(s: dict[str, Any]) -> str:
         when = "-" if t["time_to_localize_s"] is None else f"{t['time_to_localize_s'] / 60:.0f} min"
         loc = when if t["localized"] else "no"
         lines.append(f"{name:<9}{t['frequency_mhz']:>8.3f}{true:>16}{est:>19}{err:>8}{sig:>9}{loc:>11}  {t.get('reason', '')}")
+    g = s.get("gather")
+    if g:
+        ratio = "-" if g.get("tour_over_lower_bound") is None else f"{g['tour_over_lower_bound']:.1f}x"
+        lines += ["", f"gather: U* {g['u_star_m2']:g} m^2 (5.5 U* = {g['bound_m2']:.0f}), {g['covering_points']} covering "
+                      f"points, {g['locations']} locations ({g['locations_moved']} moved into water), tour "
+                      f"{g['tour_routed_m']:.0f} m = {ratio} the Lemma 9.2 bound, Eq 9.5 cost {g['cost_s'] / 3600:.2f} h"]
+        lines += [f"  {name}: area {t['area_m2']:.1f} m^2 = {t['area_over_u_star']:.2f} U*"
+                  + ("" if t["within_5_5U"] else " (above 5.5 U*)") + ("" if t["in_regions"] else ", outside the regions")
+                  for name, t in sorted((g.get("tags") or {}).items())]
     return "\n".join(lines)
 
 
