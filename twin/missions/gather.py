@@ -126,9 +126,11 @@ def bearing_time_s(robot_config) -> float:
     from twin.physics.servo import ServoModel
 
     bp = BearingParams.for_robot(robot_config)
-    servo = ServoModel()
+    servo, sc = ServoModel(), robot_config.servo
+    speed = servo.speed_rad_s if sc.speed_dps is None else math.radians(sc.speed_dps)
+    settle = servo.settle_s if sc.settle_s is None else sc.settle_s
     n = len(servo.sweep_angles(servo.min_angle_rad, math.radians(bp.step_deg)))
-    step_s = math.radians(bp.step_deg) / servo.speed_rad_s + servo.settle_s
+    step_s = math.radians(bp.step_deg) / speed + settle
     return n * bp.dwell_s + (n - 1) * step_s
 
 
