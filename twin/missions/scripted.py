@@ -188,7 +188,7 @@ def visit(env, robot, ctx, params: VisitParams, waypoints, laps: int, label: str
                 if pending is not None and not (isinstance(pending, list) and all(n in tags for n in pending)):
                     raise ValueError(f"pending: {pending!r:.40} is not a list of the scenario's tags")
         ctx.phase(robot.name, label, f"resumed at step {start + 1} of {n_steps}, "
-                                          f"{len(ctx.resumed.bearings)} bearings from the journal")
+                                     f"{len(ctx.resumed.bearings)} bearings from the journal")
     else:
         ctx.phase(robot.name, label, f"{len(waypoints)} waypoints, {laps} lap(s)")
     for i in range(start, n_steps):
