@@ -6,10 +6,10 @@ heuristic for Euclidean TSPs), as bundled by the ``elkai`` package. The instance
 LKH as TSPLIB ``EUC_2D`` coordinates in centimetres with a fixed ``SEED``, one run and one
 trial, Delaunay candidate edges and 3-opt sequential moves, and no time limit: LKH is
 deterministic under those settings, so the same locations give the same tour (a time
-limit, as in fast-tsp, would make the tour depend on the machine's load). Measured on
-the loaded 2-core machine: 4,500 random points in 1.7 s within 2 % of the
+limit, as in fast-tsp, would make the tour depend on the machine's load). Measured by
+hand on the loaded 2-core machine: 4,500 random points in 1.7 s within 2 % of the
 Beardwood-Halton-Hammersley length; OR-Tools' routing local search took 20 s for 400
-(``benchmarks/bench_gather.py``).
+(``benchmarks/bench_gather.py`` times the whole plan).
 
 elkai reads its problem text in time quadratic in its size (~20 s for 13,572 points),
 so more than ``block`` locations are cut into square cells of about ``block``: the
