@@ -41,6 +41,10 @@ from .game import Game, angle_of, play, unit, wrap
 from .open_plane import RoundPlan, plan_round
 
 
+def _cross(a, b) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
 def _theta(p, e) -> float:
     """pi - angle(e p c): the angle of p -> e against c -> p (0 when p is the centre)."""
     if float(np.hypot(*p)) < 1e-9:
@@ -112,8 +116,8 @@ class ThreePhaseEvader:
         if float(np.hypot(*ph)) <= self.c_radius:  # region III
             self.c_radius = float(np.hypot(*p))
             return
-        side_p = np.sign(np.cross(e, ph)) or 1.0
-        sign = 1.0 if np.sign(np.cross(e, unit(w + self.alpha))) != side_p else -1.0
+        side_p = math.copysign(1.0, _cross(e, ph))
+        sign = 1.0 if math.copysign(1.0, _cross(e, unit(w + self.alpha))) != side_p else -1.0
         self.plan = RoundPlan(bearings, ps, [e + k * unit(w + sign * self.alpha) for k in range(1, n + 1)])
 
     def _enter_phase3(self, p, e):
@@ -154,6 +158,7 @@ class FleeingEvader:
     bearing offset ``bias * alpha`` (bias in [-1, 1])."""
 
     phase = "flee"
+    arena = math.inf
 
     def __init__(self, alpha: float, bias: float = 1.0, start_radius: float = 0.9):
         self.alpha, self.bias, self.start_radius = alpha, bias, start_radius
