@@ -20,6 +20,7 @@ SUBCOMMANDS = [
     "twin.cli.locate",
     "twin.cli.bounds",
     "twin.cli.study",
+    "twin.cli.pursuit",
     "twin.cli.sweep",
     "twin.cli.replay",
     "twin.cli.hil",

@@ -182,6 +182,8 @@ class CoveringPursuer:
     def move(self, p, b: float) -> np.ndarray:
         p = np.asarray(p, float)
         P = float(np.hypot(*p))
+        if not self.centred and P < 1e-12:
+            self.centred = True  # started at the centre
         if not self.centred:
             if P <= 1.0:
                 self.centred = True

@@ -9,4 +9,5 @@ STUDIES = {
     "consistency": "twin.studies.consistency",
     "local-search": "twin.studies.local_search",
     "placesensors": "twin.studies.placesensors",
+    "pursuit": "twin.studies.pursuit",
 }
