@@ -29,8 +29,6 @@ bounds).
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import os
 import time
@@ -43,6 +41,7 @@ from twin.lifeline import pool_worker_init
 
 from .. import bounds as B
 from ..rng import stream
+from .output import write_outputs
 
 NAME = "local-search"
 N_FISH = 10
@@ -179,18 +178,8 @@ def _plot(summary: dict, path: Path) -> None:
 
 
 def _write(rows: list[dict], summary: dict, out_dir, plot: bool, t0: float, workers: int) -> dict:
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / f"{NAME}.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
-    if plot:
-        _plot(summary, out / f"{NAME}.png")
-    summary["wall_time_s"] = time.perf_counter() - t0
-    summary["workers"] = workers
-    (out / f"{NAME}.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+    return write_outputs(out_dir, NAME, COLUMNS, rows, summary, (lambda path: _plot(summary, path)) if plot else None,
+                         t0, workers)
 
 
 def run(trials: int = 1000, out_dir: str | os.PathLike = "out", seed: int = 0, workers: int | None = None,

@@ -11,13 +11,13 @@ from typing import Callable, Iterable
 
 def write_outputs(out_dir, name: str, columns: list[str], rows: Iterable[dict], summary: dict,
                   plot: Callable[[Path], None] | None, t0: float, workers: int) -> dict:
-    """Write ``rows`` to ``NAME.csv`` (``columns``), ``plot(path)`` to ``NAME.png`` when
+    """Write ``rows`` to ``NAME.csv`` (``columns``, extra keys ignored), ``plot(path)`` to ``NAME.png`` when
     given, and ``summary`` with ``wall_time_s`` (since ``t0``) and ``workers`` to
     ``NAME.json``; returns the summary."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / f"{name}.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=columns)
+        w = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
     if plot is not None:

@@ -24,8 +24,6 @@ Everything is deterministic given ``seed`` (random evaders: ``twin.rng`` streams
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import os
 import time
@@ -39,6 +37,7 @@ from twin.lifeline import pool_worker_init
 from ..pursuit import lion_man, open_plane, pursuers, theory
 from ..pursuit.game import play
 from ..rng import stream
+from .output import write_outputs
 
 NAME = "pursuit"
 OPEN_ALPHAS = (math.pi / 16, math.pi / 8, math.pi / 6, math.pi / 4, math.pi / 3, math.pi / 2)
@@ -190,18 +189,8 @@ def run(trials: int = 2, out_dir: str | os.PathLike = "out", seed: int = 0, work
         **{k: [{c: r.get(c) for c in cols} for r in rows if r["game"] == k] for k, cols in keep.items()},
         "runs": len(rows),
     }
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / f"{NAME}.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
-    if plot:
-        _plot(summary, curves, out / f"{NAME}.png")
-    summary["wall_time_s"] = time.perf_counter() - t0
-    summary["workers"] = workers
-    (out / f"{NAME}.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+    return write_outputs(out_dir, NAME, COLUMNS, rows, summary,
+                         (lambda path: _plot(summary, curves, path)) if plot else None, t0, workers)
 
 
 def report(summary: dict) -> str:
