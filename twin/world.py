@@ -66,8 +66,10 @@ class World:
             radio = TagRadio.build(t.frequency_mhz, rngs.stream_seed(seed, "tag", t.name), self.propagation,
                                    period_s=t.pulse_period_s, jitter_s=t.pulse_jitter_s, width_s=t.pulse_width_s,
                                    tx_power_dbm=t.tx_power_dbm)
-            fish = FishMotion(t.position, self.water_polygon, t.motion.model, t.motion.speed_sigma_mps,
-                              t.motion.step_s, rngs.stream(seed, "fish", t.name))
+            m = t.motion
+            fish = FishMotion(t.position, self.water_polygon, m.model, m.speed_sigma_mps, m.step_s,
+                              rngs.stream(seed, "fish", t.name), max_speed_mps=m.max_speed_mps, sites=m.sites,
+                              cruise_mps=m.cruise_mps, day_start_h=m.day_start_h, night_start_h=m.night_start_h)
             self.tags.append((t, radio, fish))
         sources = [(radio, fish, t.depth_m) for t, radio, fish in self.tags]
         freqs = tuple(t.frequency_mhz for t in s.tags)

@@ -247,6 +247,10 @@ def _check_consistency(s: Scenario, b: Builder) -> None:
         pkey = ("tags", i, "position" if tag.position_latlon is None else "position_latlon")
         if not water.contains(ShapelyPoint(tag.position)):
             raise b.error(pkey, f"tag at ({tag.position[0]:.1f}, {tag.position[1]:.1f}) m is not in the lake's water")
+        for j, site in enumerate(tag.motion.sites):
+            if not water.contains(ShapelyPoint(site)):
+                raise b.error(("tags", i, "motion", "sites", j),
+                              f"site ({site[0]:.1f}, {site[1]:.1f}) m is not in the lake's water")
 
     names: set[str] = set()
     for i, robot in enumerate(s.robots):

@@ -92,15 +92,35 @@ class LakeConfig:
 
 @dataclass
 class MotionConfig:
-    """How a tagged fish moves: ``fixed``, or a random walk (carp cruise slowly)."""
+    """How a tagged fish moves (``twin.physics.fish``): ``fixed``; ``random_walk`` (carp
+    cruise slowly); ``drift`` toward the nearest aggregation site; ``diurnal`` between a
+    day site and a night site."""
 
-    model: Literal["fixed", "random_walk"] = "fixed"
+    model: Literal["fixed", "random_walk", "drift", "diurnal"] = "fixed"
     speed_sigma_mps: float = 0.05  # std of the walk's velocity per axis
     step_s: float = 60.0  # velocity redraw interval
+    max_speed_mps: float | None = None  # speed cap (None: uncapped)
+    sites: list[Point] = field(default_factory=list)  # drift: aggregation sites; diurnal: [day, night]
+    cruise_mps: float = 0.05  # drift / diurnal: speed of the pull toward the site
+    day_start_h: float = 6.0  # diurnal: hours of simulated time (from t = 0, mod 24)
+    night_start_h: float = 18.0
 
     def validate(self) -> None:
         _positive(self, "step_s")
-        _non_negative(self, "speed_sigma_mps")
+        _non_negative(self, "speed_sigma_mps", "cruise_mps")
+        if self.max_speed_mps is not None:
+            _positive(self, "max_speed_mps")
+        if self.model == "drift" and not self.sites:
+            raise FieldError("sites", "drift needs at least one aggregation site [x_m, y_m]")
+        if self.model == "diurnal" and len(self.sites) != 2:
+            raise FieldError("sites", f"diurnal needs exactly two sites [day, night], not {len(self.sites)}")
+        if self.sites and self.model not in ("drift", "diurnal"):
+            raise FieldError("sites", f"sites are for the drift and diurnal models, not {self.model}")
+        for name in ("day_start_h", "night_start_h"):
+            if not 0.0 <= getattr(self, name) < 24.0:
+                raise FieldError(name, f"must be within [0, 24) hours, not {getattr(self, name):g}")
+        if self.day_start_h >= self.night_start_h:
+            raise FieldError("night_start_h", "must be later than day_start_h")
 
 
 @dataclass
