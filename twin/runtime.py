@@ -59,7 +59,8 @@ class MissionContext:
     """Everything a controller may know besides its devices, and where it reports."""
 
     def __init__(self, env: simpy.Environment, scenario: Scenario, robots: list[Robot], telemetry: Telemetry,
-                 resumed=None, truth: Callable[[], dict] | None = None) -> None:
+                 resumed=None, truth: Callable[[], dict] | None = None,
+                 on_dock: Callable[[str], None] | None = None) -> None:
         self.env = env
         self.scenario = scenario
         self.robots = robots
@@ -83,6 +84,8 @@ class MissionContext:
         self._sweep_id = 0
         self.resumed = resumed  # ResumePoint of the interrupted run, or None
         self.truth = truth  # the world's state for checkpoints (simulation, HIL), or None on hardware
+        self.on_dock = on_dock  # told when a robot is docked for good (the simulation switches its loads)
+        self.docked_s: dict[str, float | None] = {r.name: None for r in robots}
         if resumed is not None:
             self._restore(resumed)
 
@@ -97,6 +100,13 @@ class MissionContext:
     def phase(self, robot: str, phase: str, detail: str = "") -> None:
         self.telemetry.emit("phase", self.env.now, robot=robot, phase=phase, detail=detail)
         self.log(f"{robot}: {phase}" + (f" ({detail})" if detail else ""), robot=robot)
+
+    def dock(self, robot: str) -> None:
+        """``robot`` is home and done: docked (its hotel load off, unless the scenario's
+        ``power.docked_w`` says what it draws there)."""
+        self.docked_s[robot] = float(self.env.now)
+        if self.on_dock is not None:
+            self.on_dock(robot)
 
     def next_sweep_id(self) -> int:
         self._sweep_id += 1
@@ -237,15 +247,17 @@ def resume_refusal(scenario: Scenario) -> str | None:
 
 
 def execute(env: simpy.Environment, robots: list[Robot], scenario: Scenario, telemetry: Telemetry | None = None,
-            until_s: float | None = None, resumed=None, truth: Callable[[], dict] | None = None) -> MissionContext:
+            until_s: float | None = None, resumed=None, truth: Callable[[], dict] | None = None,
+            on_dock: Callable[[str], None] | None = None) -> MissionContext:
     """Run the mission controller until it ends, or the duration limit, or ``until_s``
-    (``resumed``: continue the journaled mission; ``truth``: the world state for checkpoints)."""
+    (``resumed``: continue the journaled mission; ``truth``: the world state for checkpoints;
+    ``on_dock(name)``: a robot docked)."""
     telemetry = telemetry or Telemetry()
     controller = controller_module(scenario.mission.controller)
     why = None if resumed is None else resume_refusal(scenario)
     if why:
         raise ValueError(why)
-    ctx = MissionContext(env, scenario, robots, telemetry, resumed, truth)
+    ctx = MissionContext(env, scenario, robots, telemetry, resumed, truth, on_dock)
     mission = env.process(controller.run(env, robots, ctx))
     limit = scenario.mission.duration_s if until_s is None else min(until_s, scenario.mission.duration_s)
     deadline = env.timeout(max(limit - env.now, 0.0))

@@ -160,13 +160,18 @@ class World:
         for robot in self.robots:
             if self.network.link(robot.name, "base") is not None:
                 env.process(self._reporter(robot, s.comms.report_period_s))
-        ctx = execute(env, self.robots, s, tel, until_s, resumed=resume, truth=self.truth)
+        ctx = execute(env, self.robots, s, tel, until_s, resumed=resume, truth=self.truth, on_dock=self._dock)
         for body in self.bodies.values():
             body.integrate()  # energy up to the end
         summary = self.summary(ctx, time.perf_counter() - wall0)
         if tel.enabled:
             tel.emit("run_end", env.now, summary=summary)
         return summary
+
+    def _dock(self, name: str) -> None:
+        """A robot docked for good: its hotel load becomes the scenario's ``power.docked_w``."""
+        rc = self.scenario.robot(name)
+        self.bodies[name].set_load("hotel", float(rc.power.docked_w))
 
     def truth(self) -> dict:
         """The world's state now, for a journal checkpoint (``twin.sim.snapshot``)."""
@@ -203,6 +208,9 @@ class World:
                 "failed_bearings": ctx.failed_bearings[robot.name],
                 "failed_bearing_reasons": dict(ctx.failures[robot.name]),
                 "returned_home": ctx.returned_home[robot.name],
+                "docked_s": ctx.docked_s[robot.name],
+                "path_m": body.distance_m(),
+                "messages": {k: self.network.by_sender[robot.name][k] for k in ("sent", "delivered", "dropped")},
                 "final_xy_m": body.position_at(env.now).tolist(),
             }
         tags = {}

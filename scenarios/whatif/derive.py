@@ -44,10 +44,11 @@ WHATIFS = {
         "phalen-two-boats",
         "The default deployment with two boats, boat1 from the south-west and boat2 from the east shore.",
         "with two boats instead of one, how many more carp are localized in a day, and how much sooner?",
-        "a second boat, boat2, starting on the east shore with its own wifi link to the base",
+        "a second boat, boat2, starting on the east shore with its own wifi link to the base and a zigbee link to "
+        "boat1 (thesis ch 2: up to 1 km) over which the two share the work",
         [(BOAT, BOAT + "  - name: boat2\n    kind: boat\n    start: {x_m: 1150, y_m: 330, heading_deg: 180}\n"
                        "    speed_mps: 1.0\n    battery: {capacity_wh: 500}\n"),
-         (LINK, LINK + "    - {a: boat2, b: base, kind: wifi}\n")],
+         (LINK, LINK + "    - {a: boat2, b: base, kind: wifi}\n    - {a: boat1, b: boat2, kind: zigbee}\n")],
         ["twin sweep scenarios/default.yaml scenarios/whatif/two_boats.yaml --runs 100 --out out/boats"]),
     "quick_bearings.yaml": (
         "phalen-quick-bearings",

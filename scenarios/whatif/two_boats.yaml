@@ -1,5 +1,5 @@
 # What-if: with two boats instead of one, how many more carp are localized in a day, and how much sooner?
-# Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: a second boat, boat2, starting on the east shore with its own wifi link to the base.
+# Derived from scenarios/default.yaml (same lake, 15 carp, seed) by scenarios/whatif/derive.py; only this differs: a second boat, boat2, starting on the east shore with its own wifi link to the base and a zigbee link to boat1 (thesis ch 2: up to 1 km) over which the two share the work.
 # Ask it with:
 #   twin sweep scenarios/default.yaml scenarios/whatif/two_boats.yaml --runs 100 --out out/boats
 name: phalen-two-boats
@@ -63,6 +63,7 @@ comms:
   links:
     - {a: boat1, b: base, kind: wifi}
     - {a: boat2, b: base, kind: wifi}
+    - {a: boat1, b: boat2, kind: zigbee}
 
 mission:
   # search the lake, initialize each detection by a Four-Path local search (thesis 8.2),

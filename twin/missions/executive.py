@@ -189,6 +189,8 @@ class _Executive:
         self.searches: list = []  # local search results
         self.covering = True  # False once the coverage tour is over
         self.lane: tuple[int, int] = (0, 0)  # (lane index in the tour, leg: 0 to its start, 1 to its end)
+        self.team = None  # twin.missions.teamwork.Teammate when the mission has several robots
+        self.on_lane = None  # (lane, end) while driving along a coverage lane
 
     # ---------------------------------------------------------------- checkpoints
     def checkpoint(self, step: int, leg: int | None, todo: list | None = None) -> None:
@@ -254,11 +256,22 @@ class _Executive:
         return self.budget.check(self.soc(), self.env.now, end_xy or self.here(), d_m, dt_s, self.p.slack_s)
 
     def mine(self, name: str) -> bool:
-        """False for a tag another robot has taken on (``ctx.claims``)."""
+        """False for a tag another robot has taken on, as far as this one has heard (one
+        robot alone: ``ctx.claims``)."""
+        if self.team is not None:
+            return self.team.tag_mine(name)
         return self.ctx.claims.get(name, self.name) == self.name
 
+    def closed(self, name: str) -> bool:
+        """Localized or given up, by this robot or (as far as it has heard) another."""
+        if name in self.done:
+            return True
+        if self.team is not None:
+            return self.team.ledger.tag_closed(name)
+        return self.ctx.outcomes[name].localized
+
     def searchable(self) -> list:
-        return [t for t in self.ctx.tags if t.name not in self.done and not self.ctx.outcomes[t.name].localized
+        return [t for t in self.ctx.tags if not self.closed(t.name)
                 and self.mine(t.name)
                 and self.attempts[t.name] < self.p.max_attempts_per_tag
                 and self.edge_tries[t.name] < self.p.max_edge_retries]
@@ -314,7 +327,7 @@ class _Executive:
             def on_listen(d):
                 if d.n_pulses > 0:
                     tag = self.ctx.tag_by_frequency(d.frequency_mhz)
-                    if tag.name not in self.done and not self.ctx.outcomes[tag.name].localized and self.mine(tag.name):
+                    if not self.closed(tag.name) and self.mine(tag.name):
                         hit["tag"], hit["xy"], hit["rssi"] = tag, d.xy_m, d.rssi_dbm
                         return "detection"
                 w = self.watchdog()
@@ -371,6 +384,8 @@ class _Executive:
         if not self.mine(tag.name):  # another robot took it on while this one confirmed
             return True
         ctx.claims[tag.name] = self.name
+        if self.team is not None:
+            self.team.claim_tag(tag.name, origin)
         ls = p.local_search
         r = p.detection_range_m
         # room for the first path out; the watchdog guards the rest, once a minute (a search
@@ -379,8 +394,7 @@ class _Executive:
         if why:
             self.stop_reason = why
             return False
-        cands = [t for t in ctx.tags if not ctx.outcomes[t.name].localized and t.name not in self.done
-                 and self.mine(t.name)]
+        cands = [t for t in ctx.tags if not self.closed(t.name) and self.mine(t.name)]
         fn = four_path if ls.strategy == "four-path" else twelve_path
 
         def should_stop():
@@ -417,7 +431,7 @@ class _Executive:
                 if ti.ok:
                     ctx.outcomes[name].reason = (f"initialized: circle r = {ti.circle.radius_m:.0f} m "
                                                  f"(localization off)")
-                    self.done.add(name)
+                    self.close(name)
             return True
         todo = [ti for ti in res.inits.values() if ti.ok and not ctx.outcomes[ti.tag].localized]
         return (yield from self.localize_all(todo))
@@ -435,6 +449,12 @@ class _Executive:
             if todo and self.covering:
                 self.checkpoint(*self.lane, todo=todo)
         return True
+
+    def close(self, name: str) -> None:
+        """Done with tag ``name`` (localized or given up), and the fleet is told."""
+        self.done.add(name)
+        if self.team is not None:
+            self.team.close_tag(name, self.ctx.outcomes[name].estimate_xy_m)
 
     def localize(self, ti):
         from twin.missions.beta_cautious import localize
@@ -459,10 +479,10 @@ class _Executive:
         moved = f"; {len(res.moved)} location(s) moved onto the water" if res.moved else ""
         if out.localized:
             out.reason = f"localized: {res.n_bearings} bearings{bound}{moved}"
-            self.done.add(tag.name)
+            self.close(tag.name)
         elif res.status == "discarded":
             out.reason = f"discarded: no valid bearing in {res.n_failed} tries (interference or lost signal, 8.4)"
-            self.done.add(tag.name)
+            self.close(tag.name)
         elif res.status.startswith("aborted"):
             out.reason = f"localization {res.status} after {res.n_bearings} bearings"
         else:
@@ -474,8 +494,125 @@ class _Executive:
             return False
         return True
 
+    # ---------------------------------------------------------------- shared work (several robots)
+    def shared_work(self):
+        """After its own lanes: the others' released lanes and tags, lanes asked of a
+        robot in contact, or a rendezvous with one out of it (``twin.missions.teamwork``).
+        Value: False when the mission must stop (battery, time)."""
+        from twin.missions.teamwork import BEACON_S
+
+        team, env, ctx = self.team, self.env, self.ctx
+        L = team.ledger
+
+        def route(a, b):
+            return self.budget.route_m(a, b)
+
+        while self.searchable():
+            job = team.next_job(self.here(), env.now, route, self.speed)
+            if job is None:
+                return True
+            kind = job[0]
+            if kind == "lane":
+                _, i, a, b = job
+                lane = team.lanes[i]
+                why = self.check(b, d_m=route(self.here(), a) + math.dist(a, b))
+                if why:
+                    self.stop_reason = why
+                    return False
+                if L.lane_owner(i) is None:
+                    team.claim_lane(i)
+                L.set_status(mode="work", plan=[i], lane=i)
+                ctx.phase(self.name, "shared work", f"lane {i} ({lane.length_m:.0f} m) from ({a[0]:.0f}, {a[1]:.0f})")
+                ok = yield from self.drive(a)
+                if ok and L.lane_owner(i) == self.name:
+                    self.on_lane = (lane, b)
+                    ok = yield from self.drive(b)
+                    self.on_lane = None
+                    if ok and L.lane_owner(i) == self.name:
+                        team.finished(i)
+                if not ok:
+                    return False
+            elif kind == "tag":
+                _, name, xy = job
+                tag = next(t for t in ctx.tags if t.name == name)
+                team.tried_tags.add(name)
+                why = self.check(xy, d_m=route(self.here(), xy))
+                if why:
+                    self.stop_reason = why
+                    return False
+                team.claim_tag(name, xy)
+                L.set_status(mode="work", plan=[], lane=None)
+                ctx.phase(self.name, "shared work", f"{name}: released by another robot, last at "
+                                                    f"({xy[0]:.0f}, {xy[1]:.0f})")
+                n = len(self.searches)
+                if not (yield from self.drive(xy)):
+                    return False
+                if len(self.searches) == n and not self.closed(name) and self.mine(name):
+                    if not (yield from self.on_detection(tag, self.here(), None, self.here())):
+                        return False
+            elif kind == "wait":
+                why = self.check(dt_s=60.0)
+                if why:
+                    self.stop_reason = why
+                    return False
+                if L.mine.get("mode") != "idle":
+                    L.set_status(mode="idle", plan=[], lane=None)
+                    ctx.phase(self.name, "shared work", f"standing by for {job[1]}'s work")
+                yield env.timeout(60.0) | L.wait_news(env)
+            else:  # ask a robot for lanes: in contact, or after going to meet it
+                peer = job[1]
+                L.set_status(mode="idle", plan=[], lane=None, want=int(L.mine.get("want") or 0) + 1)
+                if kind == "meet":
+                    _, _, xy, until = job
+                    ctx.phase(self.name, "shared work", f"to meet {peer} at ({xy[0]:.0f}, {xy[1]:.0f}) "
+                                                        f"(its predicted route; out of contact)")
+                    if not (yield from self.drive(xy)):
+                        return False
+                else:
+                    until = env.now + team.p.ask_wait_s
+                    ctx.log(f"{self.name}: asking {peer} for lanes", robot=self.name)
+                L.beacon_s = BEACON_S
+                L.wait_change(env)
+                L._bump()  # the request goes out now, then every beacon period
+                while not team.answered(peer) and env.now < until:
+                    why = self.check(dt_s=60.0)
+                    if why:
+                        self.stop_reason = why
+                        L.beacon_s = None
+                        return False
+                    yield env.timeout(min(60.0, until - env.now)) | L.wait_news(env)
+                L.beacon_s = None
+                if team.answered(peer):
+                    got = L.my_open_lanes()
+                    ctx.log(f"{self.name}: {peer} granted {len(got)} lane(s)", robot=self.name)
+                else:
+                    ctx.log(f"{self.name}: no answer from {peer}", robot=self.name)
+                    team.met.add(peer)
+        return True
+
+    def answer(self, team) -> None:
+        """News from the fleet: grant idle askers lanes from this robot's plan."""
+        for peer, lanes in team.answer_requests():
+            self.ctx.log(f"{self.name}: grants {peer} {len(lanes)} lane(s)" + (f" ({', '.join(map(str, lanes))})"
+                         if lanes else " (none to spare)"), robot=self.name)
+
+    def release(self) -> None:
+        """Going home: the fleet may take over this robot's unfinished lanes (the rest
+        of the one being driven from here) and its unfinished tags (last estimate)."""
+        team, ctx = self.team, self.ctx
+        tags = []
+        for name in team.my_claimed_tags():
+            est = ctx.outcomes[name].estimate_xy_m
+            tags.append((name, est if est is not None else team.ledger.tags[name]["xy"]))
+        cur, to = self.on_lane if self.on_lane else (None, None)
+        n = team.release(cur, self.here() if cur is not None else None, to, tags)
+        if n or tags:
+            ctx.log(f"{self.name}: releases {n} lane(s) and {len(tags)} tag(s) to the fleet", robot=self.name)
+
     def go_home(self):
         ctx, env = self.ctx, self.env
+        if self.team is not None:
+            self.release()
         home = self.robot.home_xy_m
         ctx.phase(self.name, "return home", self.stop_reason or "search complete")
         ctx.telemetry.emit("plan", env.now, robot=self.name, next_xy_m=list(home),
@@ -490,6 +627,10 @@ class _Executive:
             yield self.robot.vehicle.goto(*self.plan_water.nearest_water_point(self.here()))
             res = yield self.robot.vehicle.goto(*home)
         ctx.returned_home[self.name] = bool(res.reached)
+        if res.reached:
+            ctx.dock(self.name)
+            if self.team is not None:
+                self.team.ledger.set_status(mode="docked")
         soc = self.soc()
         if not res.reached:
             ctx.log(f"{self.name}: did not get home: {res.reason}", level="error", robot=self.name)
@@ -546,6 +687,10 @@ class _Executive:
         complete = True
         for i in range(start, len(tour)):
             lane = tour[i]
+            if self.team is not None:
+                if not self.team.owns(lane):  # granted to another robot (or done by it)
+                    continue
+                self.team.plan(tour[i:])
             if i == start and start_leg is not None:  # resumed on this lane, mid-leg
                 legs = range(int(start_leg), 2)
                 todo = todo0
@@ -567,16 +712,22 @@ class _Executive:
             ok = True
             for leg in legs:
                 self.lane = (i, leg)
+                self.on_lane = (lane, lane.end_xy) if leg else None
                 ok = yield from self.drive(lane.end_xy if leg else lane.start_xy)
                 if not ok:
                     break
             if not ok:
                 complete = False
                 break
+            self.on_lane = None
+            if self.team is not None:
+                self.team.finished(self.team.lane_id(lane))
         else:
             if start < len(tour):  # (resumed at this very checkpoint, it is in the journal already)
                 self.checkpoint(len(tour), None)
         self.covering = False
+        if self.team is not None and complete and not self.stop_reason and self.searchable():
+            complete = yield from self.shared_work()
         if self.stop_reason:
             ctx.log(f"{self.name}: stopping: {self.stop_reason}", level="warn", robot=self.name)
         self.finish_reasons(complete and not self.stop_reason)
@@ -584,11 +735,45 @@ class _Executive:
             yield from self.go_home()
 
 
+def _teammates(execs: list[_Executive], ctx) -> None:
+    """Give each executive its ``teamwork.Teammate`` and start its radio processes: the
+    lanes of the whole lake with their first owners (the strips), and the robots it has
+    a link with (``comms.links``)."""
+    from twin.missions import coverage as C
+    from twin.missions import fleet
+    from twin.missions.teamwork import Teammate
+
+    p = execs[0].p
+    spacing = C.lane_spacing_m(p.detection_range_m, p.lane_overlap)
+    angle = None if p.lane_angle_deg is None else math.radians(p.lane_angle_deg)
+    lanes = C.region_lanes(execs[0].plan_water.water, p.regions, spacing, angle)
+    names = [e.name for e in execs]
+    owners = [""] * len(lanes)
+    for k, name in enumerate(names):
+        share = C.share_lanes(lanes, k, len(names))
+        for i, s in enumerate(lanes):
+            if s in share:
+                owners[i] = name
+    links = {(lc.a, lc.b) for lc in ctx.scenario.comms.links} | {(lc.b, lc.a) for lc in ctx.scenario.comms.links}
+    for e in execs:
+        peers = [q for q in names if q != e.name and (e.name, q) in links]
+        team = e.team = Teammate(e.name, names, lanes, owners, peers, fleet.FleetParams())
+        team.ledger.set_status(speed=e.speed)
+        if peers:
+            stopped = (lambda L=team.ledger: L.mine["mode"] == "docked")
+            e.env.process(fleet.gossip(e.env, e.robot, team.ledger, peers, team.p, stopped))
+            e.env.process(fleet.listen(e.env, e.robot, team.ledger, stopped,
+                                       on_news=lambda t=team, ex=e: ex.answer(t)))
+
+
 def run(env, robots, ctx):
-    """SimPy process: one executive per robot, each on its strip of the lake; a tag is
-    localized by the robot that first took it on (``ctx.claims``)."""
+    """SimPy process: one executive per robot, each on its strip of the lake; with
+    several robots they share the work over their links (``twin.missions.teamwork``)."""
     n = len(robots)
     if ctx.resumed is not None and n > 1:
         raise ValueError(resume_refusal(ctx.scenario))
-    procs = [env.process(_Executive(env, r, ctx, (i, n)).run()) for i, r in enumerate(robots)]
+    execs = [_Executive(env, r, ctx, (i, n)) for i, r in enumerate(robots)]
+    if n > 1:
+        _teammates(execs, ctx)
+    procs = [env.process(e.run()) for e in execs]
     yield env.all_of(procs)

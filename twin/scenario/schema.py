@@ -15,6 +15,8 @@ from .errors import FieldError
 
 Point = tuple[float, float]
 
+MAX_DOCKED_W = 1000.0  # robots.power.docked_w: more than any robot's whole hotel load
+
 
 def _positive(obj: Any, *names: str) -> None:
     for name in names:
@@ -190,9 +192,12 @@ class PowerConfig:
     radio_idle_w: float | None = None
     radio_tx_w: float | None = None
     propulsion_w_at_1mps: float | None = None
+    docked_w: float = 0.0  # drawn once home and done (0: switched off or on shore power)
 
     def validate(self) -> None:
         _non_negative(self, *[n for n in self.__dataclass_fields__])
+        if self.docked_w > MAX_DOCKED_W:
+            raise FieldError("docked_w", f"must be at most {MAX_DOCKED_W:g} W (a robot's hotel load is tens of watts)")
 
 
 @dataclass

@@ -22,6 +22,7 @@ class Network:
         self.telemetry = telemetry
         self.inboxes: dict[str, simpy.Store] = {name: simpy.Store(env) for name in positions}
         self.counts: Counter = Counter()
+        self.by_sender: dict[str, Counter] = {name: Counter() for name in positions}
 
     def link(self, a: str, b: str):
         return self.links.get(tuple(sorted((a, b))))
@@ -40,6 +41,9 @@ class Network:
             delivered, latency, reason = model.transmit(now, d, size_bytes)
         self.counts["sent"] += 1
         self.counts["delivered" if delivered else "dropped"] += 1
+        mine = self.by_sender[src]
+        mine["sent"] += 1
+        mine["delivered" if delivered else "dropped"] += 1
         if not delivered:
             self.counts[f"dropped: {reason}"] += 1
         self.telemetry.emit("message", now, src=src, dst=dst, delivered=delivered, reason=reason,

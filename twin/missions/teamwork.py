@@ -1,0 +1,258 @@
+"""The executive's shared work: which lane or tag an idle robot takes on next, from what
+it has received (``twin.missions.fleet.Ledger``), and how it answers the others.
+
+Lanes are numbered in the order ``twin.missions.coverage.region_lanes`` gives them for
+the whole lake (every robot computes the same list from the scenario); at the start each
+lane belongs to the robot whose strip holds it (``share_lanes``), as before. An idle
+robot (its own lanes done) looks, in this order, for
+
+1. a lane someone released (it went home early; the rest of the lane from the point it
+   reached) or a tag someone released (its last estimate): it claims it and goes;
+2. a robot in contact (its record younger than ``fresh_s``) that still plans lanes
+   beyond its current one: it asks (its record's ``want``) and waits for the answer; the
+   owner grants the tail of its plan, about half the remaining length, by writing those
+   lanes to the asker, and always answers (``answered``), so the asker knows when
+   nothing is coming; a grant counts once the asker acknowledged it (else the owner
+   drives the lane itself when it gets there);
+3. a robot out of contact that had such lanes when last heard of: it goes to meet it at
+   the first point of the robot's predicted route (its current lane's end, then its
+   planned lanes, straight lines at its speed) it can reach first, beacons every
+   ``beacon_s`` there and waits until contact, or ``patience_s`` past the predicted
+   arrival, or its battery budget says home;
+4. a robot in contact still working: it stands by where it is (hotel load only) for
+   what that robot releases when it runs low, as long as its own budget allows;
+
+and otherwise goes home. It never takes a lane another robot owns unless that robot
+granted it, so out of range nothing is done twice; only released work can be claimed
+by two robots at once (the larger name keeps it when they hear of each other).
+"""
+
+from __future__ import annotations
+
+import math
+
+from twin.missions.fleet import CLAIMED, CLOSED, DONE, OPEN, RELEASED, STARTED, FleetParams, Ledger
+
+BEACON_S = 5.0  # send period while waiting at a rendezvous
+
+
+def lane_key(lane) -> tuple:
+    """Identity of a lane piece whichever way it is driven."""
+    ends = tuple(sorted((tuple(round(v, 6) for v in lane.start_xy), tuple(round(v, 6) for v in lane.end_xy))))
+    return (lane.region, lane.lane, ends)
+
+
+class Teammate:
+    """One robot's side of the shared work (see the module docstring)."""
+
+    def __init__(self, name: str, robot_names: list[str], lanes: list, owners: list[str], peers: list[str],
+                 params: FleetParams | None = None) -> None:
+        self.name = name
+        self.lanes = lanes  # every robot's, the whole lake
+        self.ids = {lane_key(s): i for i, s in enumerate(lanes)}
+        self.peers = peers  # robots this one has a radio link with
+        self.p = params or FleetParams()
+        self.ledger = Ledger(name, dict(enumerate(owners)), robot_names)
+        self.ledger.mine["answered"] = {}
+        self.answered_seen: dict[str, int] = {}
+        self.tried_tags: set[str] = set()  # released tags this robot took on (once each)
+        self.met: set[str] = set()  # robots it went to meet (or asked) and did not hear from
+        self.granted: dict[int, tuple[str, int]] = {}  # lane -> (asker, own seq of the grant)
+
+    # ------------------------------------------------------------- lanes of the tour
+    def lane_id(self, lane) -> int:
+        return self.ids[lane_key(lane)]
+
+    def owns(self, lane) -> bool:
+        """This robot's to drive: owned and not done. A lane it granted counts as given
+        only once the asker acknowledged the grant; otherwise it takes it back here."""
+        i = self.lane_id(lane)
+        L = self.ledger
+        if L.lane_done(i):
+            return False
+        owner = L.lane_owner(i)
+        if owner != self.name and i in self.granted:
+            peer, seq = self.granted.pop(i)
+            if owner == peer and L.robots[peer]["heard"].get(self.name, 0) < seq:
+                L.set_lane(i, owner=self.name, stage=OPEN, new_version=True)
+                return True
+        return owner == self.name
+
+    def claim_lane(self, i: int) -> None:
+        """Take a released lane."""
+        self.ledger.set_lane(i, owner=self.name, stage=OPEN, new_version=True)
+
+    def plan(self, lanes: list) -> None:
+        """Own record: the lanes still planned, in tour order (the first is the current one)."""
+        ids = [self.lane_id(s) for s in lanes if self.owns(s)]
+        self.ledger.set_status(plan=ids, lane=ids[0] if ids else None)
+
+    def started(self, lane, at) -> None:
+        self.ledger.set_lane(self.lane_id(lane), stage=STARTED, at=at)
+
+    def finished(self, i: int) -> None:
+        if self.ledger.lane_owner(i) == self.name:
+            self.ledger.set_lane(i, stage=DONE)
+
+    def release(self, current=None, at=None, to=None, tags=()) -> int:
+        """Going home early: give up every own lane not done (``current``: the lane being
+        driven, from ``at`` toward ``to``) and the claimed tags ``tags`` ((name, xy)).
+        Value: the number of lanes released."""
+        L = self.ledger
+        cur = None if current is None else self.lane_id(current)
+        n = 0
+        for i in L.my_open_lanes():
+            if i == cur and at is not None:
+                L.set_lane(i, owner=None, stage=STARTED, at=at, new_version=True)
+                L.lanes[str(i)]["to"] = [float(to[0]), float(to[1])]
+            else:
+                L.set_lane(i, owner=None, stage=OPEN, new_version=True)
+            n += 1
+        for name, xy in tags:
+            if L.tag_owner(name) == self.name and not L.tag_closed(name):
+                L.set_tag(name, owner=None, stage=RELEASED, xy=xy, new_version=True)
+        L.set_status(plan=[], lane=None, mode="home")
+        return n
+
+    # ------------------------------------------------------------- tags
+    def tag_mine(self, name: str) -> bool:
+        return self.ledger.tag_owner(name) in (None, self.name)
+
+    def claim_tag(self, name: str, xy) -> None:
+        L = self.ledger
+        e = L.tags.get(name)
+        if e is not None and e["owner"] == self.name and e["stage"] == CLAIMED:
+            return
+        L.set_tag(name, owner=self.name, stage=CLAIMED, xy=xy, new_version=e is not None)
+
+    def close_tag(self, name: str, xy=None) -> None:
+        if not self.ledger.tag_closed(name):
+            self.ledger.set_tag(name, owner=self.name, stage=CLOSED, xy=xy)
+
+    def my_claimed_tags(self) -> list[str]:
+        return [n for n, e in self.ledger.tags.items() if e["owner"] == self.name and e["stage"] == CLAIMED]
+
+    # ------------------------------------------------------------- answering requests
+    def answer_requests(self, current=None) -> list[tuple[str, list[int]]]:
+        """Grant idle askers the tail of this robot's plan (about half of what is left
+        beyond the current lane and the next). Value: (asker, lane ids granted) per answer."""
+        L = self.ledger
+        me = L.mine
+        out = []
+        for peer, rec in L.robots.items():
+            if peer == self.name or rec.get("mode") != "idle":
+                continue
+            want = int(rec.get("want") or 0)
+            if want <= me["answered"].get(peer, 0):
+                continue
+            plan = [i for i in me["plan"] if L.lane_owner(i) == self.name and not L.lane_done(i)]
+            spare = plan[1:]
+            total = sum(self.lanes[i].length_m for i in plan)
+            granted, g_len = [], 0.0
+            for i in reversed(spare):
+                if g_len + self.lanes[i].length_m > 0.5 * total + 1e-6 and granted:
+                    break
+                granted.append(i)
+                g_len += self.lanes[i].length_m
+                if g_len >= 0.5 * total:
+                    break
+            for i in granted:
+                L.set_lane(i, owner=peer, stage=OPEN, new_version=True)
+            me["answered"] = {**me["answered"], peer: want}
+            L.set_status(plan=[i for i in plan if i not in granted])
+            L._bump()
+            for i in granted:
+                self.granted[i] = (peer, L.mine["seq"])
+            out.append((peer, granted))
+        return out
+
+    def answered(self, peer: str) -> bool:
+        """True once ``peer``'s record answers this robot's latest request."""
+        want = int(self.ledger.mine.get("want") or 0)
+        return int((self.ledger.robots[peer].get("answered") or {}).get(self.name, 0)) >= want > 0
+
+    # ------------------------------------------------------------- what an idle robot does next
+    def fresh(self, peer: str, now: float) -> bool:
+        return now - self.ledger.robots[peer]["t"] <= self.p.fresh_s
+
+    def spare_lanes(self, peer: str) -> list[int]:
+        """The lanes ``peer`` planned beyond its current one, as last heard."""
+        L = self.ledger
+        plan = [i for i in L.robots[peer].get("plan") or [] if L.lane_owner(i) == peer and not L.lane_done(i)]
+        return plan[1:]
+
+    def next_job(self, here, now: float, route_m, speed_mps: float):
+        """What to do next: ("lane", id, from_xy, to_xy), ("tag", name, xy), ("ask", peer),
+        ("meet", peer, xy, until_s) or None (go home). ``route_m(a, b)``: water distance."""
+        L = self.ledger
+        mine = [i for i in L.my_open_lanes()]
+        cands = []
+        for i in mine + L.released_lanes():
+            e, s = L.lanes[str(i)], self.lanes[i]
+            if e["stage"] == STARTED and e.get("at") is not None and e["owner"] is None:
+                a, b = tuple(e["at"]), tuple(e.get("to") or s.end_xy)
+            else:
+                a, b = ((s.start_xy, s.end_xy) if math.dist(here, s.start_xy) <= math.dist(here, s.end_xy)
+                        else (s.end_xy, s.start_xy))
+            d = route_m(here, a)
+            if math.isfinite(d):
+                cands.append((i not in mine, d, i, a, b))
+        if cands:
+            _, _, i, a, b = min(cands)
+            return ("lane", i, a, b)
+        tags = [(route_m(here, tuple(xy)), n, xy) for n, xy in L.released_tags()
+                if n not in self.tried_tags and xy is not None]
+        tags = [t for t in tags if math.isfinite(t[0])]
+        if tags:
+            _, n, xy = min(tags)
+            return ("tag", n, tuple(xy))
+        others = [q for q in self.peers if L.robots[q].get("mode") in ("work", "idle") and self.spare_lanes(q)]
+        live = [q for q in others if self.fresh(q, now)]
+        if live:
+            q = max(live, key=lambda q: sum(self.lanes[i].length_m for i in self.spare_lanes(q)))
+            return ("ask", q)
+        for q in sorted(others, key=lambda q: -L.robots[q]["t"]):
+            if q in self.met:
+                continue
+            meet = self.rendezvous(q, here, now, route_m, speed_mps)
+            if meet is not None:
+                return ("meet", q) + meet
+        busy = [q for q in self.peers if L.robots[q].get("mode") == "work" and self.fresh(q, now)]
+        if busy:  # nothing to take yet: stand by in contact for what it releases
+            return ("wait", busy[0])
+        return None
+
+    def predicted_route(self, peer: str) -> list[tuple[tuple[float, float], float]]:
+        """``peer``'s route as last heard: (point, predicted time) at its current lane's
+        end and each planned lane's ends, straight lines at its speed."""
+        rec = self.ledger.robots[peer]
+        speed = float(rec.get("speed") or 1.0)
+        t, here = float(rec["t"]), tuple(rec["xy"])
+        out = []
+        for k, i in enumerate(rec.get("plan") or []):
+            s = self.lanes[i]
+            if k == 0:  # the current lane: heading to whichever end is farther along
+                pts = [s.end_xy if math.dist(here, s.start_xy) <= math.dist(here, s.end_xy) else s.start_xy]
+            else:
+                near = s.start_xy if math.dist(here, s.start_xy) <= math.dist(here, s.end_xy) else s.end_xy
+                pts = [near, s.end_xy if near == s.start_xy else s.start_xy]
+            for p in pts:
+                t += math.dist(here, p) / speed
+                here = p
+                out.append((p, t))
+        return out
+
+    def rendezvous(self, peer, here, now, route_m, speed_mps):
+        """(point, wait-until time) of the first point of ``peer``'s predicted route this
+        robot reaches before it, else its last; None without a known route."""
+        route = self.predicted_route(peer)
+        if not route:
+            return None
+        for p, t in route:
+            d = route_m(here, p)
+            if math.isfinite(d) and now + d / speed_mps <= t:
+                return p, t + self.p.patience_s
+        p, t = route[-1]
+        if not math.isfinite(route_m(here, p)):
+            return None
+        return p, max(t, now + route_m(here, p) / speed_mps) + self.p.patience_s
