@@ -162,7 +162,9 @@ class HilSession:
             self.rssi[rr.name] = r
             self._closers.append(r.close)
             peers = {}
-            for name, addr in rr.radio.peers.items():
+            linked = {lc.b if lc.a == rr.name else lc.a for lc in self.scenario.comms.links if rr.name in (lc.a, lc.b)}
+            wire = dict.fromkeys(sorted(linked & set(radio_addr)), EMULATOR)  # the robots it has a link with
+            for name, addr in {**wire, **rr.radio.peers}.items():
                 peers[name] = (self.base.address if name == "base" else radio_addr.get(name, addr)) \
                     if addr == EMULATOR else addr
             endpoints[rr.name] = {

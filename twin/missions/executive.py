@@ -191,6 +191,7 @@ class _Executive:
         self.lane: tuple[int, int] = (0, 0)  # (lane index in the tour, leg: 0 to its start, 1 to its end)
         self.team = None  # twin.missions.teamwork.Teammate when the mission has several robots
         self.on_lane = None  # (lane, end) while driving along a coverage lane
+        self.tour0 = None  # (tour, lanes left out): ``planned_tour``, once
 
     # ---------------------------------------------------------------- checkpoints
     def checkpoint(self, step: int, leg: int | None, todo: list | None = None) -> None:
@@ -270,6 +271,13 @@ class _Executive:
             return self.team.ledger.tag_closed(name)
         return self.ctx.outcomes[name].localized
 
+    def unlocalized(self, name: str) -> bool:
+        """Worth localizing once initialized: not localized (one robot: the mission's
+        outcome) or, with several, neither closed nor another's as far as this one knows."""
+        if self.team is None:
+            return not self.ctx.outcomes[name].localized
+        return not self.closed(name) and self.mine(name)
+
     def searchable(self) -> list:
         return [t for t in self.ctx.tags if not self.closed(t.name)
                 and self.mine(t.name)
@@ -285,7 +293,8 @@ class _Executive:
         return self.budget.check(self.soc(), self.env.now, self.here(), slack_s=self.p.slack_s)
 
     # ---------------------------------------------------------------- phases
-    def coverage_tour(self, quiet: bool = False):
+    def planned_tour(self):
+        """(tour, lanes left out as unreachable): this robot's strip, ordered from home."""
         from twin.missions import coverage as C
 
         p = self.p
@@ -295,13 +304,22 @@ class _Executive:
         # lanes in a part of the lake that no water route joins to home (a basin behind a channel narrower
         # than the vehicle's clearance) cannot be driven
         reachable = [s for s in lanes if all(math.isfinite(self.budget.route_m(e)) for e in (s.start_xy, s.end_xy))]
-        if len(reachable) < len(lanes) and not quiet:
-            self.ctx.log(f"{self.name}: coverage: {len(lanes) - len(reachable)} lane(s) not reachable by water from "
-                         f"home are left out", level="warn", robot=self.name)
-        lanes = reachable
-        tour = C.plan_tour(lanes, self.robot.home_xy_m, self.water.route_length, 2.0 * spacing)
+        tour = C.plan_tour(reachable, self.robot.home_xy_m, self.water.route_length, 2.0 * spacing)
         if p.sweep == "toward-home":  # the same tour backwards: it ends next to home, where a low battery is safe
             tour = [s.reversed() for s in reversed(tour)]
+        return tour, len(lanes) - len(reachable)
+
+    def coverage_tour(self, quiet: bool = False):
+        from twin.missions import coverage as C
+
+        p = self.p
+        spacing = C.lane_spacing_m(p.detection_range_m, p.lane_overlap)
+        if self.tour0 is None:
+            self.tour0 = self.planned_tour()
+        tour, left_out = self.tour0
+        if left_out and not quiet:
+            self.ctx.log(f"{self.name}: coverage: {left_out} lane(s) not reachable by water from "
+                         f"home are left out", level="warn", robot=self.name)
         on, off = C.tour_length_m(tour, self.robot.home_xy_m, self.water.route_length)
         pts = [list(self.robot.home_xy_m)]
         for s in tour:
@@ -433,7 +451,7 @@ class _Executive:
                                                  f"(localization off)")
                     self.close(name)
             return True
-        todo = [ti for ti in res.inits.values() if ti.ok and not ctx.outcomes[ti.tag].localized]
+        todo = [ti for ti in res.inits.values() if ti.ok and self.unlocalized(ti.tag)]
         return (yield from self.localize_all(todo))
 
     def localize_all(self, todo: list):
@@ -529,7 +547,7 @@ class _Executive:
                     ok = yield from self.drive(b)
                     self.on_lane = None
                     if ok and L.lane_owner(i) == self.name:
-                        team.finished(i)
+                        self.lane_searched(i)
                 if not ok:
                     return False
             elif kind == "tag":
@@ -587,8 +605,16 @@ class _Executive:
                     ctx.log(f"{self.name}: {peer} granted {len(got)} lane(s)", robot=self.name)
                 else:
                     ctx.log(f"{self.name}: no answer from {peer}", robot=self.name)
-                    team.met.add(peer)
+                    if kind == "meet":
+                        team.met.add(peer)
+                    else:
+                        team.ask_after[peer] = env.now + team.p.ask_wait_s
         return True
+
+    def lane_searched(self, i: int) -> None:
+        """Lane ``i`` of the whole lake driven to its end: the fleet is told, the record says so."""
+        self.team.finished(i)
+        self.ctx.telemetry.emit("lane", self.env.now, robot=self.name, lane=i, of=len(self.team.lanes), status="done")
 
     def answer(self, team) -> None:
         """News from the fleet: grant idle askers lanes from this robot's plan."""
@@ -721,7 +747,7 @@ class _Executive:
                 break
             self.on_lane = None
             if self.team is not None:
-                self.team.finished(self.team.lane_id(lane))
+                self.lane_searched(self.team.lane_id(lane))
         else:
             if start < len(tour):  # (resumed at this very checkpoint, it is in the journal already)
                 self.checkpoint(len(tour), None)
@@ -756,9 +782,13 @@ def _teammates(execs: list[_Executive], ctx) -> None:
                 owners[i] = name
     links = {(lc.a, lc.b) for lc in ctx.scenario.comms.links} | {(lc.b, lc.a) for lc in ctx.scenario.comms.links}
     for e in execs:
+        e.tour0 = e.planned_tour()
+    for e in execs:
         peers = [q for q in names if q != e.name and (e.name, q) in links]
         team = e.team = Teammate(e.name, names, lanes, owners, peers, fleet.FleetParams())
-        team.ledger.set_status(speed=e.speed)
+        for o in execs:  # the plan every robot knows before the launch: homes, tours, speeds
+            team.ledger.robots[o.name].update(t=0.0, xy=list(o.robot.home_xy_m), speed=o.speed, mode="work",
+                                              plan=[team.lane_id(s) for s in o.tour0[0]])
         if peers:
             stopped = (lambda L=team.ledger: L.mine["mode"] == "docked")
             e.env.process(fleet.gossip(e.env, e.robot, team.ledger, peers, team.p, stopped))

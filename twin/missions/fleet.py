@@ -46,7 +46,7 @@ class FleetParams:
     retry_s: float = 10.0  # first retry of an unacknowledged change (doubling to period_s)
     fresh_s: float = 120.0  # a record younger than this is contact (lanes may be asked for)
     ask_wait_s: float = 180.0  # how long an idle robot waits for an answer to its request
-    patience_s: float = 1800.0  # how long it waits at a rendezvous beyond the peer's predicted arrival
+    patience_s: float = 3600.0  # how long it waits at a rendezvous beyond the peer's predicted arrival
 
 
 def _lane_key(e: dict) -> tuple:
@@ -169,10 +169,14 @@ class Ledger:
         for n, r in (msg.get("robots") or {}).items():
             if n == self.me or n not in self.robots:
                 continue
-            if _robot_key(r) > _robot_key(self.robots[n]):
-                new = new or r["seq"] > self.robots[n]["seq"]
-                self.robots[n] = {**r, "heard": dict(r.get("heard") or {}), "plan": list(r.get("plan") or [])}
+            old = self.robots[n]
+            heard = {k: max(int(v), int(old["heard"].get(k, 0))) for k, v in (r.get("heard") or {}).items()}
+            if _robot_key(r) > _robot_key(old):
+                new = new or r["seq"] > old["seq"]
+                self.robots[n] = {**r, "heard": {**old["heard"], **heard}, "plan": list(r.get("plan") or [])}
                 self.mine["heard"][n] = max(self.mine["heard"].get(n, 0), int(r["seq"]))
+            else:  # acknowledgements only grow: kept from any copy
+                old["heard"] = {**old["heard"], **heard}
         if new and self.news is not None and not self.news.triggered:
             self.news.succeed()
         return new

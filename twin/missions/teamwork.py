@@ -58,6 +58,7 @@ class Teammate:
         self.tried_tags: set[str] = set()  # released tags this robot took on (once each)
         self.met: set[str] = set()  # robots it went to meet (or asked) and did not hear from
         self.granted: dict[int, tuple[str, int]] = {}  # lane -> (asker, own seq of the grant)
+        self.ask_after: dict[str, float] = {}  # robot -> when to ask it again (it did not answer)
 
     # ------------------------------------------------------------- lanes of the tour
     def lane_id(self, lane) -> int:
@@ -207,7 +208,7 @@ class Teammate:
             _, n, xy = min(tags)
             return ("tag", n, tuple(xy))
         others = [q for q in self.peers if L.robots[q].get("mode") in ("work", "idle") and self.spare_lanes(q)]
-        live = [q for q in others if self.fresh(q, now)]
+        live = [q for q in others if self.fresh(q, now) and now >= self.ask_after.get(q, 0.0)]
         if live:
             q = max(live, key=lambda q: sum(self.lanes[i].length_m for i in self.spare_lanes(q)))
             return ("ask", q)
@@ -252,7 +253,10 @@ class Teammate:
             d = route_m(here, p)
             if math.isfinite(d) and now + d / speed_mps <= t:
                 return p, t + self.p.patience_s
-        p, t = route[-1]
-        if not math.isfinite(route_m(here, p)):
+        # the prediction (no stops for detections) says it is done: a robot is never ahead of it, so it is
+        # somewhere on the route still; the middle of it is the guess
+        p, _ = route[len(route) // 2]
+        d = route_m(here, p)
+        if not math.isfinite(d):
             return None
-        return p, max(t, now + route_m(here, p) / speed_mps) + self.p.patience_s
+        return p, now + d / speed_mps + self.p.patience_s

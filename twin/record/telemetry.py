@@ -29,6 +29,8 @@ Record kinds and their fields (all positions local ENU metres, angles rad CCW fr
 ``message``    src, dst, delivered (bool), reason, latency_s, distance_m, topic
 ``link``       a, b, up (bool), distance_m
 ``phase``      robot, phase, detail
+``lane``       robot, lane (index in the whole lake's coverage lanes), of (their number),
+               status ("done": driven to its end; the multi-robot executive)
 ``plan``       robot, next_xy_m, why
 ``path``       robot, name ("route", "lanes", "local_search", ...), points_xy_m
 ``circle``     robot, tag, center_xy_m, radius_m, name
@@ -57,7 +59,7 @@ from __future__ import annotations
 from typing import Any, Callable, Protocol
 
 KINDS = frozenset(
-    "run_start pose tag battery sample bearing estimate detection message link phase plan path circle gather_plan log "
+    "run_start pose tag battery sample bearing estimate detection message link phase lane plan path circle gather_plan log "
     "checkpoint "
     "resume run_end".split()
 )

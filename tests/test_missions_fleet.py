@@ -1,0 +1,176 @@
+"""Shared work in the multi-robot executive: what travels over the links, who takes what."""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+
+from twin import world
+from twin.missions.coverage import Lane, share_lanes
+from twin.missions.fleet import CLAIMED, Ledger
+from twin.missions.teamwork import Teammate
+from twin.record.telemetry import ListSink, Telemetry
+from twin.scenario import load_scenario
+from twin.scenario.loader import parse_override
+
+SMALL = "tests/data/two_boats_small.yaml"
+
+
+@functools.lru_cache(maxsize=None)
+def _run(*overrides):
+    s = load_scenario(SMALL, overrides=[parse_override(o) for o in overrides])
+    sink = ListSink()
+    summary = world.run(s, telemetry=Telemetry([sink]))
+    return s, summary, sink.records
+
+
+def _lanes_done(records):
+    return [(r["robot"], r["lane"]) for r in records if r["kind"] == "lane"]
+
+
+def _strips(s):
+    """Lane index -> the robot whose strip it is at the start (as the executive numbers them)."""
+    from twin.missions import coverage as C
+    from twin.physics.navigation import CLEARANCE_M, WaterMap
+    from twin.scenario import lake_polygon
+
+    p = s.mission.settings
+    water = WaterMap(lake_polygon(s), clearance_m=CLEARANCE_M + p.shore_margin_m).water
+    lanes = C.region_lanes(water, p.regions, C.lane_spacing_m(p.detection_range_m, p.lane_overlap))
+    names = [r.name for r in s.robots]
+    return {i: names[k] for k in range(len(names)) for i, ln in enumerate(lanes)
+            if ln in share_lanes(lanes, k, len(names))}
+
+
+def _soc_at(records, robot, t):
+    return [r["soc"] for r in records if r["kind"] == "battery" and r["robot"] == robot and r["t_s"] <= t][-1]
+
+
+def test_the_early_finisher_takes_over_the_others_unsearched_lane():
+    s, summary, records = _run()
+    strip = _strips(s)
+    done = _lanes_done(records)
+    assert sorted(i for _, i in done) == sorted(strip)  # every lane searched, none twice
+    taken = [i for robot, i in done if robot == "boat2" and strip[i] == "boat1"]
+    assert taken, done  # boat2 searched a lane of boat1's strip ...
+    log = [r["text"] for r in records if r["kind"] == "log"]
+    assert any(t.startswith("boat1: grants boat2") for t in log)  # ... that boat1 granted it
+    # the tag on that lane was found and localized by boat2
+    assert summary["tags"]["c"]["localized"]
+    assert [r["robot"] for r in summary["localization"] if r["tag"] == "c" and r["status"] == "localized"] == ["boat2"]
+    for name, r in summary["robots"].items():
+        m = r["messages"]
+        assert m["sent"] == m["delivered"] + m["dropped"] and m["delivered"] > 10, (name, m)
+        assert r["path_m"] == r["distance_m"] > 1000 and r["returned_home"] is True
+    # nobody docked while a lane was unsearched
+    for name, r in summary["robots"].items():
+        assert all(t <= r["docked_s"] for t in (x["t_s"] for x in records if x["kind"] == "lane")), name
+
+
+def test_without_a_link_no_robot_acts_on_what_it_never_received():
+    s, summary, records = _run("comms.links=[]")
+    strip = _strips(s)
+    for robot, i in _lanes_done(records):  # each stays on its own strip: no grant could arrive
+        assert strip[i] == robot
+    log = [r["text"] for r in records if r["kind"] == "log"]
+    assert not any("grants" in t or "shared work" in t for t in log)
+    for r in summary["robots"].values():
+        assert r["messages"] == {"sent": 0, "delivered": 0, "dropped": 0}
+    # boat1 claimed and localized every tag, yet boat2, which never heard of it, took on
+    # at least one of them itself (it scans for every tag it does not know to be taken)
+    by = {(r["robot"], r["tag"]) for r in summary["localization"]}
+    detections = {(r["robot"], r["tag"]) for r in records if r["kind"] == "detection"}
+    assert any(robot == "boat2" for robot, _ in detections | by)
+
+
+def test_a_docked_robot_draws_nothing_unless_the_scenario_says_so():
+    s, summary, records = _run("comms.links=[]")
+    b2 = summary["robots"]["boat2"]
+    assert b2["docked_s"] is not None and summary["sim_time_s"] - b2["docked_s"] > 600  # docked early
+    soc_docked = _soc_at(records, "boat2", b2["docked_s"] + 5.0)
+    assert b2["battery_soc_end"] == pytest.approx(soc_docked, abs=1e-9)
+    s20, summary20, records20 = _run("comms.links=[]", "robots[1].power.docked_w=20")
+    r20 = summary20["robots"]["boat2"]
+    assert r20["docked_s"] == pytest.approx(b2["docked_s"])  # the same mission up to the dock
+    dt = summary20["sim_time_s"] - r20["docked_s"]
+    drop_wh = (_soc_at(records20, "boat2", r20["docked_s"] + 5.0) - r20["battery_soc_end"]) * 380.0
+    assert drop_wh == pytest.approx(20.0 * dt / 3600.0, rel=0.05)
+
+
+# ------------------------------------------------------------------ the ledger and its protocol
+def _team(name, lanes, owners, peers=("b",)):
+    return Teammate(name, ["a", "b"], lanes, owners, list(peers))
+
+
+LANES = [Lane((0.0, 20.0 * k), (500.0, 20.0 * k), k) for k in range(6)]
+
+
+def test_a_claim_is_known_only_once_it_is_received():
+    a, b = _team("a", LANES, ["a"] * 3 + ["b"] * 3), _team("b", LANES, ["a"] * 3 + ["b"] * 3)
+    a.claim_tag("carp", (10.0, 10.0))
+    assert a.ledger.tags["carp"]["stage"] == CLAIMED and not b.ledger.tags
+    assert b.tag_mine("carp")  # b never received it: it may take the tag on
+    lost = a.ledger.wire()  # a message that is dropped changes nothing
+    del lost
+    assert b.tag_mine("carp")
+    msg = a.ledger.wire()
+    assert b.ledger.merge(msg) and not b.tag_mine("carp")
+    assert not b.ledger.merge(msg)  # a repeat brings nothing new
+    assert b.ledger.mine["heard"]["a"] == a.ledger.mine["seq"]  # and b's next message acknowledges it
+
+
+def test_merges_commute_and_a_tag_once_closed_stays_closed():
+    owners = ["a"] * 3 + ["b"] * 3
+    a, b, c1, c2 = (_team(n, LANES, owners) for n in ("a", "b", "a", "a"))
+    a.claim_tag("t", (0.0, 0.0))
+    b.claim_tag("t", (1.0, 1.0))  # concurrent claims out of range
+    b.close_tag("t", (1.0, 1.0))
+    a.ledger.set_lane(0, stage=2)
+    ma, mb = a.ledger.wire(), b.ledger.wire()
+    c1.ledger.merge(ma), c1.ledger.merge(mb)
+    c2.ledger.merge(mb), c2.ledger.merge(ma)
+    assert c1.ledger.tags == c2.ledger.tags and c1.ledger.lanes == c2.ledger.lanes
+    assert c1.ledger.tag_closed("t") and c1.ledger.lane_done(0)
+
+
+def test_lanes_change_hands_only_by_a_grant_that_was_acknowledged():
+    owners = ["a"] * 6 + []
+    a, b = _team("a", LANES, owners), _team("b", LANES, owners)
+    a.plan(LANES)  # a plans all six, the first is its current lane
+    b.ledger.set_status(mode="idle", want=1)
+    a.ledger.merge(b.ledger.wire())
+    (asker, granted), = a.answer_requests()
+    assert asker == "b" and granted and 0 not in granted  # never the lane it is on
+    assert sum(LANES[i].length_m for i in granted) <= 0.5 * 6 * 500.0 + 1e-6
+    assert b.ledger.my_open_lanes() == []  # b has not received the grant: nothing to do yet
+    b.ledger.merge(a.ledger.wire())
+    assert sorted(b.ledger.my_open_lanes()) == sorted(granted) and b.answered("a")
+    # a's copy of b's record does not acknowledge the grant yet: reaching that lane, a takes it back
+    lane = LANES[granted[0]]
+    assert a.owns(lane)
+    # had b acknowledged it, a would have left it to b
+    a2, b2 = _team("a", LANES, owners), _team("b", LANES, owners)
+    a2.plan(LANES)
+    b2.ledger.set_status(mode="idle", want=1)
+    a2.ledger.merge(b2.ledger.wire())
+    (_, g2), = a2.answer_requests()
+    b2.ledger.merge(a2.ledger.wire())
+    a2.ledger.merge(b2.ledger.wire())  # b's record now says it has a's grant
+    assert not a2.owns(LANES[g2[0]])
+
+
+def test_a_robot_going_home_early_releases_the_rest_of_its_lane():
+    owners = ["a"] * 6
+    a, b = _team("a", LANES, owners), _team("b", LANES, owners)
+    assert b.next_job((500.0, 100.0), 100.0, lambda p, q: 0.0, 1.0) is None  # nothing of b's, a not heard
+    n = a.release(LANES[1], (200.0, 20.0), LANES[1].end_xy, tags=[("t", (5.0, 5.0))])
+    assert n == 6
+    b.ledger.merge(a.ledger.wire())
+    assert b.next_job((500.0, 100.0), 100.0, lambda p, q: abs(p[0] - q[0]) + abs(p[1] - q[1]), 1.0) == (
+        "lane", 5, (500.0, 100.0), (0.0, 100.0))  # the nearest released lane, from its nearer end
+    job = b.next_job((200.0, 20.0), 100.0, lambda p, q: 0.0 if p == q else 1e3, 1.0)
+    assert job == ("lane", 1, (200.0, 20.0), LANES[1].end_xy)  # the rest of lane 1, from the point a reached
+    for i in range(6):
+        b.ledger.set_lane(i, stage=2)
+    assert b.next_job((0.0, 0.0), 100.0, lambda p, q: 1.0, 1.0) == ("tag", "t", (5.0, 5.0))  # then its tag
