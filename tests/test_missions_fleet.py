@@ -99,8 +99,8 @@ def test_a_docked_robot_draws_nothing_unless_the_scenario_says_so():
 
 
 # ------------------------------------------------------------------ the ledger and its protocol
-def _team(name, lanes, owners, peers=("b",)):
-    return Teammate(name, ["a", "b"], lanes, owners, list(peers))
+def _team(name, lanes, owners):
+    return Teammate(name, ["a", "b"], lanes, owners, [q for q in ("a", "b") if q != name])
 
 
 LANES = [Lane((0.0, 20.0 * k), (500.0, 20.0 * k), k) for k in range(6)]
@@ -164,6 +164,7 @@ def test_a_robot_going_home_early_releases_the_rest_of_its_lane():
     owners = ["a"] * 6
     a, b = _team("a", LANES, owners), _team("b", LANES, owners)
     assert b.next_job((500.0, 100.0), 100.0, lambda p, q: 0.0, 1.0) is None  # nothing of b's, a not heard
+    a.claim_tag("t", (9.0, 9.0))
     n = a.release(LANES[1], (200.0, 20.0), LANES[1].end_xy, tags=[("t", (5.0, 5.0))])
     assert n == 6
     b.ledger.merge(a.ledger.wire())

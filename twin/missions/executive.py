@@ -788,7 +788,7 @@ def _teammates(execs: list[_Executive], ctx) -> None:
         team = e.team = Teammate(e.name, names, lanes, owners, peers, fleet.FleetParams())
         for o in execs:  # the plan every robot knows before the launch: homes, tours, speeds
             team.ledger.robots[o.name].update(t=0.0, xy=list(o.robot.home_xy_m), speed=o.speed, mode="work",
-                                              plan=[team.lane_id(s) for s in o.tour0[0]])
+                                              plan=[team.lane_id(s) for s in o.tour0[0]], launch=o is not e)
         if peers:
             stopped = (lambda L=team.ledger: L.mine["mode"] == "docked")
             e.env.process(fleet.gossip(e.env, e.robot, team.ledger, peers, team.p, stopped))

@@ -174,7 +174,9 @@ class Teammate:
 
     # ------------------------------------------------------------- what an idle robot does next
     def fresh(self, peer: str, now: float) -> bool:
-        return now - self.ledger.robots[peer]["t"] <= self.p.fresh_s
+        """Heard from ``peer`` (its own record, direct or relayed) within ``fresh_s``."""
+        rec = self.ledger.robots[peer]
+        return rec["t"] >= 0 and not rec.get("launch") and now - rec["t"] <= self.p.fresh_s
 
     def spare_lanes(self, peer: str) -> list[int]:
         """The lanes ``peer`` planned beyond its current one, as last heard."""
