@@ -25,6 +25,7 @@ def _two_boats(t):
     t["robots"].append({"name": "boat2", "kind": "boat", "start": {"x_m": 1150, "y_m": 330, "heading_deg": 180},
                         "speed_mps": 1.0, "battery": {"capacity_wh": 500}})
     t["comms"]["links"].append({"a": "boat2", "b": "base", "kind": "wifi"})
+    t["comms"]["links"].append({"a": "boat1", "b": "boat2", "kind": "zigbee"})  # the boats share the work
 
 
 def _quick(t):
