@@ -14,13 +14,14 @@ robot (its own lanes done) looks, in this order, for
    lanes to the asker, and always answers (``answered``), so the asker knows when
    nothing is coming; a grant counts once the asker acknowledged it (else the owner
    drives the lane itself when it gets there);
-3. a robot out of contact that had such lanes when last heard of: it goes to meet it at
+3. a robot in contact still working (no lane to spare): it stands by where it is (hotel
+   load only) for what that robot releases when it runs low or finishes, as long as its
+   own budget allows;
+4. a robot out of contact still working when last heard of: it goes to meet it at
    the first point of the robot's predicted route (its current lane's end, then its
    planned lanes, straight lines at its speed) it can reach first, beacons every
    ``beacon_s`` there and waits until contact, or ``patience_s`` past the predicted
-   arrival, or its battery budget says home;
-4. a robot in contact still working: it stands by where it is (hotel load only) for
-   what that robot releases when it runs low, as long as its own budget allows;
+   arrival, or its battery budget says home (then, in contact, 2 or 3);
 
 and otherwise goes home. It never takes a lane another robot owns unless that robot
 granted it, so out of range nothing is done twice; only released work can be claimed
@@ -178,6 +179,11 @@ class Teammate:
         rec = self.ledger.robots[peer]
         return rec["t"] >= 0 and not rec.get("launch") and now - rec["t"] <= self.p.fresh_s
 
+    def planned(self, peer: str) -> list[int]:
+        """The lanes ``peer`` still planned (its current one first), as last heard."""
+        L = self.ledger
+        return [i for i in L.robots[peer].get("plan") or [] if L.lane_owner(i) == peer and not L.lane_done(i)]
+
     def spare_lanes(self, peer: str) -> list[int]:
         """The lanes ``peer`` planned beyond its current one, as last heard."""
         L = self.ledger
@@ -209,20 +215,21 @@ class Teammate:
         if tags:
             _, n, xy = min(tags)
             return ("tag", n, tuple(xy))
-        others = [q for q in self.peers if L.robots[q].get("mode") in ("work", "idle") and self.spare_lanes(q)]
-        live = [q for q in others if self.fresh(q, now) and now >= self.ask_after.get(q, 0.0)]
+        working = [q for q in self.peers if L.robots[q].get("mode") == "work" and self.planned(q)]
+        live = [q for q in working if self.fresh(q, now) and self.spare_lanes(q)
+                and now >= self.ask_after.get(q, 0.0)]
         if live:
             q = max(live, key=lambda q: sum(self.lanes[i].length_m for i in self.spare_lanes(q)))
             return ("ask", q)
-        for q in sorted(others, key=lambda q: -L.robots[q]["t"]):
+        busy = [q for q in working if self.fresh(q, now)]
+        if busy:  # nothing to take yet: stand by in contact for what it releases
+            return ("wait", busy[0])
+        for q in sorted(working, key=lambda q: -L.robots[q]["t"]):
             if q in self.met:
                 continue
             meet = self.rendezvous(q, here, now, route_m, speed_mps)
             if meet is not None:
                 return ("meet", q) + meet
-        busy = [q for q in self.peers if L.robots[q].get("mode") == "work" and self.fresh(q, now)]
-        if busy:  # nothing to take yet: stand by in contact for what it releases
-            return ("wait", busy[0])
         return None
 
     def predicted_route(self, peer: str) -> list[tuple[tuple[float, float], float]]:
