@@ -12,7 +12,10 @@ sensing circles give each tag of the aggregation a consistent prior (the circle 
 tour resumes where it was left. Before every leg, local search and measurement, and
 once a minute while driving, ``twin.missions.energy.EnergyBudget`` checks that the robot
 can still get home above its battery reserve (``robots[i].battery.reserve_soc``) and
-before the duration limit; when it cannot, the robot goes home. Every tag's outcome
+before the duration limit; when it cannot, the robot goes home. With several robots
+they share the work over their radio links once their own lanes are done or they run
+low (``twin.missions.teamwork``, ``twin.missions.fleet``): each acts only on what it has
+received. Every tag's outcome
 says why it was or was not localized; every beta-cautious run reports its time next
 to its Theorem 5.1 bound.
 
@@ -591,7 +594,7 @@ class _Executive:
                     ctx.log(f"{self.name}: asking {peer} for lanes", robot=self.name)
                 L.beacon_s = BEACON_S
                 L.wait_change(env)
-                L._bump()  # the request goes out now, then every beacon period
+                L.bump()  # the request goes out now, then every beacon period
                 while not team.answered(peer) and env.now < until:
                     why = self.check(dt_s=60.0)
                     if why:

@@ -111,7 +111,7 @@ class Ledger:
         return self.robots[peer]["heard"].get(self.me, 0) >= self.mine["seq"]
 
     # -- writing (own changes: each bumps this robot's sequence number) -------------
-    def _bump(self) -> None:
+    def bump(self) -> None:
         self.mine["seq"] += 1
         if self.changed is not None and not self.changed.triggered:
             self.changed.succeed()
@@ -130,7 +130,7 @@ class Ledger:
             e["stage"] = stage
         e["at"] = None if at is None else [float(at[0]), float(at[1])]
         self.lanes[str(lane)] = e
-        self._bump()
+        self.bump()
 
     def set_tag(self, name: str, *, owner: str | None, stage: int, xy=None, new_version: bool = False) -> None:
         old = self.tags.get(name)
@@ -138,7 +138,7 @@ class Ledger:
         n = 0 if old is None or new_version else old["n"] + 1
         self.tags[name] = {"owner": owner, "ver": ver, "stage": stage, "n": n,
                            "xy": None if xy is None else [float(xy[0]), float(xy[1])]}
-        self._bump()
+        self.bump()
 
     def set_status(self, **fields) -> None:
         """Own record: ``mode``, ``lane``, ``plan``, ``want`` bump the sequence number;
@@ -147,7 +147,7 @@ class Ledger:
         changed = any(k in ("mode", "lane", "plan", "want") and rec.get(k) != v for k, v in fields.items())
         rec.update(fields)
         if changed:
-            self._bump()
+            self.bump()
 
     # -- merging ------------------------------------------------------------------
     def wire(self) -> dict:

@@ -162,7 +162,7 @@ class Teammate:
                 L.set_lane(i, owner=peer, stage=OPEN, new_version=True)
             me["answered"] = {**me["answered"], peer: want}
             L.set_status(plan=[i for i in plan if i not in granted])
-            L._bump()
+            L.bump()
             for i in granted:
                 self.granted[i] = (peer, L.mine["seq"])
             out.append((peer, granted))
