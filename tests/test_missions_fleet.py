@@ -175,3 +175,37 @@ def test_a_robot_going_home_early_releases_the_rest_of_its_lane():
     for i in range(6):
         b.ledger.set_lane(i, stage=2)
     assert b.next_job((0.0, 0.0), 100.0, lambda p, q: 1.0, 1.0) == ("tag", "t", (5.0, 5.0))  # then its tag
+
+
+def test_the_protocol_runs_over_the_hardware_udp_radio():
+    """Two ledgers gossip over real UDP sockets (``hardware.udp_radio``) in a wall-clock
+    env: a claim reaches the peer, and the peer's answer acknowledges it."""
+    from types import SimpleNamespace
+
+    from hardware.bridge import Bridge, realtime_env
+    from hardware.rig import RadioRig
+    from hardware.udp_radio import UdpRadio
+    from twin.devices import BatteryState, Pose
+    from twin.missions.fleet import FleetParams, gossip, listen
+
+    env = realtime_env(factor=0.01)
+    bridge = Bridge(env)
+    try:
+        ra = UdpRadio(bridge, "a", RadioRig(address="127.0.0.1:0"))
+        rb = UdpRadio(bridge, "b", RadioRig(address="127.0.0.1:0", peers={"a": "%s:%d" % ra.address}))
+        ra.peers["b"] = rb.address
+        owners = ["a"] * 3 + ["b"] * 3
+        teams = {"a": _team("a", LANES, owners), "b": _team("b", LANES, owners)}
+        for name, radio in (("a", ra), ("b", rb)):
+            robot = SimpleNamespace(radio=radio, vehicle=SimpleNamespace(pose=lambda: Pose(1.0, 2.0, 0.0, 0.0)),
+                                    battery=SimpleNamespace(state=lambda: BatteryState(0.8, 15.0, 40.0, 10.0)))
+            L = teams[name].ledger
+            env.process(gossip(env, robot, L, [q for q in teams if q != name], FleetParams(), lambda: False))
+            env.process(listen(env, robot, L, lambda: False))
+        teams["a"].claim_tag("carp", (3.0, 4.0))
+        env.run(until=30.0)  # 0.3 s of wall time
+    finally:
+        bridge.close()
+    assert not teams["b"].tag_mine("carp") and teams["b"].ledger.tags["carp"]["xy"] == [3.0, 4.0]
+    assert teams["a"].ledger.acked_by("b") and teams["b"].ledger.acked_by("a")
+    assert ra.sent >= 1 and rb.received >= 1
