@@ -595,7 +595,7 @@ class _Executive:
                 L.beacon_s = BEACON_S
                 L.wait_change(env)
                 L.bump()  # the request goes out now, then every beacon period
-                while not team.answered(peer) and env.now < until:
+                while not team.answered(peer) and env.now < until and not team.released_work():
                     why = self.check(dt_s=60.0)
                     if why:
                         self.stop_reason = why
@@ -606,7 +606,7 @@ class _Executive:
                 if team.answered(peer):
                     got = L.my_open_lanes()
                     ctx.log(f"{self.name}: {peer} granted {len(got)} lane(s)", robot=self.name)
-                else:
+                elif not team.released_work():
                     ctx.log(f"{self.name}: no answer from {peer}", robot=self.name)
                     if kind == "meet":
                         team.met.add(peer)

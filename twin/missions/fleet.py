@@ -44,7 +44,7 @@ class FleetParams:
 
     period_s: float = 60.0  # full ledger to every peer at least this often
     retry_s: float = 10.0  # first retry of an unacknowledged change (doubling to period_s)
-    fresh_s: float = 120.0  # a record younger than this is contact (lanes may be asked for)
+    fresh_s: float = 300.0  # a record younger than this is contact (five periods: lossy links at range)
     ask_wait_s: float = 180.0  # how long an idle robot waits for an answer to its request
     patience_s: float = 3600.0  # how long it waits at a rendezvous beyond the peer's predicted arrival
 

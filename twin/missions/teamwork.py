@@ -168,6 +168,11 @@ class Teammate:
             out.append((peer, granted))
         return out
 
+    def released_work(self) -> bool:
+        """Released lanes or tags this robot could take on (a reason to stop waiting)."""
+        L = self.ledger
+        return bool(L.released_lanes()) or any(n not in self.tried_tags for n, _ in L.released_tags())
+
     def answered(self, peer: str) -> bool:
         """True once ``peer``'s record answers this robot's latest request."""
         want = int(self.ledger.mine.get("want") or 0)
