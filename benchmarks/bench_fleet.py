@@ -1,0 +1,80 @@
+"""Several robots sharing the work: tags localized, and robots home idle while lanes were unsearched.
+
+Runs a multi-robot executive scenario over seeds (in-process, one after the other) and
+prints one line per seed and the means: tags localized and detected, lanes searched of
+the lake's, per robot the path, messages sent / delivered / dropped and the battery at
+the end, and every robot that docked while a lane was still unsearched, with why it went
+home ("search complete" there would be a robot idle at home with work left; the battery
+reserve or the time limit is not, nor is every tag localized). A figure, not a pass/fail test::
+
+    nice python benchmarks/bench_fleet.py [SCENARIO] [--seeds 12] [--set PATH=VALUE ...] [--json OUT.json]
+        (default: scenarios/whatif/two_boats.yaml; e.g. --set 'comms.links[2].kind=low_power')
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+from twin import world
+from twin.record.telemetry import ListSink, Telemetry
+from twin.scenario import load_scenario
+from twin.scenario.loader import parse_override
+
+
+def run_seed(path: str, seed: int, sets: list[str]) -> dict:
+    s = load_scenario(path, overrides=[("seed", seed)] + [parse_override(o) for o in sets])
+    sink = ListSink()
+    t0 = time.perf_counter()
+    r = world.run(s, telemetry=Telemetry([sink]))
+    lanes = [x for x in sink.records if x["kind"] == "lane"]
+    total = lanes[0]["of"] if lanes else None
+    docked = {}
+    for name, rb in r["robots"].items():
+        if rb["docked_s"] is None or total is None:
+            continue
+        done = len({x["lane"] for x in lanes if x["t_s"] <= rb["docked_s"]})
+        why = [x["detail"] for x in sink.records if x["kind"] == "phase" and x["robot"] == name
+               and x["phase"] == "return home"]
+        docked[name] = {"docked_s": rb["docked_s"], "unsearched": total - done, "why": why[-1] if why else None}
+    return {"seed": seed, "localized": r["tags_localized"], "detected": r["tags_detected"], "tags": len(r["tags"]),
+            "lanes": total,
+            "lanes_done": len({x["lane"] for x in lanes}), "sim_time_s": r["sim_time_s"], "docked": docked,
+            "robots": {k: {"path_m": v["path_m"], "messages": v["messages"], "soc_end": v["battery_soc_end"],
+                           "home": v["returned_home"]} for k, v in r["robots"].items()},
+            "wall_s": time.perf_counter() - t0}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", nargs="?", default="scenarios/whatif/two_boats.yaml")
+    ap.add_argument("--seeds", type=int, default=12)
+    ap.add_argument("--first", type=int, default=1)
+    ap.add_argument("--set", action="append", default=[], dest="sets")
+    ap.add_argument("--json")
+    a = ap.parse_args()
+    rows = []
+    for seed in range(a.first, a.first + a.seeds):
+        row = run_seed(a.scenario, seed, a.sets)
+        rows.append(row)
+        robots = "  ".join(f"{k} {v['path_m'] / 1000:.1f} km msgs {v['messages']['sent']}/"
+                           f"{v['messages']['delivered']}/{v['messages']['dropped']} soc {100 * v['soc_end']:.0f}%"
+                           for k, v in row["robots"].items())
+        idle = [f"{k} ({v['unsearched']} unsearched: {v['why']})" for k, v in row["docked"].items() if v["unsearched"]]
+        print(f"seed {seed:3d}: {row['localized']:2d} localized, {row['detected']:2d} detected, lanes "
+              f"{row['lanes_done']}/{row['lanes']}  {robots}" + (f"  docked with work left: {idle}" if idle else ""),
+              flush=True)
+    loc = [r["localized"] for r in rows]
+    idle = [(r["seed"], k) for r in rows for k, v in r["docked"].items()
+            if v["unsearched"] and v["why"] == "search complete" and r["localized"] < r["tags"]]
+    print(f"mean localized {statistics.mean(loc):.2f} (min {min(loc)}, max {max(loc)}) over {len(rows)} seeds; "
+          f"robots home idle ('search complete') while lanes were unsearched: {idle or 'none'}")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(rows, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
