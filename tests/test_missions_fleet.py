@@ -15,6 +15,7 @@ from twin.scenario import load_scenario
 from twin.scenario.loader import parse_override
 
 SMALL = "tests/data/two_boats_small.yaml"
+NO_BOAT_LINK = "comms.links=[{a: boat1, b: base, kind: wifi}, {a: boat2, b: base, kind: wifi}]"  # reports only
 
 
 @functools.lru_cache(maxsize=None)
@@ -69,14 +70,14 @@ def test_the_early_finisher_takes_over_the_others_unsearched_lane():
 
 
 def test_without_a_link_no_robot_acts_on_what_it_never_received():
-    s, summary, records = _run("comms.links=[]")
+    s, summary, records = _run(NO_BOAT_LINK)
     strip = _strips(s)
     for robot, i in _lanes_done(records):  # each stays on its own strip: no grant could arrive
         assert strip[i] == robot
     log = [r["text"] for r in records if r["kind"] == "log"]
     assert not any("grants" in t or "shared work" in t for t in log)
-    for r in summary["robots"].values():
-        assert r["messages"] == {"sent": 0, "delivered": 0, "dropped": 0}
+    msgs = [r for r in records if r["kind"] == "message"]
+    assert msgs and all(r["dst"] == "base" and r["topic"] == "status" for r in msgs)  # nothing between the boats
     # boat1 claimed and localized every tag, yet boat2, which never heard of it, took on
     # at least one of them itself (it scans for every tag it does not know to be taken)
     by = {(r["robot"], r["tag"]) for r in summary["localization"]}
@@ -85,12 +86,14 @@ def test_without_a_link_no_robot_acts_on_what_it_never_received():
 
 
 def test_a_docked_robot_draws_nothing_unless_the_scenario_says_so():
-    s, summary, records = _run("comms.links=[]")
+    s, summary, records = _run(NO_BOAT_LINK)
     b2 = summary["robots"]["boat2"]
     assert b2["docked_s"] is not None and summary["sim_time_s"] - b2["docked_s"] > 600  # docked early
     soc_docked = _soc_at(records, "boat2", b2["docked_s"] + 5.0)
     assert b2["battery_soc_end"] == pytest.approx(soc_docked, abs=1e-9)
-    s20, summary20, records20 = _run("comms.links=[]", "robots[1].power.docked_w=20")
+    reports = [r for r in records if r["kind"] == "message" and r["src"] == "boat2"]
+    assert reports and not [r for r in reports if r["t_s"] > b2["docked_s"]]  # switched off: no reports either
+    s20, summary20, records20 = _run(NO_BOAT_LINK, "robots[1].power.docked_w=20")
     r20 = summary20["robots"]["boat2"]
     assert r20["docked_s"] == pytest.approx(b2["docked_s"])  # the same mission up to the dock
     dt = summary20["sim_time_s"] - r20["docked_s"]

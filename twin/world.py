@@ -56,6 +56,7 @@ class World:
         self.telemetry = telemetry or Telemetry()
         self.env = env = CountingEnvironment() if env is None else env
         self.recorder_events = 0  # events of the recording's own pose process (not the world's)
+        self.docked: set[str] = set()  # robots docked for good (no status reports, ``power.docked_w``)
         self.water_polygon = lake_polygon(s)
         self.water = WaterMap(self.water_polygon)
         seed = s.seed
@@ -102,9 +103,12 @@ class World:
 
     # -- processes -------------------------------------------------------------------
     def _reporter(self, robot: Robot, period_s: float):
-        """Each robot reports its pose and battery to the base, as the field system does."""
+        """Each robot reports its pose and battery to the base, as the field system does
+        (until it is docked: switched off)."""
         while True:
             yield self.env.timeout(period_s)
+            if robot.name in self.docked:
+                return
             pose = robot.vehicle.pose()
             robot.radio.send("base", {"pose": (pose.x_m, pose.y_m), "soc": robot.battery.state().soc}, topic="status")
 
@@ -172,6 +176,7 @@ class World:
         """A robot docked for good: its hotel load becomes the scenario's ``power.docked_w``."""
         rc = self.scenario.robot(name)
         self.bodies[name].set_load("hotel", float(rc.power.docked_w))
+        self.docked.add(name)
 
     def truth(self) -> dict:
         """The world's state now, for a journal checkpoint (``twin.sim.snapshot``)."""
