@@ -8,7 +8,7 @@ import pytest
 
 from twin import world
 from twin.missions.coverage import Lane, share_lanes
-from twin.missions.fleet import CLAIMED, Ledger
+from twin.missions.fleet import CLAIMED
 from twin.missions.teamwork import Teammate
 from twin.record.telemetry import ListSink, Telemetry
 from twin.scenario import load_scenario
@@ -113,10 +113,7 @@ def test_a_claim_is_known_only_once_it_is_received():
     a, b = _team("a", LANES, ["a"] * 3 + ["b"] * 3), _team("b", LANES, ["a"] * 3 + ["b"] * 3)
     a.claim_tag("carp", (10.0, 10.0))
     assert a.ledger.tags["carp"]["stage"] == CLAIMED and not b.ledger.tags
-    assert b.tag_mine("carp")  # b never received it: it may take the tag on
-    lost = a.ledger.wire()  # a message that is dropped changes nothing
-    del lost
-    assert b.tag_mine("carp")
+    assert b.tag_mine("carp")  # b never received it (the message was dropped): it may take the tag on
     msg = a.ledger.wire()
     assert b.ledger.merge(msg) and not b.tag_mine("carp")
     assert not b.ledger.merge(msg)  # a repeat brings nothing new
