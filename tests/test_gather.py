@@ -250,7 +250,11 @@ def test_a_resumed_gather_ends_as_the_uninterrupted_one(twin_runs, tmp_path):
                "--summary", tmp_path / "cut.json") == 0
     got, want = json.loads((tmp_path / "cut.json").read_text()), runs[0]
     # as the executive's resume: all but wall time, events, the log and the status messages
+    # (status messages are counted from the resume on, here and per robot)
     skip = {"wall_time_s", "events", "log", "messages"}
+    for s in (got, want):
+        for r in s["robots"].values():
+            r.pop("messages")
     assert {k: v for k, v in got.items() if k not in skip} == {k: v for k, v in want.items() if k not in skip}
     after = [r for r in read_journal(tmp_path / "cut.jsonl")[cut + 1:] if r["kind"] == "bearing"]
     assert len(after) == len(bear) - len(bear[: len(bear) // 2 + 1])  # no completed bearing repeated
