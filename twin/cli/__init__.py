@@ -25,6 +25,7 @@ SUBCOMMANDS = [
     "twin.cli.replay",
     "twin.cli.hil",
     "twin.cli.rig",
+    "twin.cli.iq",
 ]
 
 

@@ -260,3 +260,23 @@ class KeyedListener:
             fa_t, fa_r = self.false_alarms(f, t0, t1)
             out.append(radio.merge_pulses([h[k][0] for k in sorted(h)], [h[k][1] for k in sorted(h)], fa_t, fa_r))
         return out
+
+    def true_pulses(self, t0: float, t1: float, sources, rx_xy, antenna_world_rad, antenna, propagation):
+        """The pulses of every tag in ``sources`` overlapping ``[t0, t1)`` before the
+        receiver: ``[(tag, start_s (N,), true power dBm (N,))]``, with the same keyed
+        fading as ``listen`` (what an SDR's samples carry; ``twin.sdr``). Tags that could
+        not reach the receiver's audible level are left out, as in ``listen``."""
+        out = []
+        fading_max = NORMAL_MAX * propagation.fading_sigma_db if propagation.fading_sigma_db > 0 else 0.0
+        for tag, tag_xy, depth in sources:
+            ids = tag.schedule.pulse_times(t0, t1)
+            if ids.size == 0:
+                continue
+            tk = self._tag_key(tag.frequency_mhz)
+            xy = rx_xy(ids) if callable(rx_xy) else rx_xy
+            a = (lambda: antenna_world_rad(ids)) if callable(antenna_world_rad) else np.full(ids.size, float(antenna_world_rad))
+            p = radio.pulse_power_dbm(tag, tag_xy, depth, xy, a, antenna, propagation, PulseNoise(tk, ids),
+                                      self._audible, fading_max)
+            if p is not None:
+                out.append((tag, ids, p))
+        return out
