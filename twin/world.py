@@ -88,8 +88,14 @@ class World:
             servo_model = kinds.servo(rc)
             servo = SimServo(env, body, servo_model, body.power.servo_moving_w - body.power.servo_idle_w)
             antenna = kinds.antenna(rc)
-            receiver = SimReceiver(env, body, servo, sources, antenna, self.propagation, kinds.receiver(rc),
-                                   rngs.stream(seed, "receiver", rc.name), freqs)
+            rx_args = (env, body, servo, sources, antenna, self.propagation, kinds.receiver(rc),
+                       rngs.stream(seed, "receiver", rc.name), freqs)
+            if rc.receiver.fidelity == "iq":  # synthesized samples through the SDR's detector (slow)
+                from twin.sim.iq_receiver import IQSimReceiver
+
+                receiver = IQSimReceiver(*rx_args, sdr=rc.receiver.sdr)
+            else:
+                receiver = SimReceiver(*rx_args)
             body.set_load("hotel", body.power.hotel_w())  # computer, sensors, receiver, idle servo and radio
             self.robots.append(Robot(rc.name, rc.kind, vehicle, servo, receiver, gps, None, SimBattery(body),
                                      home_xy_m=(rc.start.x_m, rc.start.y_m)))

@@ -226,6 +226,27 @@ class ServoConfig:
 
 
 @dataclass
+class SdrConfig:
+    """The simulated SDR of ``receiver.fidelity: iq`` (``twin.sdr.synth.FrontEnd``). The
+    rate is reduced from a real dongle's 2.4 MS/s to keep it affordable: the detector's
+    1 kHz channels are the same at any rate that holds the tags near the tuned one."""
+
+    sample_rate_hz: float = 100_000.0
+    gain_db: float = 30.0
+    full_scale_dbm: float = -30.0  # 0 dBFS at 0 dB gain
+    ppm: float = 0.0  # oscillator error
+    bits: int | None = None  # ADC quantisation (None: clipping only)
+
+    def validate(self) -> None:
+        if not 20_000.0 <= self.sample_rate_hz <= 10e6:
+            raise FieldError("sample_rate_hz", f"must be within 20 kHz - 10 MHz, not {self.sample_rate_hz:g}")
+        if self.bits is not None and not 2 <= self.bits <= 16:
+            raise FieldError("bits", f"must be within 2-16, not {self.bits}")
+        if abs(self.ppm) > 200:
+            raise FieldError("ppm", f"must be within +-200, not {self.ppm:g}")
+
+
+@dataclass
 class ReceiverConfig:
     noise_floor_dbm: float | None = None
     threshold_db: float | None = None  # detection threshold above the noise floor
@@ -234,6 +255,10 @@ class ReceiverConfig:
     dwell_s: float | None = None  # per servo step in a bearing sweep
     scan_dwell_s: float | None = None  # per frequency while scanning for detections
     tune_s: float | None = None
+    # analytic: RSSI from the receiver model (fast, the default); iq: the SDR's samples
+    # synthesized per dwell and run through twin.sdr's pulse detector (slow)
+    fidelity: Literal["analytic", "iq"] = "analytic"
+    sdr: SdrConfig = field(default_factory=SdrConfig)
 
     def validate(self) -> None:
         _non_negative(self, "rssi_noise_db", "tune_s", "threshold_db")

@@ -21,9 +21,10 @@ Detection, per channel:
   a median; a carrier that stays on does: it becomes the floor);
 * a pulse where ``S / N`` reaches ``threshold_db`` (the analytic receiver's rule,
   measured >= floor + threshold), at the frame of the run's maximum; kept only when its
-  width (energy over mean level, ``sum(P - N) / mean(P - N)`` over 4 w frames) lies
-  within ``width_tolerance`` times the nominal width and the run above the threshold is
-  no longer than 3 w (a carrier switching on is neither);
+  width (energy over level, ``sum(P - N) / median(P - N)`` over 4 w frames) lies
+  within ``width_tolerance`` times the nominal width (the median over the pulse, not
+  the mean, as the level: a short burst's median is the noise) and the run above the
+  threshold is no longer than 3 w (a carrier switching on is neither);
 * per pulse: start time, peak and mean power (S + N, the level a spectrum analyser shows,
   in dB with ``calibration_db`` added: dBm for a calibrated receiver), the floor, the SNR
   ``(mean - N) / N`` and the width. Periods are not assumed: jitter and missing pulses
@@ -139,6 +140,7 @@ class PulseDetector:
         self._bins = np.concatenate(bins)
         self._starts = np.array(starts)
         self.channel_bandwidth_hz = np.array([len(b) * self.bin_hz for b in bins])
+        self.last_noise_db: list[float] = []  # the floor of each channel in the last ``detect``, dB
 
     # -- the stages -------------------------------------------------------------------
     def channel_power(self, x: np.ndarray) -> np.ndarray:
@@ -199,6 +201,9 @@ class PulseDetector:
             return []
         s = self._smooth(p)
         floor = self._floor(s, frame0)
+        with np.errstate(all="ignore"):
+            self.last_noise_db = [float(_db(np.nanmedian(floor[:, c]))) + self.config.calibration_db
+                                  for c in range(floor.shape[1])]
         thr = 10.0 ** (self.config.threshold_db / 10.0)
         out: list[DetectedPulse] = []
         for c, f in enumerate(self.frequencies_mhz):
@@ -229,9 +234,10 @@ class PulseDetector:
             excess = p[lo:hi] - n
             inner = p[k + 1: k + w - 1] if w >= 4 else p[k: k + w]
             level = float(np.mean(inner)) - n
-            if level <= 0:
+            typical = float(np.median(inner)) - n  # a burst shorter than the width: the noise
+            if level <= 0 or typical <= 0:
                 continue
-            width = float(np.sum(excess)) / level * dt
+            width = float(np.sum(excess)) / typical * dt
             if not lo_w * cfg.pulse_width_s <= width <= hi_w * cfg.pulse_width_s:
                 continue
             wts = np.clip(excess, 0.0, None)

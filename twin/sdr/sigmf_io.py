@@ -55,6 +55,22 @@ class Recording:
             return np.empty(0, np.complex64)
         return np.asarray(self.handle.read_samples(start, count), dtype=np.complex64)
 
+    def segments(self) -> list[tuple[int, int, float, float]]:
+        """``(sample_start, count, center_mhz, t_s)`` per capture (a live recording has one
+        per listening window, ``twin:t_s`` its mission time; else ``start / fs``)."""
+        caps = sorted(self.handle.get_captures(), key=lambda c: c.get("core:sample_start", 0)) if self.handle else []
+        if not caps:
+            return [(0, self.sample_count, self.center_mhz, 0.0)]
+        out = []
+        for i, c in enumerate(caps):
+            start = int(c.get("core:sample_start", 0))
+            end = int(caps[i + 1].get("core:sample_start", self.sample_count)) if i + 1 < len(caps) else self.sample_count
+            freq = c.get("core:frequency")
+            center = float(freq) / 1e6 if isinstance(freq, (int, float)) and i else self.center_mhz
+            t = c.get("twin:t_s")
+            out.append((start, end - start, center, float(t) if isinstance(t, (int, float)) else start / self.sample_rate_hz))
+        return [seg for seg in out if seg[1] > 0]
+
     def annotated(self, kind: str) -> list[dict]:
         return [a for a in self.annotations if a.get("twin:kind") == kind]
 
@@ -141,9 +157,20 @@ class RecordingWriter:
             raise RecordingError(f"{self.data_path}: cannot write: {exc.strerror or exc}") from None
         self.n = 0
         self.clipped = 0
+        self.captures: list[dict] = [{"core:sample_start": 0, "core:frequency": self.center_mhz * 1e6}]
 
-    def write(self, x: np.ndarray) -> None:
+    def write(self, x: np.ndarray, center_mhz: float | None = None, t_s: float | None = None) -> None:
+        """Append samples; with ``t_s`` (mission time of ``x[0]``) they start a new
+        capture (a listening window), at ``center_mhz`` when given."""
         x = np.asarray(x, dtype=np.complex64)
+        if t_s is not None:
+            cap = {"core:sample_start": self.n,
+                   "core:frequency": (self.center_mhz if center_mhz is None else center_mhz) * 1e6,
+                   "twin:t_s": round(float(t_s), 9)}
+            if self.n == 0:
+                self.captures = [cap]
+            else:
+                self.captures.append(cap)
         if self.datatype == "cf32_le":
             self._fh.write(x.view(np.float32).astype("<f4").tobytes())
         else:
@@ -170,7 +197,9 @@ class RecordingWriter:
         meta_tmp = self._dir / self.meta_path.name
         try:
             handle = SigMFFile(data_file=str(self._tmp), global_info=glob)
-            handle.add_capture(0, metadata={"core:frequency": self.center_mhz * 1e6})
+            for cap in self.captures:
+                handle.add_capture(cap["core:sample_start"],
+                                   metadata={k: v for k, v in cap.items() if k != "core:sample_start"})
             for a in sorted(annotations, key=lambda a: a["core:sample_start"]):
                 meta = {k: v for k, v in a.items() if k not in ("core:sample_start", "core:sample_count")}
                 handle.add_annotation(a["core:sample_start"], a.get("core:sample_count"), metadata=meta)
