@@ -126,17 +126,15 @@ class PulseDetector:
         real_center_hz = self.center_mhz * 1e6 * (1.0 + c.ppm * 1e-6)
         bins, starts = [], []
         half = c.bandwidth_khz * 500.0
-        freqs = np.fft.fftfreq(L, 1.0 / self.fs)
+        n_bins = max(1, int(round(2.0 * half / self.bin_hz)))  # the channel: this many bins about the tag's
         for f in self.frequencies_mhz:
             off = f * 1e6 - real_center_hz
             if not lo_off + half <= off <= hi_off - half:
                 raise ValueError(f"{f:.6f} MHz is outside the usable band of {self.center_mhz:.6f} MHz "
                                  f"+- {hi_off / 1e6:.3f} MHz")
-            sel = np.flatnonzero(np.abs(freqs - off) <= half + 1e-9)
-            if sel.size == 0:
-                sel = np.array([int(np.argmin(np.abs(freqs - off)))])
+            first = int(round(off / self.bin_hz)) - (n_bins - 1) // 2
             starts.append(sum(len(b) for b in bins))
-            bins.append(sel)
+            bins.append(np.arange(first, first + n_bins) % L)
         self._bins = np.concatenate(bins)
         self._starts = np.array(starts)
         self.channel_bandwidth_hz = np.array([len(b) * self.bin_hz for b in bins])

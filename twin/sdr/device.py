@@ -104,7 +104,8 @@ class SdrReceiver:
         deadline = t1 + self.silence_s
         while env.now < tb or src.available_until() < tb:
             if env.now >= deadline:
-                raise SourceError(f"no samples for {self.silence_s:g} s after the window")
+                raise SourceError(f"no samples for {self.silence_s:g} s after the window (the source has them "
+                                  f"up to {src.available_until():.3f} s, the window needs {tb:.3f} s)")
             yield env.timeout(self.poll_s)
         x, t_first = src.window(ta, tb)
         found = det.detect(x, t_first)

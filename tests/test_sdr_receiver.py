@@ -1,0 +1,210 @@
+"""The SDR receiver: ``receiver.fidelity: iq`` in the sim, the device on sources, RTL-SDR."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import simpy
+
+from twin.bearing import BearingParams, measure_bearing
+from twin.devices import Receiver
+from twin.scenario import load_scenario, parse_override
+from twin.sdr.detector import DetectorConfig
+from twin.sdr.device import SdrReceiver, TuningPlan
+from twin.sdr.rtlsdr import RtlSdrSource, open_rtlsdr
+from twin.sdr.source import ArraySource, SourceError
+from twin.sdr.synth import FrontEnd, Scene, TruePulse, synthesize
+from twin.sim.iq_receiver import IQSimReceiver
+from twin.world import World
+
+DATA = Path(__file__).parent / "data"
+
+
+def world(fidelity: str, *sets: str) -> World:
+    path = DATA / "sdr.yaml"
+    overrides = [parse_override(f"robots[0].receiver.fidelity={fidelity}", str(path))]
+    overrides += [parse_override(s, str(path)) for s in sets]
+    return World(load_scenario(path, overrides=overrides))
+
+
+def bearing(w: World, f: float):
+    robot = w.robots[0]
+    proc = w.env.process(measure_bearing(w.env, robot, f, BearingParams()))
+    w.env.run(proc)
+    return proc.value
+
+
+def axial_deg(a: float, b: float) -> float:
+    d = (a - b) % math.pi
+    return math.degrees(min(d, math.pi - d))
+
+
+def test_iq_fidelity_hears_the_analytic_pulses_at_their_level():
+    """One dwell at a standing robot: the same true pulses reach both receivers; the IQ
+    chain's levels are within the analytic model's level noise (1.5 dB) plus a margin."""
+    wa, wi = world("analytic", "robots[0].receiver.rssi_noise_db=0", "robots[0].receiver.miss_prob=0"), world("iq")
+    assert isinstance(wi.robots[0].receiver, IQSimReceiver) and not isinstance(wa.robots[0].receiver, IQSimReceiver)
+    assert isinstance(wi.robots[0].receiver, Receiver)
+    for w in (wa, wi):
+        w.robots[0].servo.rotate_to(math.atan2(30, 30))  # loop towards tag a
+        w.env.run(5.0)
+    ea, ei = wa.robots[0].receiver.listen(48.5, 12.0), wi.robots[0].receiver.listen(48.5, 12.0)
+    wa.env.run(ea)
+    wi.env.run(ei)
+    a, i = ea.value, ei.value
+    assert a.t_start_s == i.t_start_s and len(a.pulses) >= 10
+    assert abs(i.noise_floor_dbm - -125.0) < 0.5
+    assert len(i.pulses) == len(a.pulses)
+    for p, q in zip(a.pulses, i.pulses):
+        assert abs(p.t_s - q.t_s) < 0.003
+        assert abs(p.rssi_dbm - q.rssi_dbm) < 1.0
+
+
+def test_a_bearing_through_the_iq_chain_agrees_with_the_analytic_one():
+    """The same sweep (24 angles x 3 s) through both chains, on two tags: the bearings
+    agree within the bearing noise (15 deg, thesis ch 2)."""
+    wa, wi = world("analytic"), world("iq")
+    for f in (48.5, 48.51):
+        ba, bi = bearing(wa, f), bearing(wi, f)
+        assert ba.ok and bi.ok, (ba.reason, bi.reason)
+        assert axial_deg(ba.z_rad, bi.z_rad) < 15.0
+    assert wi.robots[0].receiver.windows >= 48
+
+
+def test_fidelity_is_validated():
+    from twin.scenario.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="receiver.fidelity"):
+        world("fast")
+    with pytest.raises(ScenarioError, match="sample_rate_hz"):
+        world("iq", "robots[0].receiver.sdr.sample_rate_hz=1000")
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    rng = np.random.default_rng(5)
+    front = FrontEnd(sample_rate_hz=100e3)
+    truth = [TruePulse("a", 48.51, 0.5 + k / 1.1, 0.02, -100.0) for k in range(10)]
+    truth += [TruePulse("b", 48.49, 0.8 + k / 1.1, 0.02, -105.0) for k in range(10)]
+    return truth, synthesize(front, 48.5, 0.0, int(10 * 100e3), Scene(truth), rng), front
+
+
+def test_device_on_a_replayed_recording_and_its_live_recording(tmp_path, recorded):
+    from twin.sdr.sigmf_io import RecordingWriter, open_recording
+
+    truth, x, front = recorded
+    env = simpy.Environment()
+    src = ArraySource(x, 100e3, 48.5)
+    writer = RecordingWriter(tmp_path / "live", 100e3, 48.5, "cf32_le", front.calibration_db)
+    rx = SdrReceiver(env, src, [48.49, 48.51], DetectorConfig(calibration_db=front.calibration_db), fixed_tuning=True,
+                     recorder=writer, names={48.49: "b", 48.51: "a"})
+    assert isinstance(rx, Receiver)
+
+    def mission():
+        got = []
+        for f in (48.51, 48.49, 48.51):
+            got.append((yield rx.listen(f, 2.5)))
+        return got
+
+    proc = env.process(mission())
+    env.run(proc)
+    for lst in proc.value:
+        want = [p for p in truth if p.frequency_mhz == lst.frequency_mhz
+                and lst.t_start_s < p.t_s + 0.02 and p.t_s < lst.t_start_s + lst.dwell_s]
+        assert len(lst.pulses) == len(want) > 0
+        assert all(abs(p.t_s - w.t_s) < 0.003 and abs(p.rssi_dbm - w.power_dbm) < 1.0 for p, w in zip(lst.pulses, want))
+        assert abs(lst.noise_floor_dbm - -125.0) < 0.5
+    meta = rx.close_recording()
+    rec = open_recording(meta)
+    assert len(rec.segments()) == 3 and rec.tag_frequencies_mhz() == [48.49, 48.51]
+    det = rec.annotated("detection")  # every channel of the tuning, each window
+    assert len(det) == sum(len(lst.pulses) for lst in proc.value) + sum(
+        1 for p in truth for lst in proc.value if p.frequency_mhz != lst.frequency_mhz
+        and lst.t_start_s - 0.04 < p.t_s < lst.t_start_s + lst.dwell_s + 0.04)
+    bad = env.process(mission())
+    with pytest.raises(SourceError, match=r"no samples for 5 s after the window \(the source has them up to 10.000 s"):
+        env.run(bad)
+
+
+def test_device_refuses_what_it_cannot_hear(recorded):
+    truth, x, front = recorded
+    env = simpy.Environment()
+    rx = SdrReceiver(env, ArraySource(x, 100e3, 48.5), [48.51], fixed_tuning=True)
+    with pytest.raises(SourceError, match="not in the receiver's tag list"):
+        env.run(rx.listen(48.7, 1.0))
+    rx2 = SdrReceiver(env, ArraySource(x, 100e3, 48.5), [48.51, 48.9])  # wants a second tuning
+    assert len(set(rx2.plan.centers.values())) == 2
+    with pytest.raises(SourceError, match="cannot retune"):
+        env.run(rx2.listen(48.9, 1.0))
+
+
+def test_tuning_plan_covers_a_48_50_mhz_list_with_few_tunings():
+    freqs = [48.012 + 0.141 * k for k in range(15)]  # scenarios/default.yaml
+    plan = TuningPlan(freqs, 2.4e6)
+    centers = sorted(set(plan.centers.values()))
+    assert len(centers) == 2  # 14 tags in 1.83 MHz, then carp15
+    for f in freqs:
+        off = abs(f - plan.center_for(f)) * 1e6
+        assert 2000.0 < off <= 0.4 * 2.4e6 - 2500.0
+
+
+class FakeDongle:
+    """Stands in for ``rtlsdr.RtlSdr`` (no dongle here): the attributes and read_samples."""
+
+    def __init__(self, x):
+        self.x, self.i = x, 0
+        self.sample_rate = self.center_freq = self.gain = 0.0
+        self.freq_correction = 0
+
+    def read_samples(self, n):
+        import time
+
+        time.sleep(0.001)
+        out = self.x[self.i: self.i + n]
+        if len(out) < n:
+            raise OSError("LIBUSB_ERROR_NO_DEVICE")
+        self.i += n
+        return out
+
+    def close(self):
+        pass
+
+
+def test_rtlsdr_source_buffers_and_times_blocks(recorded):
+    """The source's buffering and timing with a stand-in dongle; the real one only as far
+    as opening (below)."""
+    truth, x, front = recorded
+    clock_t = [0.0]
+    dev = FakeDongle(x.astype(np.complex128))
+    src = RtlSdrSource(dev, lambda: clock_t[0] if False else dev.i / 100e3, sample_rate_hz=100e3, center_mhz=48.5,
+                       block=10_000)
+    import time
+
+    deadline = time.monotonic() + 10
+    while src.available_until() < 5.0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    w, t_first = src.window(1.0, 2.0)
+    i0 = int(round(t_first * 100e3))
+    assert np.array_equal(w, x[i0: i0 + len(w)]) and t_first <= 1.0 and t_first + len(w) / 100e3 >= 2.0
+    src.tune(48.6)
+    assert dev.center_freq == 48.6e6
+    with pytest.raises(SourceError):
+        src.window(1.0, 2.0)  # before the retune
+    while src.error is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    with pytest.raises(SourceError, match="stream stopped"):
+        src.available_until()
+    src.close()
+
+
+def test_rtlsdr_open_fails_clearly_without_a_dongle():
+    """The real pyrtlsdr when installed (the ``sdr`` extra): no dongle on this machine."""
+    try:
+        import rtlsdr  # noqa: F401
+    except ImportError:
+        with pytest.raises(SourceError, match="pyrtlsdr cannot be loaded"):
+            open_rtlsdr()
+        return
+    with pytest.raises(SourceError, match="RTL-SDR: no dongle at index 0"):
+        open_rtlsdr(0)
