@@ -156,9 +156,12 @@ class ServoRig:
 
 @dataclass
 class ReceiverRig:
-    """Per-pulse RSSI lines from a receiver's host software (``hardware.rssi_receiver``)."""
+    """Per-pulse RSSI lines from a receiver's host software (``hardware.rssi_receiver``),
+    or ``transport: sdr``: IQ samples through the twin's pulse detector (``twin.sdr``)
+    from an RTL-SDR dongle (``sdr_source: rtlsdr``) or a SigMF recording replayed on the
+    mission clock (``sdr_source: sigmf``, ``recording``)."""
 
-    transport: Literal["udp", "serial"] = "udp"
+    transport: Literal["udp", "serial", "sdr"] = "udp"
     address: str | None = None  # udp: HOST:PORT we bind (default 127.0.0.1:5600) or 'emulator'
     port: str | None = None  # serial device
     baud: int = 115200
@@ -167,10 +170,24 @@ class ReceiverRig:
     rssi_offset_db: float = 0.0  # calibration added to every reported RSSI
     noise_floor_dbm: float = -125.0  # used until the receiver reports one
     silence_s: float = 5.0  # no line at all this long: the receiver is silent
+    # transport: sdr
+    sdr_source: Literal["rtlsdr", "sigmf"] = "rtlsdr"
+    device_index: int = 0  # rtlsdr: which dongle (or serial_number)
+    serial_number: str | None = None
+    sample_rate_hz: float = 2.4e6
+    gain_db: float | None = None  # None: the tuner's AGC
+    ppm: int = 0  # the dongle's oscillator correction
+    calibration_db: float = 0.0  # dBm = dBFS + this: calibrate against a reference tag
+    recording: str | None = None  # sigmf: the recording to replay (relative to the rig file)
+    record_to: str | None = None  # write every listening window to this SigMF recording
 
     def validate(self) -> None:
         if self.transport == "serial" and not self.port:
             raise FieldError("port", "a serial receiver needs a port")
+        if self.transport == "sdr" and self.sdr_source == "sigmf" and not self.recording:
+            raise FieldError("recording", "a sigmf source needs a recording to replay")
+        if not 200e3 <= self.sample_rate_hz <= 3.2e6:
+            raise FieldError("sample_rate_hz", f"must be within 0.2-3.2 MS/s (an RTL-SDR), not {self.sample_rate_hz:g}")
         if self.address is not None:
             _address(self.address, "address")
         if self.silence_s <= 0:

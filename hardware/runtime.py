@@ -112,7 +112,15 @@ class HardwareRun:
         servo = DynamixelServo(self.bridge, rr.servo, report=rep, name=f"{rr.name} servo")
         self.servos[rr.name] = servo
         freqs = tuple(t.frequency_mhz for t in self.scenario.tags)
-        receiver = LineReceiver(self.bridge, rr.receiver, freqs)
+        if rr.receiver.transport == "sdr":
+            from twin.sdr.source import SourceError
+
+            try:
+                receiver = self._sdr_receiver(rr.receiver, freqs)
+            except SourceError as exc:  # no dongle, no library, no recording: one line
+                raise HardwareError(f"{rr.name} receiver: {exc}") from None
+        else:
+            receiver = LineReceiver(self.bridge, rr.receiver, freqs)
         if rr.gps.source == "gpsd":
             gps = GpsdGps(self.bridge, rr.gps, self.origin)
         elif rr.gps.source == "nmea":
@@ -125,6 +133,41 @@ class HardwareRun:
         self.guards[rr.name] = guarded
         self.robots.append(Robot(rr.name, rc.kind, guarded, servo, receiver, gps, radio, battery,
                                  home_xy_m=(rc.start.x_m, rc.start.y_m)))
+
+    def _sdr_receiver(self, cfg, freqs):
+        """``twin.sdr.device.SdrReceiver`` on the rig's dongle or recording."""
+        import time as _time
+
+        from twin.sdr.detector import DetectorConfig
+        from twin.sdr.device import SdrReceiver
+        from twin.sdr.sigmf_io import RecordingError, RecordingWriter, open_recording
+        from twin.sdr.source import RecordingSource, SourceError
+
+        widths = {t.pulse_width_s for t in self.scenario.tags}
+        det = DetectorConfig(calibration_db=cfg.calibration_db, pulse_width_s=min(widths) if widths else 0.02)
+        base = self.rig.base_dir
+        if cfg.sdr_source == "sigmf":
+            try:
+                source = RecordingSource(open_recording(base / cfg.recording), float(self.env.now))
+            except RecordingError as exc:
+                raise SourceError(str(exc)) from None
+        else:
+            from twin.sdr.rtlsdr import RtlSdrSource, open_rtlsdr
+
+            dev = open_rtlsdr(cfg.device_index, cfg.serial_number)
+            source = RtlSdrSource(dev, lambda: self.bridge.env_time_of_unix(_time.time()), cfg.sample_rate_hz,
+                                  freqs[0] if freqs else 49.0, "auto" if cfg.gain_db is None else cfg.gain_db, cfg.ppm)
+        self.bridge.on_close(source.close)
+        recorder = None
+        if cfg.record_to:
+            recorder = RecordingWriter(base / cfg.record_to, source.sample_rate_hz, source.center_mhz, "ci16_le",
+                                       cfg.calibration_db, description=f"twin: {self.scenario.name} live reception")
+        names = {t.frequency_mhz: t.name for t in self.scenario.tags}
+        rx = SdrReceiver(self.env, source, freqs, det, silence_s=cfg.silence_s, recorder=recorder, names=names,
+                         fixed_tuning=cfg.sdr_source == "sigmf")
+        if recorder is not None:
+            self.bridge.on_close(rx.close_recording)
+        return rx
 
     def bring_up(self, gps_timeout_s: float = 5.0) -> None:
         """Wait for every vehicle's real position (``MavlinkVehicle.wait_ready``: heartbeat,

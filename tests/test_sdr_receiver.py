@@ -208,3 +208,34 @@ def test_rtlsdr_open_fails_clearly_without_a_dongle():
         return
     with pytest.raises(SourceError, match="RTL-SDR: no dongle at index 0"):
         open_rtlsdr(0)
+
+
+def test_rig_sdr_receiver_replays_a_recording(tmp_path, recorded):
+    """``transport: sdr, sdr_source: sigmf`` as the hardware runtime builds it."""
+    from types import SimpleNamespace
+
+    from hardware.rig import ReceiverRig
+    from hardware.runtime import HardwareRun
+    from twin.scenario.errors import FieldError
+    from twin.sdr.sigmf_io import open_recording, write_recording
+
+    truth, x, front = recorded
+    write_recording(tmp_path / "field", x, 100e3, 48.5, "ci16_le")
+    cfg = ReceiverRig(transport="sdr", sdr_source="sigmf", recording="field.sigmf-meta", record_to="live",
+                      calibration_db=front.calibration_db)
+    cfg.validate()
+    closers = []
+    env = simpy.Environment()
+    scenario = load_scenario(DATA / "sdr.yaml")
+    fake = SimpleNamespace(scenario=scenario, env=env, rig=SimpleNamespace(base_dir=tmp_path),
+                           bridge=SimpleNamespace(on_close=closers.append))
+    rx = HardwareRun._sdr_receiver(fake, cfg, (48.51,))
+    ev = rx.listen(48.51, 3.0)
+    env.run(ev)
+    want = [p for p in truth if p.frequency_mhz == 48.51 and p.t_s < 3.0]
+    assert len(ev.value.pulses) == len(want) and abs(ev.value.pulses[0].rssi_dbm - -100.0) < 1.0
+    for fn in closers:
+        fn()
+    assert len(open_recording(tmp_path / "live").segments()) == 1
+    with pytest.raises(FieldError, match="needs a recording"):
+        ReceiverRig(transport="sdr", sdr_source="sigmf").validate()
