@@ -2,7 +2,8 @@
 
 One tuning of an SDR (2.4 MS/s: about 2 MHz usable) covers several tags of a 48-50 MHz
 list. The band is cut into ``bin_hz`` wide bins by a short-time Fourier transform (Hann
-window, frames of ``L = fs / bin_hz`` samples, no overlap: one frame per 1 ms at 1 kHz);
+window, frames of ``L = fs / bin_hz`` samples, no overlap: one frame per 1 ms at 1 kHz;
+only the channels' bins are computed, as one matrix product, or by the FFT when many);
 a tag's channel is the sum of the bins within ``bandwidth_khz / 2`` of its frequency
 (tag drift and the SDR's own frequency error fit in it), normalised so that the channel
 reads the power (full-scale units, FS^2) of what lies in it (Parseval):
@@ -48,6 +49,7 @@ PULSE_WIDTH_S = 0.02  # twin.physics.tag: TagSchedule width
 THRESHOLD_DB = 6.0  # twin.physics.receiver.THRESHOLD_DB
 USABLE_FRACTION = 0.8  # of the sample rate: the SDR's anti-alias filter rolls off beyond
 DC_GUARD_HZ = 2000.0  # channels this close to the tuning centre sit on the DC spike
+GEMM_MAX_BINS = 160  # up to this many channel bins a matrix product beats the full FFT (measured)
 
 
 @dataclass(frozen=True)
@@ -137,6 +139,11 @@ class PulseDetector:
             bins.append(np.arange(first, first + n_bins) % L)
         self._bins = np.concatenate(bins)
         self._starts = np.array(starts)
+        # Few bins: their DFT as one matrix product (BLAS), the window folded in; many: the FFT
+        self._dft = None
+        if len(self._bins) <= GEMM_MAX_BINS:
+            n = np.arange(L)[:, None]
+            self._dft = (win[:, None] * np.exp(-2j * np.pi * n * self._bins[None, :] / L)).astype(np.complex64)
         self.channel_bandwidth_hz = np.array([len(b) * self.bin_hz for b in bins])
         self.last_noise_db: list[float] = []  # the floor of each channel in the last ``detect``, dB
 
@@ -147,8 +154,11 @@ class PulseDetector:
 
         L = self.L
         m = len(x) // L
-        frames = np.asarray(x[: m * L], dtype=np.complex64).reshape(m, L) * self._win
-        spec = scipy.fft.fft(frames, axis=1, workers=1)[:, self._bins]
+        frames = np.asarray(x[: m * L], dtype=np.complex64).reshape(m, L)
+        if self._dft is not None:
+            spec = frames @ self._dft
+        else:
+            spec = scipy.fft.fft(frames * self._win, axis=1, workers=1)[:, self._bins]
         p = spec.real.astype(np.float64) ** 2 + spec.imag.astype(np.float64) ** 2
         return np.add.reduceat(p, self._starts, axis=1) * self._norm
 

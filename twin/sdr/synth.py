@@ -101,8 +101,8 @@ def synthesize(front: FrontEnd, center_mhz: float, t0_s: float, n: int, scene: S
     fs = front.sample_rate_hz
     lo_hz = center_mhz * 1e6 * (1.0 + front.ppm * 1e-6)
     sigma = math.sqrt(front.noise_fs2 / 2.0)
-    x = (rng.standard_normal(n, dtype=np.float32) * sigma + 1j * (rng.standard_normal(n, dtype=np.float32) * sigma)
-         ).astype(np.complex64)
+    x = rng.standard_normal(2 * n, dtype=np.float32).view(np.complex64)  # I, Q interleaved
+    x *= np.float32(sigma)
     t1_s = t0_s + n / fs
     cal = front.calibration_db
     for p in scene.pulses:
