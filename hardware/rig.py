@@ -171,7 +171,7 @@ class ReceiverRig:
     noise_floor_dbm: float = -125.0  # used until the receiver reports one
     silence_s: float = 5.0  # no line at all this long: the receiver is silent
     # transport: sdr
-    sdr_source: Literal["rtlsdr", "sigmf"] = "rtlsdr"
+    sdr_source: Literal["rtlsdr", "sigmf", "emulator"] = "rtlsdr"  # emulator: twin hil's (twin.emulators.iq)
     device_index: int = 0  # rtlsdr: which dongle (or serial_number)
     serial_number: str | None = None
     sample_rate_hz: float = 2.4e6
@@ -186,8 +186,12 @@ class ReceiverRig:
             raise FieldError("port", "a serial receiver needs a port")
         if self.transport == "sdr" and self.sdr_source == "sigmf" and not self.recording:
             raise FieldError("recording", "a sigmf source needs a recording to replay")
-        if not 200e3 <= self.sample_rate_hz <= 3.2e6:
-            raise FieldError("sample_rate_hz", f"must be within 0.2-3.2 MS/s (an RTL-SDR), not {self.sample_rate_hz:g}")
+        if self.transport == "sdr" and self.sdr_source == "emulator" and self.recording not in (None, EMULATOR) \
+                and not str(self.recording).startswith("emulator:"):
+            raise FieldError("recording", "an emulator source is twin hil's: leave recording out")
+        low = 20e3 if self.sdr_source == "emulator" else 200e3  # the emulator may save CPU at a lower rate
+        if not low <= self.sample_rate_hz <= 3.2e6:
+            raise FieldError("sample_rate_hz", f"must be within {low / 1e6:g}-3.2 MS/s, not {self.sample_rate_hz:g}")
         if self.address is not None:
             _address(self.address, "address")
         if self.silence_s <= 0:
@@ -281,12 +285,15 @@ class Rig:
         raise KeyError(name)
 
     def uses_emulator(self) -> list[str]:
-        """Paths of fields set to 'emulator'."""
+        """Paths of fields set to 'emulator' (an SDR source given its HIL token is served)."""
         out = []
         for i, r in enumerate(self.robots):
             for dev in ("vehicle", "servo", "receiver", "gps", "radio"):
-                for f in dataclasses.fields(getattr(r, dev)):
-                    v = getattr(getattr(r, dev), f.name)
+                cfg = getattr(r, dev)
+                for f in dataclasses.fields(cfg):
+                    v = getattr(cfg, f.name)
+                    if f.name == "sdr_source" and str(getattr(cfg, "recording", "")).startswith("emulator:"):
+                        continue
                     if v == EMULATOR or (isinstance(v, dict) and EMULATOR in v.values()):
                         out.append(f"robots[{i}].{dev}.{f.name}")
         return out

@@ -146,7 +146,13 @@ class HardwareRun:
         widths = {t.pulse_width_s for t in self.scenario.tags}
         det = DetectorConfig(calibration_db=cfg.calibration_db, pulse_width_s=min(widths) if widths else 0.02)
         base = self.rig.base_dir
-        if cfg.sdr_source == "sigmf":
+        if cfg.sdr_source == "emulator":  # twin hil: the emulated world's samples (twin.emulators.iq)
+            from twin.emulators.iq import lookup
+
+            source = lookup(cfg.recording)
+            source.attach(self.bridge.unix_of_env_time, self.bridge.env_time_of_unix)
+            det = DetectorConfig(calibration_db=source.front.calibration_db, pulse_width_s=det.pulse_width_s)
+        elif cfg.sdr_source == "sigmf":
             try:
                 source = RecordingSource(open_recording(base / cfg.recording), float(self.env.now))
             except RecordingError as exc:
@@ -165,6 +171,7 @@ class HardwareRun:
         names = {t.frequency_mhz: t.name for t in self.scenario.tags}
         rx = SdrReceiver(self.env, source, freqs, det, silence_s=cfg.silence_s, recorder=recorder, names=names,
                          fixed_tuning=cfg.sdr_source == "sigmf")
+        self.bridge.on_close(rx.close)
         if recorder is not None:
             self.bridge.on_close(rx.close_recording)
         return rx

@@ -239,3 +239,24 @@ def test_rig_sdr_receiver_replays_a_recording(tmp_path, recorded):
     assert len(open_recording(tmp_path / "live").segments()) == 1
     with pytest.raises(FieldError, match="needs a recording"):
         ReceiverRig(transport="sdr", sdr_source="sigmf").validate()
+
+
+@pytest.mark.skipif(__import__("shutil").which("gpsd") is None, reason="Debian's gpsd is not installed")
+def test_hil_with_the_sdr_receiver_detects_the_tag():
+    """``twin hil`` with ``hardware/rigs/emulators_sdr.yaml``: the rig's SDR receiver and
+    the real detector on the emulated world's samples. The scripted mission's first scan
+    hears tag a through that chain (a detection record, at a level above the threshold).
+    A whole bearing is left out: on a loaded 2-core machine the HIL servo and vehicle
+    links time out at these time factors whatever the receiver (seen with the RSSI rig)."""
+    from hardware.rig import load_rig
+    from twin.emulators.hil import run_hil
+    from twin.record.telemetry import ListSink, Telemetry
+
+    sink = ListSink()
+    rig = load_rig(Path(__file__).parents[1] / "hardware" / "rigs" / "emulators_sdr.yaml")
+    served = {}
+    run_hil(load_scenario(DATA / "hil.yaml"), rig, factor=0.05, telemetry=Telemetry([sink]), until_s=240.0,
+            inspect=lambda s: served.update(n=s.rssi["boat1"].windows))
+    det = sink.of("detection")
+    assert served["n"] >= 1 and det, [r for r in sink.records if r["kind"] == "log"]
+    assert det[0]["tag"] == "a" and -119.0 < det[0]["rssi_dbm"] < -60.0

@@ -157,8 +157,15 @@ class HilSession:
             g = NmeaEmulator(self.world, robot, self.origin)
             self.gps[rr.name] = g
             self._closers.append(g.close)
-            rx_addr = free_udp_address() if rr.receiver.address in (None, EMULATOR) else rr.receiver.address
-            r = RssiEmulator(self.world, robot, rx_addr)
+            if rr.receiver.transport == "sdr" and rr.receiver.sdr_source == "emulator":
+                from .iq import EmuIQSource  # the SDR's samples, in-process (twin.emulators.iq)
+
+                r = EmuIQSource(self.world, robot, rr.receiver.sample_rate_hz)
+                rx_ep = {"receiver.recording": r.token}
+            else:
+                rx_addr = free_udp_address() if rr.receiver.address in (None, EMULATOR) else rr.receiver.address
+                r = RssiEmulator(self.world, robot, rx_addr)
+                rx_ep = {"receiver.address": rx_addr}
             self.rssi[rr.name] = r
             self._closers.append(r.close)
             peers = {}
@@ -170,7 +177,7 @@ class HilSession:
             endpoints[rr.name] = {
                 **vehicle_ep,
                 "servo.port": s.device,
-                "receiver.address": rx_addr,
+                **rx_ep,
                 "gps.device": g.device,
                 "radio.address": radio_addr[rr.name],
                 "radio.peers": peers,

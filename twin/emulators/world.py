@@ -62,6 +62,11 @@ class EmuClock:
         st = self._start
         return (time.time() if st is None else st[1]) + (t_s - self.t0) * self.factor
 
+    def time_of_unix(self, u: float) -> float:
+        """The world time a UNIX stamp of ``unix`` stands for (its inverse)."""
+        st = self._start
+        return self.t0 + (u - (time.time() if st is None else st[1])) / self.factor
+
     def device_s(self) -> float:
         """A device's own clock (UNIX s, running ``1/factor`` fast since creation; never stands still)."""
         return self.u_created + (time.monotonic() - self.m_created) / self.factor

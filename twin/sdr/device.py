@@ -10,7 +10,8 @@ overlapping the window: ``Pulse(start, mean level dB)`` (dBm with a calibrated
 window: the listen fails with ``SourceError``. With a ``recorder``
 (``twin.sdr.sigmf_io.RecordingWriter``) every window's samples go to a SigMF recording,
 one capture per window, with the detections as annotations; ``close_recording()``
-finishes it with the tag list.
+finishes it with the tag list. In wall-clock time (``simpy.rt``) the samples are fetched
+and searched on a worker thread while the loop goes on (heartbeats, other devices).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 import math
 
 import simpy
+import simpy.rt
 
 from twin.devices import Listening, Pulse
 
@@ -75,6 +77,11 @@ class SdrReceiver:
         self._detectors: dict[float, PulseDetector] = {}
         self._annotations: list[dict] = []
         self.windows = 0
+        self._pool = None
+        if isinstance(env, simpy.rt.RealtimeEnvironment):
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sdr-detect")
 
     def _detector(self, center: float) -> PulseDetector:
         det = self._detectors.get(center)
@@ -107,8 +114,14 @@ class SdrReceiver:
                 raise SourceError(f"no samples for {self.silence_s:g} s after the window (the source has them "
                                   f"up to {src.available_until():.3f} s, the window needs {tb:.3f} s)")
             yield env.timeout(self.poll_s)
-        x, t_first = src.window(ta, tb)
-        found = det.detect(x, t_first)
+        if self._pool is None:  # simulated time: inline (deterministic, nothing else waits)
+            x, t_first = src.window(ta, tb)
+            found = det.detect(x, t_first)
+        else:  # wall-clock time: off the SimPy loop, which keeps serving heartbeats meanwhile
+            job = self._pool.submit(lambda: (lambda xt: (xt, det.detect(xt[0], xt[1])))(src.window(ta, tb)))
+            while not job.done():
+                yield env.timeout(self.poll_s)
+            (x, t_first), found = job.result()
         self.windows += 1
         mine = [p for p in found if p.frequency_mhz == f and p.t_s < t1 and p.t_s + width > t0]
         if self.recorder is not None:
@@ -120,6 +133,11 @@ class SdrReceiver:
                     self.config.bandwidth_khz * 1000.0, mission_t_s=p.t_s, mean_db=p.mean_db, snr_db=p.snr_db))
         floor = det.last_noise_db[det.frequencies_mhz.index(f)] if det.last_noise_db else math.nan
         return Listening(f, t0, dwell_s, tuple(Pulse(p.t_s, round(p.mean_db, 1)) for p in mine), floor)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
 
     def close_recording(self):
         """Finish the recording (tag list and detections as annotations); its meta path."""
