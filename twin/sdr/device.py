@@ -21,7 +21,7 @@ import math
 import simpy
 import simpy.rt
 
-from twin.devices import Listening, Pulse
+from twin.devices import DwellScan, Listening, Pulse
 
 from .detector import DC_GUARD_HZ, USABLE_FRACTION, DetectorConfig, PulseDetector
 from .sigmf_io import pulse_annotation, tag_annotation
@@ -95,6 +95,10 @@ class SdrReceiver:
 
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
         return self.env.process(self._listen(float(frequency_mhz), float(dwell_s)))
+
+    def scan(self, frequency_mhz: float, dwell_s: float) -> DwellScan:
+        """``twin.devices.Receiver.scan`` dwell by dwell: each window is searched as it ends."""
+        return DwellScan(self, frequency_mhz, dwell_s)
 
     def _listen(self, f: float, dwell_s: float):
         env, src = self.env, self.source

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from twin.devices import Listening, Pulse
+from twin.devices import DwellScan, Listening, Pulse
 from twin.sdr.detector import USABLE_FRACTION, DetectorConfig, PulseDetector
 from twin.sdr.scene import receiver_scene
 from twin.sdr.synth import FrontEnd, synthesize
@@ -44,6 +44,13 @@ class IQSimReceiver(SimReceiver):
                                  calibration_db=self.front.calibration_db)
             det = self._detectors[f] = PulseDetector(self.front.sample_rate_hz, self.center_mhz(f), [f], cfg)
         return det
+
+    def scan(self, frequency_mhz: float, dwell_s: float) -> DwellScan:
+        """Dwell by dwell (every window through the samples), not the analytic batch."""
+        return DwellScan(self, frequency_mhz, dwell_s)
+
+    def expect(self, frequencies_mhz, dwell_s: float, repeat: bool = False) -> None:
+        """No windows computed ahead: each is synthesized and searched as it ends."""
 
     def center_mhz(self, f: float) -> float:
         return f - self.front.sample_rate_hz / 8.0 / 1e6
