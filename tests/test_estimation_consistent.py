@@ -116,3 +116,46 @@ def test_correlated_position_errors_inflate_the_covariance():
     corr = solve_batch(z, S, SIG, position_corr=np.full((4, 4), 0.9) + 0.1 * np.eye(4), **kw)
     assert np.allclose(free.estimate_xy_m, corr.estimate_xy_m)
     assert np.trace(corr.cov_m2) > 1.05 * np.trace(free.cov_m2)
+
+
+def test_the_posterior_of_two_nearby_bearings_is_honest_where_the_laplace_covariance_is_not():
+    """Two bearings from spots 11 m apart with the tag drawn from the prior (a 3-sigma
+    circle of 72 m): the batch MAP's linearized covariance claims metres where the
+    likelihood along the lines stays flat; the gridded posterior's moments follow
+    chi-square(2) (truth drawn from the prior: the Bayesian sense of consistency)."""
+    from twin.estimation import grid_posterior
+
+    m0, P0 = np.array([0.0, 0.0]), 24.0**2 * np.eye(2)
+    S = np.array([[-7.0, 5.0], [-6.0, 16.0]])
+    rng = np.random.default_rng(16)
+    grid, lap = [], []
+    while len(grid) < 150:
+        truth = rng.multivariate_normal(m0, P0)
+        if np.min(np.hypot(*(truth - S).T)) < 3.0:
+            continue
+        z = _true_bearings(truth, S, rng, sigma=math.hypot(SIG, math.radians(2.0))) % math.pi
+        kw = dict(prior_mean=m0, prior_cov=P0, position_sigma_m=0.0, common_sigma_rad=math.radians(2.0))
+        g = grid_posterior(z, S, SIG, **kw)
+        grid.append(_nees(g.mean_xy_m, g.cov_m2, truth))
+        b = solve_batch(z, S, SIG, ambiguous=True, prior_mean=m0, prior_cov=P0)
+        lap.append(_nees(b.estimate_xy_m, b.cov_m2, truth))
+    grid, lap = np.array(grid), np.array(lap)
+    assert np.mean(grid > CHI2_2_999) <= 0.02 and np.mean(grid > CHI2_2_95) <= 0.10
+    assert 1.5 < grid.mean() < 2.6  # E[NEES] = 2 for the posterior mean and covariance
+    assert np.mean(lap > CHI2_2_999) > 0.05  # the Laplace covariance is overconfident here
+
+
+def test_the_posterior_matches_the_batch_fix_where_the_geometry_is_good():
+    from twin.estimation import grid_posterior
+
+    truth = np.array([12.0, -4.0])
+    ang = np.radians(np.arange(0, 360, 60))
+    S = truth + 35.0 * np.c_[np.cos(ang), np.sin(ang)]
+    z = _true_bearings(truth, S, np.random.default_rng(4))
+    kw = dict(prior_mean=[0.0, 0.0], prior_cov=30.0**2 * np.eye(2), position_sigma_m=2.5)
+    g = grid_posterior(z, S, SIG, ambiguous=True, **kw)
+    b = solve_batch(z, S, SIG, ambiguous=True, **kw)
+    assert _nees(g.mean_xy_m, b.cov_m2, b.estimate_xy_m) < 0.05  # mean and mode 0.2 sigma apart at most
+    sd_g, sd_b = np.sqrt(np.linalg.eigvalsh(g.cov_m2)), np.sqrt(np.linalg.eigvalsh(b.cov_m2))
+    assert np.allclose(sd_g, sd_b, rtol=0.15)
+    assert g.cell_m < 0.2 * sd_g[0]  # the refined grid resolves the ellipse

@@ -214,7 +214,7 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     closer than ``min_range_m`` to the estimate, and the tag is declared localized only
     when the fix is within ``precision_m`` (or gamma sigma_0), consistent and resolved.
     ``final_fix="ekf"`` is Algorithm 5.1 as printed: the EKF plans and stops."""
-    from twin.estimation import consistent_fix, make_estimator
+    from twin.estimation import consistent_fix, grid_posterior, make_estimator
 
     if bearing_fn is None:
         from twin.bearing import BearingParams, measure_bearing
@@ -239,7 +239,8 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     fix_mean, fix_cov, fix_method = m0, P0, "prior"
     plan_mean, plan_cov = m0, P0
     cf = None
-    trusted = True  # the fix is consistent with its bearings and its halves are resolved
+    trusted = True  # the fix is consistent with its bearings
+    resolved = True  # one mode of the bearings' halves holds the posterior
     n_ok = n_failed = n_gated = streak = 0
     facts = {"rejected": 0, "unresolved": 0, "capped": 0, "off_water": 0, "standoff": 0, "retries": 0}
     travel = drive_s = 0.0
@@ -259,9 +260,10 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
         mean = np.asarray(plan_mean, dtype=float)
         xy, info = next_measurement_location(mean, np.asarray(plan_cov) + pos_var, here, params.beta, params.sigma_rad)
         why = f"beta-cautious {tag.name}: r = {info.range_m:.0f} m (Eq 5.7), closer candidate"
-        if not trusted:
-            why += f"; planned from {len(cf.modes)} hypotheses" if cf is not None and not cf.resolved else \
-                "; planned from the mixture of a fix inconsistent with its bearings"
+        if not resolved:
+            why += f"; planned from the posterior of {len(cf.modes)} hypotheses"
+        elif not trusted:
+            why += "; planned from the posterior of a fix inconsistent with its bearings"
         r = info.range_m
         r_new = r * shrink
         if r_new < params.min_range_m:
@@ -307,7 +309,7 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
         accepted = False
         if result.ok:
             sxy = (result.sensor_pose.x_m, result.sensor_pose.y_m)
-            was_open = not trusted
+            was_open = not resolved
             upd = est.update(result.z_rad, sxy, ambiguous=True)  # the filter adds the position error itself
             used = upd.z_used_rad
             if consistent or upd.accepted:
@@ -340,22 +342,25 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
             for note in cf.notes:
                 ctx.log(f"{name}: {tag.name}: {note}", level="warn", robot=name)
             n_ok, n_gated_fix = len(cf.kept), len(cf.rejected)
-            fix_mean, fix_cov = cf.result.estimate_xy_m, cf.result.cov_m2
-            trusted = cf.ok
-            plan_mean, plan_cov = (fix_mean, fix_cov) if trusted else (cf.mixture_mean_xy_m, cf.mixture_cov_m2)
+            # the reported fix: the moments of the exact posterior of the kept bearings (the
+            # Laplace covariance of the batch MAP understates a fix from a few bearings)
+            kept = np.array(cf.kept, dtype=int)
+            post = grid_posterior(np.asarray(zs)[kept], np.asarray(sensors)[kept], params.sigma_rad,
+                                  prior_mean=m0, prior_cov=P0, position_sigma_m=params.position_sigma_m,
+                                  common_sigma_rad=params.common_sigma_rad)
+            fix_mean, fix_cov = post.mean_xy_m, post.cov_m2
+            resolved = cf.resolved
+            trusted = cf.result.ok and cf.consistent
+            plan_mean, plan_cov = fix_mean, fix_cov  # the posterior holds every unresolved hypothesis
             used = _half_towards(result.z_rad, sxy, fix_mean)
-            fix_method = f"{est.name} beta-cautious, consistent batch MAP"
+            fix_method = f"{est.name} beta-cautious, consistent posterior"
             why_not = None
             if not cf.result.ok:
                 why_not = f"the batch fix is not usable ({cf.result.status})"
             elif not cf.consistent:
                 why_not = (f"the fix is inconsistent with its bearings (residual p = {cf.p_value:.2g} after "
                            f"{len(cf.rejected)} rejected)")
-            elif not cf.resolved:
-                why_not = f"the bearing halves are not resolved ({len(cf.modes)} hypotheses, best " \
-                          f"{100 * cf.modes[0].weight:.0f} %)"
-            rep_cov = fix_cov if trusted else np.asarray(plan_cov)
-            ctx.record_estimate(tag, fix_mean, rep_cov, n_ok, fix_method, untrusted=why_not)
+            ctx.record_estimate(tag, fix_mean, fix_cov, n_ok, fix_method, untrusted=why_not)
             n_gated = n_gated_fix  # bearings left out of the fix
         elif accepted:
             n_ok += 1
@@ -380,8 +385,12 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     else:
         sigma_used = float(np.max(sig_used)) if sig_used else params.sigma_rad
     facts["rejected"] = n_gated
+    # Theorem 5.1 bounds the distance; its time is that distance at the speed the robot
+    # really drove (distance / driving time: turns and acceleration included), as t_m is
+    # the time its bearings really took
+    v_run = travel / drive_s if travel > 0.0 and drive_s > 0.0 else speed_mps
     rec = theorem_5_1_record(beta=params.beta, sigma0_m=sigma0, target_sigma_m=target, sigma_rad=sigma_used,
-                             d_s0_s1_m=d01 or 0.0, t_m_s=tm, speed_mps=speed_mps, n_bearings=n_ok,
+                             d_s0_s1_m=d01 or 0.0, t_m_s=tm, speed_mps=v_run, n_bearings=n_ok,
                              n_failed=n_failed, time_s=float(elapsed),
                              travel_m=travel, drive_s=drive_s, status=status, facts=facts)
     rec["tag"] = tag.name

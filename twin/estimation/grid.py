@@ -1,0 +1,107 @@
+"""The exact posterior of a tag position from a Gaussian prior and bearings, on a grid
+(thesis Eq 5.1, without the Gaussian approximation of the EKF or the Laplace
+approximation of the batch fix).
+
+Why: with a few ambiguous bearings the posterior is not Gaussian.  Two bearings from
+nearby spots, each 1.5-2 sigma off, cross a few metres from the sensors; the batch
+covariance there (linearized at the crossing, information 1/r^2) claims 3-4 m while
+the likelihood along the two lines barely falls for tens of metres.  Measured on the
+default scenario, such "bananas" were most of the fixes above NEES 13.8; the bearings
+themselves follow the noise model (normalized sd 0.98, no |t| > 3 in 258).
+
+``grid_posterior`` evaluates prior x likelihood on a square grid over the prior
+(``extent_sigma`` prior standard deviations each side of its mean), then again on a
+finer grid over the cells that hold the mass, and returns the posterior mean and
+covariance (moments, m and m^2).  Each bearing's likelihood is the normal density of
+the residual with variance sigma_s^2 + sigma_pos^2 / r^2 + sigma_c^2 at each cell (the
+sensor position error at that cell's range, Lemma 5.1's sigma_s and a compass error);
+an ambiguous bearing sums the densities of z, z + pi (and z - pi) (Eq 5.1).  Cost:
+O(cells x bearings), about 15 000 cells per pass.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class GridPosterior:
+    """Moments of the gridded posterior (m, m^2) and the grid's cell size (m)."""
+
+    mean_xy_m: np.ndarray
+    cov_m2: np.ndarray
+    cell_m: float
+
+    def second_moment_about(self, xy) -> np.ndarray:
+        """E[(x - xy)(x - xy)^T]: the covariance a point estimate ``xy`` must report, m^2."""
+        d = self.mean_xy_m - np.asarray(xy, dtype=float)
+        return self.cov_m2 + np.outer(d, d)
+
+
+def _log_post(X, Y, z, S, var0, sp2, amb, m0, L0) -> np.ndarray:
+    dx, dy = X - m0[0], Y - m0[1]
+    lp = -0.5 * (L0[0, 0] * dx * dx + 2.0 * L0[0, 1] * dx * dy + L0[1, 1] * dy * dy)
+    for i in range(len(z)):
+        ex, ey = X - S[i, 0], Y - S[i, 1]
+        r2 = np.maximum(ex * ex + ey * ey, 1e-12)
+        var = var0[i] + sp2[i] / r2
+        d = np.remainder(z[i] - np.arctan2(ey, ex) + math.pi, 2.0 * math.pi) - math.pi  # in [-pi, pi)
+        if amb[i]:
+            a = np.abs(d)
+            near = np.minimum(a, math.pi - a)  # the nearer half
+            far = math.pi - near  # the other half
+            lp += -0.5 * np.log(var) - 0.5 * near * near / var + np.log1p(np.exp(-0.5 * (far * far - near * near) / var))
+        else:
+            lp += -0.5 * np.log(var) - 0.5 * d * d / var
+    return lp
+
+
+def _moments(X, Y, lp):
+    w = np.exp(lp - lp.max())
+    w /= w.sum()
+    mx, my = float(np.sum(w * X)), float(np.sum(w * Y))
+    dx, dy = X - mx, Y - my
+    cov = np.array([[np.sum(w * dx * dx), np.sum(w * dx * dy)], [np.sum(w * dx * dy), np.sum(w * dy * dy)]])
+    return w, np.array([mx, my]), cov
+
+
+def grid_posterior(z_rad, sensors_xy_m, sigma_rad, *, prior_mean, prior_cov, ambiguous=True, position_sigma_m=0.0,
+                   common_sigma_rad: float = 0.0, extent_sigma: float = 4.5, cells: int = 121,
+                   passes: int = 3) -> GridPosterior:
+    """Posterior mean and covariance of the position given bearings ``z_rad`` (N,) from
+    ``sensors_xy_m`` (N, 2) and a Gaussian prior (module docstring).  ``sigma_rad``,
+    ``ambiguous`` and ``position_sigma_m`` are scalars or (N,).  Each refining pass
+    zooms onto the cells holding all but 1e-9 of the mass (plus a cell each side) while
+    that window is less than half the previous one.  Raises ValueError for malformed input."""
+    z = np.asarray(z_rad, dtype=float).reshape(-1)
+    n = len(z)
+    S = np.asarray(sensors_xy_m, dtype=float).reshape(n, 2)
+    sig = np.broadcast_to(np.asarray(sigma_rad, dtype=float), (n,))
+    var0 = sig * sig + float(common_sigma_rad) ** 2
+    sp = np.broadcast_to(np.asarray(position_sigma_m, dtype=float), (n,))
+    sp2 = sp * sp
+    amb = np.broadcast_to(np.asarray(ambiguous, dtype=bool), (n,))
+    m0 = np.asarray(prior_mean, dtype=float).reshape(2)
+    P0 = np.asarray(prior_cov, dtype=float).reshape(2, 2)
+    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(S)) and np.all(sig > 0)):
+        raise ValueError("bearings, sensors and sigma_rad must be finite (sigma > 0)")
+    L0 = np.linalg.inv(0.5 * (P0 + P0.T))
+    half = extent_sigma * math.sqrt(max(float(np.linalg.eigvalsh(P0)[-1]), 1e-12))
+    lo, hi = m0 - half, m0 + half
+    for k in range(passes):
+        xs, ys = np.linspace(lo[0], hi[0], cells), np.linspace(lo[1], hi[1], cells)
+        X, Y = np.meshgrid(xs, ys)
+        w, mean, cov = _moments(X, Y, _log_post(X, Y, z, S, var0, sp2, amb, m0, L0))
+        cell = max(xs[1] - xs[0], ys[1] - ys[0])
+        held = w > 1e-9 * w.max()
+        nlo = np.array([X[held].min(), Y[held].min()]) - cell
+        nhi = np.array([X[held].max(), Y[held].max()]) + cell
+        if k + 1 == passes or np.max(nhi - nlo) > 0.5 * np.max(hi - lo):
+            break
+        lo, hi = nlo, nhi
+    # the grid's own quantization: a cell-wide uniform adds cell^2 / 12 per axis
+    cov = 0.5 * (cov + cov.T) + (cell * cell / 12.0) * np.eye(2)
+    return GridPosterior(mean, cov, float(cell))
