@@ -11,6 +11,7 @@ import pytest
 import simpy
 from shapely.geometry import Polygon
 
+from twin import bounds
 from twin.devices import GotoResult, Pose, Robot
 from twin.missions.beta_cautious import BetaCautiousParams, localize
 from twin.missions.beta_cautious_core import simulate_abstract
@@ -141,3 +142,19 @@ def test_a_tag_that_never_gives_a_bearing_is_discarded():
     res = proc.value
     assert res.status == "discarded" and res.n_failed == 3 and res.n_bearings == 0
     assert not ctx.outcomes["b"].localized and ctx.outcomes["b"].estimate_xy_m is None
+
+
+def test_a_run_over_its_bound_says_what_the_fix_held_when_lemma_5_3_said_it_was_done():
+    from twin.missions.beta_cautious import theorem_5_1_record
+
+    kw = dict(beta=0.1, sigma0_m=25.0, target_sigma_m=5.0, sigma_rad=math.radians(20.0), d_s0_s1_m=30.0,
+              t_m_s=90.0, speed_mps=0.8, n_failed=0, travel_m=60.0, drive_s=75.0, status="localized")
+    ok = theorem_5_1_record(n_bearings=4, time_s=4 * 90.0 + 75.0, facts={"sigma_after_m": [20, 9, 6, 4.8]}, **kw)
+    b = bounds.beta_cautious_bounds(**ok["bound_inputs"])
+    assert ok["bound_n"] == b.N == 4 and ok["within_bound"] and ok["why_over"] is None
+    assert ok["bound_s"] == b.T_upper_s and ok["bound_inputs"]["speed_mps"] == 0.8
+    over = theorem_5_1_record(n_bearings=5, time_s=ok["bound_s"] + 30.0,
+                              facts={"sigma_after_m": [20, 9, 6, 5.4, 4.6]}, **kw)
+    assert over["within_bound"] is False
+    assert over["why_over"].startswith("5 bearings against Lemma 5.3's N = 4")
+    assert "after 4 the fix's 1-sigma was 5.4 m against the 5.0 m target" in over["why_over"]

@@ -20,7 +20,7 @@ them):
 
 Each run reports its time next to its Theorem 5.1 bound N t_m + (C_dist sigma_0 +
 D(s_0, s_1)) / v (``twin.bounds``), with t_m the mean observed bearing time and v the
-cruise speed. Units: metres, seconds, radians.
+speed the robot really drove (distance / driving time). Units: metres, seconds, radians.
 """
 
 from __future__ import annotations
@@ -138,8 +138,10 @@ def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, s
     sigma the fix used (the largest over its bearings, sensor position error included),
     ``r0_m`` the distance driven to the first measurement location (the D(s_0, s_1) that
     ``twin bounds`` takes hat r_0 for), ``t_m_s`` the mean time of every bearing taken.
-    ``facts`` (counts: rejected, unresolved, capped, off_water, standoff) explain a run
-    over its bound in ``why_over``."""
+    ``speed_mps`` the speed the robot drove at (distance / driving time).  ``facts``
+    (counts: rejected, unresolved, capped, off_water, standoff, retries; and
+    ``sigma_after_m``, the fix's 1-sigma after each bearing taken) explain a run over
+    its bound in ``why_over``."""
     rec = {"bearings": int(n_bearings), "bearings_failed": int(n_failed), "time_s": float(time_s), "status": status,
            "bound_s": None, "within_bound": None, "why_over": None, "bound_inputs": None}
     if t_m_s is None:
@@ -170,7 +172,12 @@ def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, s
         extra = [f"{facts[k]} {txt}" for k, txt in (("rejected", "left out as inconsistent with the fix"),
                                                      ("unresolved", "taken while both halves were open"))
                  if facts.get(k)]
-        why.append(f"{n_taken} bearings against Lemma 5.3's N = {b.N}" + (f" ({', '.join(extra)})" if extra else ""))
+        hist = facts.get("sigma_after_m") or []
+        if len(hist) >= b.N:  # what the fix held when Lemma 5.3 said it would be done
+            extra.append(f"after {b.N} the fix's 1-sigma was {hist[b.N - 1]:.1f} m against the {target_sigma_m:.1f} m "
+                         f"target: its bearings gained less than Lemma 5.2's factor at "
+                         f"{math.degrees(sigma_rad):.1f} deg (the posterior, not the EKF's linearization)")
+        why.append(f"{n_taken} bearings against Lemma 5.3's N = {b.N}" + (f" ({'; '.join(extra)})" if extra else ""))
     allowed = b.D_upper_m
     if travel_m > allowed:
         extra = [f"{facts[k]} {txt}" for k, txt in (("off_water", "location(s) moved onto the water"),
@@ -209,10 +216,15 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     of the prior and every bearing: each mode of the ambiguous set is found (the
     ``mission.estimator`` filter, run alongside, supplies start points; the MH-EKF and
     GSF their hypotheses), the residual is tested against chi-square and up to
-    ``max_reject`` inconsistent bearings are dropped.  The next location is planned from
-    the moment-matched mixture of the modes while the halves are unresolved, never
-    closer than ``min_range_m`` to the estimate, and the tag is declared localized only
-    when the fix is within ``precision_m`` (or gamma sigma_0), consistent and resolved.
+    ``max_reject`` inconsistent bearings are dropped.  The reported estimate and
+    covariance are the moments of the exact posterior of the prior and the kept bearings
+    (``twin.estimation.grid_posterior``: both halves of every bearing, the position error
+    at every range), not the batch MAP's linearized covariance, which claims metres for a
+    fix from a few nearby bearings.  The next location is planned from that posterior
+    (it holds the unresolved hypotheses), never closer than ``min_range_m`` to the
+    estimate, and the tag is declared localized only when the posterior's 1-sigma is
+    within ``precision_m`` (or gamma sigma_0) and the MAP fix is consistent with its
+    bearings.
     ``final_fix="ekf"`` is Algorithm 5.1 as printed: the EKF plans and stops."""
     from twin.estimation import consistent_fix, grid_posterior, make_estimator
 
@@ -242,7 +254,8 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     trusted = True  # the fix is consistent with its bearings
     resolved = True  # one mode of the bearings' halves holds the posterior
     n_ok = n_failed = n_gated = streak = 0
-    facts = {"rejected": 0, "unresolved": 0, "capped": 0, "off_water": 0, "standoff": 0, "retries": 0}
+    facts = {"rejected": 0, "unresolved": 0, "capped": 0, "off_water": 0, "standoff": 0, "retries": 0,
+             "sigma_after_m": []}
     travel = drive_s = 0.0
     d01 = None
     durations: list[float] = []
@@ -349,6 +362,7 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
                                   prior_mean=m0, prior_cov=P0, position_sigma_m=params.position_sigma_m,
                                   common_sigma_rad=params.common_sigma_rad)
             fix_mean, fix_cov = post.mean_xy_m, post.cov_m2
+            facts["sigma_after_m"].append(_sigma_major(fix_cov))
             resolved = cf.resolved
             trusted = cf.result.ok and cf.consistent
             plan_mean, plan_cov = fix_mean, fix_cov  # the posterior holds every unresolved hypothesis
