@@ -97,7 +97,7 @@ def one_run(job: tuple[str, int]) -> dict:
                       "wrong_half": wrong.get(name, 0)})
     runs = []
     for rec in s.get("localization", []) or []:
-        runs.append({"within": rec.get("within_bound"), "why_over": rec.get("why_over")})
+        runs.append({"within": rec.get("within_bound"), "why_over": rec.get("why_over"), "record": rec})
     if not runs:  # code before the ``localization`` record: parse the tag reasons
         for t in s["tags"].values():
             r = t["reason"] or ""
