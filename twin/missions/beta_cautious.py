@@ -43,7 +43,7 @@ class BetaCautiousParams:
     max_measurements: int = 12
     max_failed: int = 3  # consecutive failed bearings before giving up
     max_range_fraction: float = 0.8  # of the estimated sensing radius
-    min_range_m: float = 10.0  # stand-off: never plan closer to the estimate than this
+    min_range_m: float = 7.0  # stand-off: never plan closer to the estimate than this (10 m cost 0.3 bearings a tag)
     gate_nis: float | None = 10.827566170662733  # EKF innovation gate (chi2(1) 99.9%), final_fix "ekf" only
     position_sigma_m: float = 2.5  # per-axis error of the sensor position (GPS, thesis 7.2.2)
     position_tau_s: float = 60.0  # its Gauss-Markov correlation time (thesis 7.2.2)
