@@ -15,7 +15,7 @@ finer grid over the cells that hold the mass, and returns the posterior mean and
 covariance (moments, m and m^2).  Each bearing's likelihood is the normal density of
 the residual with variance sigma_s^2 + sigma_pos^2 / r^2 + sigma_c^2 at each cell (the
 sensor position error at that cell's range, Lemma 5.1's sigma_s and a compass error);
-an ambiguous bearing sums the densities of z, z + pi (and z - pi) (Eq 5.1).  Cost:
+an ambiguous bearing sums the densities of its two halves z and z + pi (Eq 5.1).  Cost:
 O(cells x bearings), about 15 000 cells per pass.
 """
 
