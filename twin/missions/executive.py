@@ -495,8 +495,9 @@ class _Executive:
         ctx.localizations.append(dict(res.localization, robot=self.name))
         out = ctx.outcomes[tag.name]
         rec = res.localization
-        bound = "" if res.bound_s is None else (f"; {res.time_s:.0f} s, Theorem 5.1 bound {res.bound_s:.0f} s"
-                                                f" ({'within' if res.bound_ok else 'over: ' + rec['why_over']})")
+        bound = (f"; no Theorem 5.1 bound: {rec['why_over']}" if res.bound_s is None else
+                 f"; {res.time_s:.0f} s, Theorem 5.1 bound {res.bound_s:.0f} s"
+                 f" ({'within' if res.bound_ok else 'over: ' + rec['why_over']})")
         moved = f"; {len(res.moved)} location(s) moved onto the water" if res.moved else ""
         if out.localized:
             out.reason = f"localized: {res.n_bearings} bearings{bound}{moved}"
