@@ -64,9 +64,20 @@ def test_the_early_finisher_takes_over_the_others_unsearched_lane():
         m = r["messages"]
         assert m["sent"] == m["delivered"] + m["dropped"] and m["delivered"] > 10, (name, m)
         assert r["path_m"] == r["distance_m"] > 1000 and r["returned_home"] is True
-    # nobody docked while a lane was unsearched
+    # nobody docked while a lane was left for it: a lane finished after a robot docked was
+    # another robot's, from its strip or granted to it before then
+    granted = {}  # lane -> (time, robot it was granted to)
+    for x in records:
+        if x["kind"] == "log" and ": grants " in x["text"]:
+            who, rest = x["text"].split(": grants ", 1)
+            to = rest.split(" ", 1)[0]
+            for i in rest[rest.rindex("(") + 1: rest.rindex(")")].split(","):
+                granted[int(i)] = (x["t_s"], to)
     for name, r in summary["robots"].items():
-        assert all(t <= r["docked_s"] for t in (x["t_s"] for x in records if x["kind"] == "lane")), name
+        for x in records:
+            if x["kind"] == "lane" and x["t_s"] > r["docked_s"]:
+                owner = granted.get(x["lane"], (0.0, strip[x["lane"]]))
+                assert x["robot"] != name and owner[1] == x["robot"] and owner[0] < r["docked_s"], (name, x)
 
 
 def test_without_a_link_no_robot_acts_on_what_it_never_received():
