@@ -81,6 +81,7 @@ class MissionContext:
         self.claims: dict[str, str] = {}  # tag name -> the robot that took it on (multi-robot controllers)
         self.failures: dict[str, dict[str, int]] = {r.name: {} for r in robots}  # failed bearings: reason -> count
         self.events: list[str] = []
+        self.report: dict[str, Any] = {}  # a controller's own state for its summary sections (``summary_sections``)
         self._sweep_id = 0
         self.resumed = resumed  # ResumePoint of the interrupted run, or None
         self.truth = truth  # the world's state for checkpoints (simulation, HIL), or None on hardware

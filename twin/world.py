@@ -212,6 +212,7 @@ class World:
             robots[robot.name] = {
                 "kind": robot.kind,
                 "distance_m": body.distance_m(),
+                "path_m": body.distance_m(),
                 "energy_wh": b.energy_used_wh,
                 "battery_soc_end": b.soc,
                 "battery_empty": b.empty,
@@ -223,6 +224,8 @@ class World:
                 "path_m": body.distance_m(),
                 "messages": {k: self.network.by_sender[robot.name][k] for k in ("sent", "delivered", "dropped")},
                 "final_xy_m": body.position_at(env.now).tolist(),
+                "messages": {k: int(self.network.by_sender.get(robot.name, {}).get(k, 0))
+                             for k in ("sent", "delivered", "dropped")},
             }
         tags = {}
         for t, _, fish in self.tags:
@@ -253,6 +256,9 @@ class World:
                 "reason": out.reason,
             }
         counts = self.network.counts
+        from twin.missions.registry import controller_module
+
+        extra = getattr(controller_module(s.mission.controller), "summary_sections", None)
         return {
             "scenario": s.name,
             "source": s.source,
@@ -271,6 +277,7 @@ class World:
             "messages": {"sent": counts["sent"], "delivered": counts["delivered"], "dropped": counts["dropped"],
                          "by_reason": {k[9:]: v for k, v in sorted(counts.items()) if k.startswith("dropped: ")}},
             "log": ctx.events[-50:],
+            **({} if extra is None else extra(ctx)),
         }
 
 

@@ -15,6 +15,7 @@ CONTROLLERS: dict[str, tuple[str, str]] = {
     "scripted": ("twin.missions.scripted", "ScriptedParams"),
     "executive": ("twin.missions.executive", "ExecutiveParams"),
     "gather": ("twin.missions.gather", "GatherParams"),
+    "multistep": ("twin.missions.multistep", "MultiStepParams"),
 }
 
 

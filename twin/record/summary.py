@@ -30,6 +30,7 @@ def format_summary(s: dict[str, Any]) -> str:
     for name, r in s["robots"].items():  # why bearings failed (the most frequent reasons)
         why = sorted((r.get("failed_bearing_reasons") or {}).items(), key=lambda kv: -kv[1])
         lines += [f"  {name} bearing failed {n}x: {reason}" for reason, n in why[:3]]
+    lines += _multirobot_lines(s)
     lines += ["", f"{'tag':<9}{'MHz':>8}{'true x,y (m)':>16}{'estimate x,y (m)':>19}{'error':>8}{'1-sigma':>9}{'localized':>11}  why"]
     for name, t in s["tags"].items():
         true = "{:.0f},{:.0f}".format(*t["true_xy_m"])
@@ -49,6 +50,29 @@ def format_summary(s: dict[str, Any]) -> str:
                   + ("" if t["within_5_5U"] else " (above 5.5 U*)") + ("" if t["in_regions"] else ", outside the regions")
                   for name, t in sorted((g.get("tags") or {}).items())]
     return "\n".join(lines)
+
+
+def _multirobot_lines(s: dict[str, Any]) -> list[str]:
+    """Per robot path, bearings and messages; MULTI-STEP's rendezvous and final estimate."""
+    if "rendezvous" not in s:
+        return []
+    lines = ["", f"{'robot':<10}{'path':>9}{'bearings':>10}{'sent':>7}{'delivered':>11}{'dropped':>9}"]
+    for name, r in s["robots"].items():
+        m = r.get("messages") or {}
+        lines.append(f"{name:<10}{r.get('path_m', r['distance_m']):>8.0f}m{r['bearings']:>10}{m.get('sent', 0):>7}"
+                     f"{m.get('delivered', 0):>11}{m.get('dropped', 0):>9}")
+    for rv in s["rendezvous"]:
+        lines.append(f"  rendezvous {rv['step'] + 1} {rv['robot']}: at {rv['xy_m'][0]:.0f},{rv['xy_m'][1]:.0f} after "
+                     f"{rv['t_arrive_s'] / 60:.1f} min, waited {rv['waited_s']:.0f} s, "
+                     f"{'synced' if rv['synced'] else 'NOT synced'}, {rv['bearings_known']} bearings known")
+    f = s.get("final_estimate")
+    if f:
+        by = ", ".join(f"{n} {k}" for n, k in f["bearings_by_robot"].items())
+        sig = math.sqrt(max(0.5 * (f["cov_m2"][0][0] + f["cov_m2"][1][1]) + math.hypot(
+            0.5 * (f["cov_m2"][0][0] - f["cov_m2"][1][1]), f["cov_m2"][0][1]), 0.0))
+        lines.append(f"  final estimate ({f['robot']}, step {f['step'] + 1}): {f['mean_xy_m'][0]:.1f},"
+                     f"{f['mean_xy_m'][1]:.1f} m, 1-sigma {sig:.1f} m, {f['bearings']} bearings ({by})")
+    return lines
 
 
 def finite_or_none(x: float | None) -> float | None:
