@@ -25,7 +25,8 @@ def register(subparsers) -> None:
         description="Run a simulation study and write DIR/NAME.csv, .png and .json.",
     )
     p.add_argument("name", choices=sorted(STUDIES), metavar="NAME", help=f"one of: {', '.join(sorted(STUDIES))}")
-    p.add_argument("--trials", type=int, default=None, help="trials per configuration (default 1000; placesensors 200)")
+    p.add_argument("--trials", type=int, default=None,
+                   help="trials per configuration (default 1000; placesensors 200; multistep 100; offline is deterministic)")
     p.add_argument("--out", default="out", metavar="DIR", help="output directory (default ./out)")
     p.add_argument("--seed", type=int, default=None,
                    help="random seed (default 0; consistency: the scenario's seed, from which run seeds derive)")

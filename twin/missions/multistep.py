@@ -4,7 +4,8 @@ over short-range links (section 7.2.2).
 Every robot runs the same loop on what it knows (``twin.multirobot.sync.Knowledge``: its
 own bearings and those it has received): the consistent batch MAP fix of all of them and
 the prior (``twin.estimation.consistent_fix``, Eq 3.13-3.14, sensor position error
-included); while its 1-sigma major axis is above ``mission.precision_m``, the region R
+included; its covariance with the errors of nearby spots correlated, ``site_covariance``);
+while its 1-sigma major axis is above ``mission.precision_m``, the region R
 (3 sigma), x_d (``twin.multirobot.multistep.region_point``), one call of Algorithm 6.3
 (``twin.multirobot.offline.communication_constrained``, for the information
 ``call_lambda`` asks), its own location (robots sorted by name; even indices above the
@@ -53,6 +54,8 @@ class MultiStepParams:
     position_sigma_m: float = 2.5
     position_tau_s: float = 60.0
     common_sigma_rad: float = math.radians(2.0)
+    site_corr: float = 0.75  # share of a bearing's error variance common to spots near each other (site multipath)
+    site_corr_m: float = 15.0  # ... falling off as exp(-d / site_corr_m) with the distance d between spots
     alpha: float = 0.01
     resolve_prob: float = 0.99
     max_reject: int = 2
@@ -70,6 +73,8 @@ class MultiStepParams:
             raise FieldError("step_gain", "must be above 1 or null")
         if self.max_steps < 1 or self.max_count < 1 or self.max_failed < 1:
             raise FieldError("max_steps", "max_steps, max_count and max_failed must be >= 1")
+        if not 0.0 <= self.site_corr < 1.0 or not self.site_corr_m > 0:
+            raise FieldError("site_corr", "site_corr must be in [0, 1) and site_corr_m positive")
         if self.min_range_m < 0 or self.position_sigma_m < 0:
             raise FieldError("min_range_m", "min_range_m and position_sigma_m must be >= 0")
 
@@ -126,6 +131,38 @@ def _fix(know, params, prior_mean, prior_cov, x0):
     return cf, recs
 
 
+def site_covariance(cf, sensors_xy_m, prior_cov, site_corr: float, site_corr_m: float, common_sigma_rad: float
+                    ) -> np.ndarray:
+    """The fix's covariance with bearing errors correlated between nearby spots, m^2.
+
+    The twin's (and a lake's) bearing error is mostly the site's multipath, the same for
+    every bearing from one spot and alike over ~15 m (README "Bearing time against
+    accuracy": ~14 of ~16 deg), so bearings from spots close together do not average
+    it away. With H the bearing Jacobians at the fix, W = diag(1 / sigma_i^2) its
+    weights (``sigma_used_rad``) and R_ij = sigma_i sigma_j site_corr exp(-d_ij /
+    site_corr_m) + common_sigma^2 (i != j), R_ii = sigma_i^2, the sandwich
+    F^-1 (H' W R W H + P0^-1) F^-1 with F = H' W H + P0^-1 (the prior independent)."""
+    from twin.estimation.measurement import jacobian
+
+    res = cf.result
+    S = np.asarray(sensors_xy_m, dtype=float)[cf.kept]
+    x = np.asarray(res.estimate_xy_m, dtype=float)
+    sig = np.asarray(res.sigma_used_rad, dtype=float)
+    if S.shape[0] == 0 or sig.shape[0] != S.shape[0]:
+        return np.asarray(res.cov_m2, dtype=float)
+    H = np.vstack([jacobian(p, x).reshape(1, 2) for p in S])
+    w = 1.0 / sig**2
+    d = np.hypot(S[:, None, 0] - S[None, :, 0], S[:, None, 1] - S[None, :, 1])
+    R = np.outer(sig, sig) * site_corr * np.exp(-d / site_corr_m) + common_sigma_rad**2
+    np.fill_diagonal(R, sig**2)
+    P0i = np.linalg.inv(np.asarray(prior_cov, dtype=float))
+    HW = H * w[:, None]
+    F = HW.T @ H + P0i
+    Fi = np.linalg.inv(F)
+    P = Fi @ (HW.T @ R @ HW + P0i) @ Fi
+    return 0.5 * (P + P.T)
+
+
 def _robot(env, robot, ctx, params, index, know, shared, names, tag, water, r_c, bparams, done):
     from twin.bearing import measure_bearing
     from twin.multirobot.multistep import call_lambda, region_point
@@ -146,7 +183,9 @@ def _robot(env, robot, ctx, params, index, know, shared, names, tag, water, r_c,
         cf, recs = _fix(know, params, prior_mean, prior_cov, mean)
         if cf is None:
             return None
-        mean, cov = np.asarray(cf.result.estimate_xy_m), np.asarray(cf.result.cov_m2)
+        mean = np.asarray(cf.result.estimate_xy_m)
+        cov = site_covariance(cf, [r["sensor_xy_m"] for r in recs], prior_cov, params.site_corr, params.site_corr_m,
+                              params.common_sigma_rad)
         used = [recs[i]["id"] for i in cf.kept]
         cf.used_ids = used
         rec = {"step": step, "when": when, "t_s": float(env.now), "mean_xy_m": mean.tolist(), "cov_m2": cov.tolist(),

@@ -8,6 +8,8 @@ STUDIES = {
     "beta-cautious": "twin.studies.beta_cautious",
     "consistency": "twin.studies.consistency",
     "local-search": "twin.studies.local_search",
+    "multistep": "twin.studies.multistep",
+    "offline": "twin.studies.offline",
     "placesensors": "twin.studies.placesensors",
     "pursuit": "twin.studies.pursuit",
 }
