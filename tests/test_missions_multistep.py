@@ -96,7 +96,5 @@ def test_bad_params_one_line():
 
     with pytest.raises(ScenarioError, match=r"mission\.params\.tag"):
         load_scenario(str(SCEN), overrides=[parse_override("mission.params.tag=nope")])
-    with pytest.raises(ScenarioError, match="even number"):
-        load_scenario(str(SCEN), overrides=[parse_override("robots[1].name=boat9")]) if False else \
-            load_scenario(str(SCEN.with_name("lake_staring_multistep.yaml")),
-                          overrides=[parse_override("robots=[{name: b1, kind: boat, start: {x_m: 280, y_m: 160}}]")])
+    with pytest.raises(ScenarioError, match=r"mission\.params\.prior_xy_m: required"):
+        load_scenario(str(SCEN), overrides=[parse_override("mission.params.prior_xy_m=null")])

@@ -39,7 +39,7 @@ Point = tuple[float, float]
 @dataclass
 class MultiStepParams:
     tag: str | None = None  # the tag to localize; None: the scenario's first
-    prior_xy_m: Point | None = None  # prior mean (the local search's circle, 8.4); None: required
+    prior_xy_m: list[float] | None = None  # prior mean (the local search's circle, 8.4); None: required
     prior_sigma_m: float = 30.0  # prior 1-sigma per axis (circular)
     sigma_rad: float = math.radians(16.0)  # bearing sigma to plan and fix with (the twin's ~16 deg, README)
     t_m_s: float = 90.0  # planning time per bearing (24 steps of 3 s + servo: ~90 s)
@@ -62,8 +62,8 @@ class MultiStepParams:
     return_home: bool = True
 
     def validate(self) -> None:
-        if self.prior_xy_m is None:
-            raise FieldError("prior_xy_m", "required: the prior mean of the tag (x, y) m")
+        if self.prior_xy_m is None or len(self.prior_xy_m) != 2:
+            raise FieldError("prior_xy_m", "required: the prior mean of the tag, [x, y] m")
         for name in ("prior_sigma_m", "sigma_rad", "t_m_s", "retry_s", "rendezvous_wait_s"):
             if not getattr(self, name) > 0:
                 raise FieldError(name, "must be positive")

@@ -50,7 +50,9 @@ with its own derivation; each was re-derived from Eq 6.1-6.8):
   s0 or on the line y = r_c / 2, and both are searched.
 * N_max: the thesis' d(s0, x*) / t_m + 2, with the speed: ceil(d / (v t_m)) + 2 (one
   measurement at the nearest tangent point costs at most d / v + t_m, so no optimum
-  takes more).
+  takes more). The two-robot enumeration skips every N whose Eq 6.20 cost (a lower
+  bound of Eq 6.21's: the same lens, plus a rendezvous) is above the best found, and
+  stops once that bound rises past it (Eq 6.20 is convex in N, section 6.5).
 """
 
 from __future__ import annotations
@@ -300,12 +302,18 @@ def _pair_plan(algorithm, s0, target, sigma, lam, tm, v, k, comm_range_m) -> Off
     d = fr.d
     sig_k = sigma / math.sqrt(k)  # Theorem 6.1
     half_rc = 0.5 * comm_range_m
-    n_max = int(math.ceil(d / (v * tm))) + 2  # the loop ends sooner: N t_m alone above the best cost
+    n_max = int(math.ceil(d / (v * tm))) + 2
     best = None
+    prev_free = math.inf
     for n in range(1, n_max + 1):
-        if best is not None and n * tm >= best[0]:
-            break  # the measuring alone costs more than the best plan
         rho = _tangent_radius(n, lam, sig_k)
+        free = n * tm + (math.hypot(d, rho) - rho) / v  # Eq 6.20: a lower bound of Eq 6.21 at this N
+        if best is not None and free >= best[0]:
+            if free > prev_free:
+                break  # Eq 6.20 is convex in N (6.5): no larger N can do better
+            prev_free = free
+            continue
+        prev_free = free
         drive, px, py = _constrained_point(d, rho, half_rc, v)
         c = n * tm + drive
         if best is None or c < best[0]:
