@@ -21,8 +21,6 @@ least-squares slope of mean calls against log10 G, the parameters).
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import os
 import time
@@ -34,6 +32,7 @@ import numpy as np
 from twin.lifeline import pool_worker_init
 
 from ..rng import stream
+from .output import write_outputs
 
 NAME = "multistep"
 DEFAULT_TRIALS = 100  # per gain; a trial is a few to ~10 solver calls
@@ -123,18 +122,8 @@ def run(trials: int = DEFAULT_TRIALS, out_dir: str | os.PathLike = "out", seed: 
         parts = [_job(j) for j in jobs]
     rows = [r for p in parts for r in p]
     summary = summarize(rows, trials, gains)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / f"{NAME}.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
-    if plot:
-        _plot(summary, out / f"{NAME}.png")
-    summary["wall_time_s"] = time.perf_counter() - t0
-    summary["workers"] = workers
-    (out / f"{NAME}.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+    return write_outputs(out_dir, NAME, COLUMNS, rows, summary, (lambda path: _plot(summary, path)) if plot else None,
+                       t0, workers=workers)
 
 
 def report(summary: dict) -> str:

@@ -16,14 +16,12 @@ the varied parameter's value, counts, cost, lambda_min of Eq 3.24), ``offline.pn
 
 from __future__ import annotations
 
-import csv
-import json
-import math
 import os
 import time
 from pathlib import Path
 
 from twin.multirobot import offline as O
+from twin.studies.output import write_outputs
 
 NAME = "offline"
 BASE = dict(sigma_rad=1.0, t_m_s=0.1, lambda_d=1.0, speed_mps=1.0)
@@ -65,7 +63,7 @@ def _plot(items, path: Path) -> None:
                 continue
             for u, (locs, meet) in enumerate(zip(plan.locations, plan.rendezvous_xy_m)):
                 pts = [plan.start_xy_m, *locs, meet]
-                line, = ax.plot([p[0] for p in pts], [p[1] for p in pts], "-o", ms=3,
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], "-o", ms=3,
                                 label=f"{par} = {v:g} (N = {plan.counts[u]})" if u == 0 else None)
         ax.plot(0, 0, "k*", ms=12)
         ax.set(title=f"Figure {f}: {panel}, {par} varies", aspect="equal")
@@ -92,17 +90,8 @@ def run(trials: int = 1, out_dir: str | os.PathLike = "out", seed: int = 0, work
                "plans": [{"figure": f, "panel": pn, "parameter": pr, "value": v, **plan.as_dict()}
                          for f, pn, pr, v, plan in items],
                "all_meet_eq_3_24": all(plan.meets for *_, plan in items)}
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / f"{NAME}.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
-    if plot:
-        _plot(items, out / f"{NAME}.png")
-    summary["wall_time_s"] = time.perf_counter() - t0
-    (out / f"{NAME}.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary
+    return write_outputs(out_dir, NAME, COLUMNS, rows, summary, (lambda path: _plot(items, path)) if plot else None, t0,
+                         workers=1)
 
 
 def report(summary: dict) -> str:
