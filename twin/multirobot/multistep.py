@@ -151,7 +151,10 @@ def multistep(s0_xy_m, prior_mean_xy_m, prior_cov_m2, target_xy_m, rng: np.rando
             where[u] = plan.rendezvous_xy_m[u]
         res = solve_batch(np.asarray(zs), np.asarray(sensors), sigma_rad, prior_mean=prior_mean_xy_m,
                           prior_cov=P0, x0=mean)
-        mean, cov = res.estimate_xy_m, res.cov_m2
+        if not res.ok:  # e.g. run onto a sensor: again from the solver's own robust start
+            res = solve_batch(np.asarray(zs), np.asarray(sensors), sigma_rad, prior_mean=prior_mean_xy_m, prior_cov=P0)
+        if res.ok:  # else keep the last estimate: this call's bearings wait for the next solve
+            mean, cov = res.estimate_xy_m, res.cov_m2
         steps.append(Step(start, x_d, outside, plan, (float(mean[0]), float(mean[1])), cov.tolist()))
         start = (float(np.mean([w[0] for w in where])), float(np.mean([w[1] for w in where])))
     offline = communication_constrained(s0_xy_m, target_xy_m, comm_range_m, **kw)
