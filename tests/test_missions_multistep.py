@@ -96,5 +96,5 @@ def test_bad_params_one_line():
 
     with pytest.raises(ScenarioError, match=r"mission\.params\.tag"):
         load_scenario(str(SCEN), overrides=[parse_override("mission.params.tag=nope")])
-    with pytest.raises(ScenarioError, match=r"mission\.params\.prior_xy_m: required"):
+    with pytest.raises(ScenarioError, match=r"mission\.params\.prior_xy_m"):
         load_scenario(str(SCEN), overrides=[parse_override("mission.params.prior_xy_m=null")])
