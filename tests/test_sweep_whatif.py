@@ -41,6 +41,8 @@ def _winter(t):
 
 EDITS = {"battery_300wh.yaml": _battery, "speed_1_5.yaml": _speed, "two_boats.yaml": _two_boats,
          "quick_bearings.yaml": _quick, "winter_ice.yaml": _winter}
+# what-ifs on a lake of their own, not derived from the default (tested where their controller is)
+STANDALONE = {"lake_staring_multistep.yaml", "lake_staring_multistep_four.yaml"}
 
 
 def _tree(path):
@@ -52,7 +54,7 @@ def _tree(path):
 def test_the_whatif_set_is_complete_and_derived_from_the_current_default():
     import importlib.util
 
-    assert sorted(p.name for p in WHATIF.glob("*.yaml")) == sorted(EDITS)
+    assert sorted(p.name for p in WHATIF.glob("*.yaml")) == sorted(set(EDITS) | STANDALONE)
     spec = importlib.util.spec_from_file_location("derive", WHATIF / "derive.py")
     derive = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(derive)
