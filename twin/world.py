@@ -212,7 +212,6 @@ class World:
             robots[robot.name] = {
                 "kind": robot.kind,
                 "distance_m": body.distance_m(),
-                "path_m": body.distance_m(),
                 "energy_wh": b.energy_used_wh,
                 "battery_soc_end": b.soc,
                 "battery_empty": b.empty,
@@ -224,8 +223,6 @@ class World:
                 "path_m": body.distance_m(),
                 "messages": {k: self.network.by_sender[robot.name][k] for k in ("sent", "delivered", "dropped")},
                 "final_xy_m": body.position_at(env.now).tolist(),
-                "messages": {k: int(self.network.by_sender.get(robot.name, {}).get(k, 0))
-                             for k in ("sent", "delivered", "dropped")},
             }
         tags = {}
         for t, _, fish in self.tags:

@@ -165,6 +165,7 @@ def site_covariance(cf, sensors_xy_m, prior_cov, site_corr: float, site_corr_m: 
 
 def _robot(env, robot, ctx, params, index, know, shared, names, tag, water, r_c, bparams, done):
     from twin.bearing import measure_bearing
+    from twin.estimation import grid_posterior
     from twin.multirobot.multistep import call_lambda, region_point
     from twin.multirobot.offline import communication_constrained
 
@@ -183,9 +184,19 @@ def _robot(env, robot, ctx, params, index, know, shared, names, tag, water, r_c,
         cf, recs = _fix(know, params, prior_mean, prior_cov, mean)
         if cf is None:
             return None
-        mean = np.asarray(cf.result.estimate_xy_m)
-        cov = site_covariance(cf, [r["sensor_xy_m"] for r in recs], prior_cov, params.site_corr, params.site_corr_m,
-                              params.common_sigma_rad)
+        # the reported fix: the moments of the exact posterior of the kept bearings (both
+        # halves, the position error at every range; twin.estimation.grid_posterior), widened
+        # by the site correlation of nearby spots as the sandwich widens the batch covariance
+        kept = np.array(cf.kept, dtype=int)
+        post = grid_posterior(np.array([r["z_rad"] for r in recs])[kept],
+                              np.array([r["sensor_xy_m"] for r in recs])[kept], params.sigma_rad,
+                              prior_mean=prior_mean, prior_cov=prior_cov, position_sigma_m=params.position_sigma_m,
+                              common_sigma_rad=params.common_sigma_rad)
+        sandwich = site_covariance(cf, [r["sensor_xy_m"] for r in recs], prior_cov, params.site_corr,
+                                   params.site_corr_m, params.common_sigma_rad)
+        laplace = np.asarray(cf.result.cov_m2, dtype=float)
+        widen = max(1.0, float(np.trace(sandwich) / max(np.trace(laplace), 1e-12)))
+        mean, cov = post.mean_xy_m, widen * post.cov_m2
         used = [recs[i]["id"] for i in cf.kept]
         cf.used_ids = used
         rec = {"step": step, "when": when, "t_s": float(env.now), "mean_xy_m": mean.tolist(), "cov_m2": cov.tolist(),

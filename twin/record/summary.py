@@ -53,14 +53,10 @@ def format_summary(s: dict[str, Any]) -> str:
 
 
 def _multirobot_lines(s: dict[str, Any]) -> list[str]:
-    """Per robot path, bearings and messages; MULTI-STEP's rendezvous and final estimate."""
+    """MULTI-STEP's rendezvous and final estimate (the per-robot table is above)."""
     if "rendezvous" not in s:
         return []
-    lines = ["", f"{'robot':<10}{'path':>9}{'bearings':>10}{'sent':>7}{'delivered':>11}{'dropped':>9}"]
-    for name, r in s["robots"].items():
-        m = r.get("messages") or {}
-        lines.append(f"{name:<10}{r.get('path_m', r['distance_m']):>8.0f}m{r['bearings']:>10}{m.get('sent', 0):>7}"
-                     f"{m.get('delivered', 0):>11}{m.get('dropped', 0):>9}")
+    lines = [""]
     for rv in s["rendezvous"]:
         lines.append(f"  rendezvous {rv['step'] + 1} {rv['robot']}: at {rv['xy_m'][0]:.0f},{rv['xy_m'][1]:.0f} after "
                      f"{rv['t_arrive_s'] / 60:.1f} min, waited {rv['waited_s']:.0f} s, "
