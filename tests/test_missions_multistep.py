@@ -84,6 +84,20 @@ def test_comms_down_each_robot_knows_only_its_own():
     _check_knowledge(s, delivered)
 
 
+def test_final_fixes_are_consistent_with_their_covariance_over_seeds():
+    """The reported ellipse holds the truth as often as it says: the sum of NEES over six
+    seeds against chi-square with 12 degrees of freedom (99.9 % quantile 32.9; the batch
+    MAP's linearized covariance gave 67 on these seeds)."""
+    from twin.world import run
+
+    nees = []
+    for seed in range(1000, 1006):
+        t = run(load_scenario(str(SCEN), seed=seed))["tags"]["tag1"]
+        assert t["nees"] is not None, seed
+        nees.append(t["nees"])
+    assert sum(nees) < 32.9, nees
+
+
 def test_same_seed_same_summary(normal):
     again, _ = _run()
     a, b = dict(normal[0]), dict(again)
