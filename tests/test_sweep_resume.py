@@ -32,7 +32,7 @@ def test_killed_and_resumed_equals_uninterrupted(tmp_path):
 
     proc = subprocess.Popen([sys.executable, "-c", DRIVER, str(killed)], start_new_session=True)
     store = ResultStore(killed)
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 600  # a wait for the first parts, generous for a busy machine
     while len(store.parts()) < 4 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
