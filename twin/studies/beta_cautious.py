@@ -25,16 +25,15 @@ from __future__ import annotations
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from twin.lifeline import pool_worker_init
 
 from .. import bounds as B
 from ..rng import stream
 from .output import write_outputs
+from .pool import map_jobs
 
 NAME = "beta-cautious"
 BASE = dict(beta=0.1, gamma=0.1, r0_m=220.0, t_m_s=120.0)
@@ -302,11 +301,7 @@ def run(trials: int = 1000, out_dir: str | os.PathLike = "out", seed: int = 0, w
     if workers is None:
         workers = min(2, os.cpu_count() or 1)
     jobs = [(c, trials, seed) for c in cfgs]
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init, initargs=(os.getpid(),)) as ex:
-            results = list(ex.map(_run_cfg, jobs))
-    else:
-        results = [_run_cfg(j) for j in jobs]
+    results = map_jobs(_run_cfg, jobs, workers)
     cfg_rows, curves = {}, {}
     for c, (rows, cv) in zip(cfgs, results):
         cfg_rows[_key(c)] = rows

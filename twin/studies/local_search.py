@@ -32,16 +32,15 @@ from __future__ import annotations
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from twin.lifeline import pool_worker_init
 
 from .. import bounds as B
 from ..rng import stream
 from .output import write_outputs
+from .pool import map_jobs
 
 NAME = "local-search"
 N_FISH = 10
@@ -190,11 +189,7 @@ def run(trials: int = 1000, out_dir: str | os.PathLike = "out", seed: int = 0, w
     t0 = time.perf_counter()
     workers = min(2, os.cpu_count() or 1) if workers is None else workers
     jobs = [(j, trials, seed) for j in _jobs(trials)]
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init, initargs=(os.getpid(),)) as ex:
-            parts = list(ex.map(_run_job, jobs))
-    else:
-        parts = [_run_job(j) for j in jobs]
+    parts = map_jobs(_run_job, jobs, workers)
     rows = [r for p in parts for r in p]
     return _write(rows, _summarize(rows, trials, "abstract"), out_dir, plot, t0, workers)
 
@@ -337,11 +332,7 @@ def run_physics(trials: int = 3, out_dir: str | os.PathLike = "out", seed: int =
     t0 = time.perf_counter()
     workers = min(2, os.cpu_count() or 1) if workers is None else workers
     jobs = [(m, i, seed) for m in n_aggregations for i in range(trials)]
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init, initargs=(os.getpid(),)) as ex:
-            parts = list(ex.map(_physics_job, jobs))
-    else:
-        parts = [_physics_job(j) for j in jobs]
+    parts = map_jobs(_physics_job, jobs, workers)
     rows = [r for p in parts for r in p]
     summary = _summarize(rows, trials, "physics")
     summary["parameters"].update({"lake_m": LAKE_M, "depth_range_m": [0.75, 2.0], "dwell_s": 2.0,

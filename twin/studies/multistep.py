@@ -24,15 +24,14 @@ from __future__ import annotations
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from twin.lifeline import pool_worker_init
 
 from ..rng import stream
 from .output import write_outputs
+from .pool import map_jobs
 
 NAME = "multistep"
 DEFAULT_TRIALS = 100  # per gain; a trial is a few to ~10 solver calls
@@ -115,11 +114,7 @@ def run(trials: int = DEFAULT_TRIALS, out_dir: str | os.PathLike = "out", seed: 
     t0 = time.perf_counter()
     workers = min(2, os.cpu_count() or 1) if workers is None else workers
     jobs = [(g, trials, seed) for g in gains]
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init, initargs=(os.getpid(),)) as ex:
-            parts = list(ex.map(_job, jobs))
-    else:
-        parts = [_job(j) for j in jobs]
+    parts = map_jobs(_job, jobs, workers)
     rows = [r for p in parts for r in p]
     summary = summarize(rows, trials, gains)
     return write_outputs(out_dir, NAME, COLUMNS, rows, summary, (lambda path: _plot(summary, path)) if plot else None,

@@ -30,15 +30,14 @@ from __future__ import annotations
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from twin.lifeline import pool_worker_init
 
 from ..rng import stream
 from .output import write_outputs
+from .pool import map_jobs
 
 NAME = "placesensors"
 DEFAULT_TRIALS = 200  # per configuration; the thesis' 1000 with --trials 1000
@@ -119,11 +118,7 @@ def run(trials: int = DEFAULT_TRIALS, out_dir: str | os.PathLike = "out", seed: 
     t0 = time.perf_counter()
     workers = min(2, os.cpu_count() or 1) if workers is None else workers
     jobs = [((s, u), trials, seed) for s in SIGMAS_RAD for u in U_STARS_M2]
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init, initargs=(os.getpid(),)) as ex:
-            parts = list(ex.map(_run_config, jobs))
-    else:
-        parts = [_run_config(j) for j in jobs]
+    parts = map_jobs(_run_config, jobs, workers)
     rows = [r for p, _ in parts for r in p]
     configs = [c for _, c in parts]
     ratios = [c["tour_over_lower_bound"] for c in configs if c["tour_over_lower_bound"] is not None]

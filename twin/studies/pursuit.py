@@ -27,17 +27,16 @@ from __future__ import annotations
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from twin.lifeline import pool_worker_init
 
 from ..pursuit import lion_man, open_plane, pursuers, theory
 from ..pursuit.game import play
 from ..rng import stream
 from .output import write_outputs
+from .pool import map_jobs
 
 NAME = "pursuit"
 OPEN_ALPHAS = (math.pi / 16, math.pi / 8, math.pi / 6, math.pi / 4, math.pi / 3, math.pi / 2)
@@ -167,11 +166,7 @@ def run(trials: int = 2, out_dir: str | os.PathLike = "out", seed: int = 0, work
     jobs = [("open", (a, p, open_turns)) for a in open_alphas for p in pursuers.POLICY_NAMES]
     jobs += [("cell", (a, m, n_random, seed, horizon)) for a in lm_alphas for m in multiples]
     jobs += [("escape", (a, p)) for a in escape_alphas for p in pursuers.POLICY_NAMES]
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers, initializer=pool_worker_init, initargs=(os.getpid(),)) as ex:
-            results = list(ex.map(_job, jobs))
-    else:
-        results = [_job(j) for j in jobs]
+    results = map_jobs(_job, jobs, workers)
     rows = [r for r, _ in results]
     curves = {(round(r["alpha"], 12), r["policy"]): s for r, s in results if s is not None}
     keep = {"open_plane": ["alpha", "policy", "rate", "corollary_rate", "min_margin", "turns"],
