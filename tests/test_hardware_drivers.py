@@ -96,7 +96,9 @@ def _servo(emu, **kw):
 def test_servo_moves_reports_position_and_detects_a_stall():
     t0 = time.monotonic()
     emu = DynamixelEmulator(lambda: (time.monotonic() - t0) / FACTOR)
-    env, bridge, servo, reports = _servo(emu)
+    # the emulator's overload comes 1 s after the jam; the driver's own no-progress rule
+    # (stall_s, 1 s by default) would race it on a busy machine: here it waits 10 s
+    env, bridge, servo, reports = _servo(emu, stall_s=10.0)
     out = {}
 
     def proc():
