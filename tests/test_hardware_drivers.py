@@ -129,6 +129,30 @@ def test_servo_moves_reports_position_and_detects_a_stall():
     assert out["after"] == pytest.approx(math.radians(-30), abs=math.radians(1))
 
 
+def test_servo_without_an_overload_stalls_by_current_and_no_progress():
+    """A jam the servo never flags: the driver's own rule (no progress for stall_s at a
+    stall current) ends the move where it stopped."""
+    t0 = time.monotonic()
+    emu = DynamixelEmulator(lambda: (time.monotonic() - t0) / FACTOR, overload_s=1e9)
+    env, bridge, servo, reports = _servo(emu)
+    out = {}
+
+    def proc():
+        yield servo.setup()
+        emu.block(math.radians(40))
+        try:
+            yield servo.rotate_to(math.radians(90))
+        except ServoStall as exc:
+            out["stall"] = exc
+
+    env.run(until=env.process(proc()))
+    bridge.close()
+    emu.close()
+    assert "from the goal" in str(out["stall"]) and "overload" not in str(out["stall"])
+    assert out["stall"].angle_rad == pytest.approx(math.radians(40), abs=0.05)
+    assert servo.stalls == 1 and reports[-1][0] == "error"
+
+
 def test_servo_timeout_when_the_bus_is_dead():
     t0 = time.monotonic()
     emu = DynamixelEmulator(lambda: (time.monotonic() - t0) / FACTOR)
