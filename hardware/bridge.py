@@ -81,6 +81,13 @@ class Bridge:
         env.process(self._drain())
 
     # -- clocks ------------------------------------------------------------------------
+    def resync(self) -> None:
+        """Map ``env.now`` to the wall clock's now: the time the loop was blocked (a
+        bring-up, imports) is not raced through afterwards. ``simpy``'s own ``sync`` resets
+        only the wall side, so the env would then wait out the time already run."""
+        if hasattr(self.env, "real_start"):
+            self.env.env_start, self.env.real_start = self.env.now, time.monotonic()
+
     def wall_now_env(self) -> float:
         """Env time now by the wall clock (may run ahead of ``env.now`` between events)."""
         env = self.env

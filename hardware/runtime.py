@@ -230,6 +230,7 @@ class HardwareRun:
             from twin.record.attach import scenario_digest
 
             self.digest = scenario_digest(s)
+        self.bridge.resync()  # start on time, not racing through the bring-up's and imports' stalls
         started = on_start() if on_start is not None else None
         # on_start may also give the UNIX time its clock started at (the HIL world's clock,
         # whose devices stamp records by it): then the offset is exact, not two clock reads
@@ -356,6 +357,8 @@ def run_hardware(scenario: Scenario, rig: Rig, *, telemetry: Telemetry | None = 
                  origin: tuple[float, float] | None = None, on_start: Callable[[], float] | None = None) -> dict:
     """Bring the rig up, run the mission, close the devices; returns the run summary.
     ``resume``: a ``twin.record.resume.ResumePoint`` (env time goes on from its last record)."""
+    import twin.warm  # noqa: F401 - the mission's lazy imports, before the devices stream (see there)
+
     telemetry = telemetry or Telemetry()
     telemetry.wall_clock = time.time  # hardware records carry wall_time for the wall-clock timeline
     hw = HardwareRun(scenario, rig, telemetry, factor, origin,

@@ -248,6 +248,7 @@ def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=
     happened, not to how long it took on a busy machine); ``inspect(session)`` runs before
     the emulators close; ``vehicle``: "emulator" (the twin's MAVLink emulator) or "sitl"
     (ArduPilot's Rover SITL, ``twin.emulators.sitl_vehicle``)."""
+    import twin.warm  # noqa: F401 - before the emulators' threads run (see there)
     from hardware.runtime import run_hardware
 
     with HilSession(scenario, rig, factor, use_gpsd, resume, vehicle) as session:

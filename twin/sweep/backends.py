@@ -36,7 +36,7 @@ def _mp_context():
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
     if "forkserver" in methods:
-        ctx.set_forkserver_preload(["twin.sweep.forkserver_init", "twin.sweep.runner", "twin.sweep.warm"])
+        ctx.set_forkserver_preload(["twin.sweep.forkserver_init", "twin.sweep.runner", "twin.warm"])
     return ctx
 
 
