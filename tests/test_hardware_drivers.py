@@ -69,6 +69,27 @@ def test_bridge_times_out_a_dead_device_and_never_hangs():
     assert 2.0 <= t and "dead device" in text  # 2 s env, or the 1 s wall floor (100 env s), or later
 
 
+
+def test_a_stall_before_the_mission_is_not_raced_through_after_resync():
+    """A blocked loop (bring-up, imports) then ``resync``: the next env second takes its
+    wall time (a lower bound, which a busy machine only lengthens), and device stamps map
+    to env time from there on. Without it the env runs its backlog at once: a goto's
+    deadline then expires before the boat has moved (seen in CI under load)."""
+    factor = 0.01
+    env = realtime_env(factor)
+    bridge = Bridge(env)
+    env.run(until=1.0)
+    time.sleep(0.3)  # blocked for 30 env s
+    env.run(until=2.0)  # (behind by 29 env s: run at once)
+    time.sleep(0.3)
+    bridge.resync()
+    assert env.now == 2.0 and abs(bridge.env_time_of_unix(time.time()) - 2.0) < 0.1 / factor
+    waited = time.monotonic()
+    env.run(until=12.0)
+    assert time.monotonic() - waited >= 10.0 * factor * 0.95  # 10 env s took their 0.1 s of wall
+    assert bridge.wall_now_env() >= 12.0 - 1e-6
+    bridge.close()
+
 def test_dynamixel_crc_and_stuffing_match_the_sdk():
     from dynamixel_sdk import PacketHandler
 
