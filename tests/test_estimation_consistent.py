@@ -159,3 +159,55 @@ def test_the_posterior_matches_the_batch_fix_where_the_geometry_is_good():
     sd_g, sd_b = np.sqrt(np.linalg.eigvalsh(g.cov_m2)), np.sqrt(np.linalg.eigvalsh(b.cov_m2))
     assert np.allclose(sd_g, sd_b, rtol=0.15)
     assert g.cell_m < 0.2 * sd_g[0]  # the refined grid resolves the ellipse
+
+
+def _reference_posterior(z, S, sig, amb, sp, m0, P0, X, Y):
+    """Eq 5.1 on the cells X, Y as written: the wrapped residual of each half, the two
+    halves' densities summed, the position error's variance at each cell's range."""
+    dx, dy = X - m0[0], Y - m0[1]
+    L = np.linalg.inv(P0)
+    lp = -0.5 * (L[0, 0] * dx * dx + 2 * L[0, 1] * dx * dy + L[1, 1] * dy * dy)
+    for i in range(len(z)):
+        ex, ey = X - S[i, 0], Y - S[i, 1]
+        var = sig**2 + sp**2 / np.maximum(ex * ex + ey * ey, 1e-12)
+        d = np.remainder(z[i] - np.arctan2(ey, ex) + np.pi, 2 * np.pi) - np.pi
+        dens = np.exp(-0.5 * d * d / var)
+        if amb[i]:
+            f = np.remainder(d + 2 * np.pi, 2 * np.pi) - np.pi  # the residual of z + pi
+            dens = dens + np.exp(-0.5 * f * f / var)
+        lp += np.log(dens / np.sqrt(var))
+    w = np.exp(lp - lp.max())
+    w /= w.sum()
+    mean = np.array([np.sum(w * X), np.sum(w * Y)])
+    ex, ey = X - mean[0], Y - mean[1]
+    return mean, np.array([[np.sum(w * ex * ex), np.sum(w * ex * ey)], [np.sum(w * ex * ey), np.sum(w * ey * ey)]])
+
+
+def test_the_fast_grid_terms_are_eq_5_1_to_rounding():
+    """The gridded posterior (atan of cross over dot products, the far half's term from the
+    near one, constant logs dropped) against Eq 5.1 evaluated as written, one pass over
+    the same cells: mean and covariance to 1e-9, with and without a position error, for
+    ambiguous, signed and mixed bearings, cells on a sensor included."""
+    from twin.estimation import grid_posterior
+
+    rng = np.random.default_rng(11)
+    for trial in range(24):
+        n = int(rng.integers(1, 12))
+        truth = rng.uniform(-40, 40, 2)
+        S = rng.uniform(-90, 90, (n, 2))
+        S[0] = [0.0, 0.0]  # a sensor on a grid cell (the grid is centred on the prior mean)
+        z = np.arctan2(truth[1] - S[:, 1], truth[0] - S[:, 0]) + rng.normal(0, SIG, n)
+        amb = [True, False, rng.random(n) < 0.5][trial % 3]
+        amb = np.broadcast_to(amb, (n,))
+        sp = 2.5 if trial % 2 else 0.0
+        P0 = np.diag(rng.uniform(200, 2500, 2))
+        g = grid_posterior(z, S, SIG, ambiguous=amb, prior_mean=[0.0, 0.0], prior_cov=P0, position_sigma_m=sp,
+                           passes=1)
+        half = 4.5 * np.sqrt(P0.max())
+        xs = np.linspace(-half, half, 121)
+        X, Y = np.meshgrid(xs, xs)
+        mean, cov = _reference_posterior(z, S, SIG, amb, sp, np.zeros(2), P0, X, Y)
+        cov = cov + g.cell_m**2 / 12 * np.eye(2)
+        scale = np.sqrt(np.max(np.linalg.eigvalsh(cov)))
+        assert np.max(np.abs(g.mean_xy_m - mean)) <= 1e-9 * scale, trial
+        assert np.max(np.abs(g.cov_m2 - cov)) <= 1e-9 * np.max(np.abs(cov)), trial

@@ -16,7 +16,8 @@ covariance (moments, m and m^2).  Each bearing's likelihood is the normal densit
 the residual with variance sigma_s^2 + sigma_pos^2 / r^2 + sigma_c^2 at each cell (the
 sensor position error at that cell's range, Lemma 5.1's sigma_s and a compass error);
 an ambiguous bearing sums the densities of its two halves z and z + pi (Eq 5.1).  Cost:
-O(cells x bearings), about 15 000 cells per pass.
+O(cells x bearings), about 15 000 cells per pass, each bearing's terms evaluated with at most
+three transcendental calls a cell (atan2 or atan, the log of the variance, an exp if ambiguous).
 """
 
 from __future__ import annotations
@@ -41,21 +42,64 @@ class GridPosterior:
         return self.cov_m2 + np.outer(d, d)
 
 
-def _log_post(X, Y, z, S, var0, sp2, amb, m0, L0) -> np.ndarray:
+def _on_cell(v: float, axis: np.ndarray) -> int:
+    """Index of the grid coordinate exactly equal to ``v``, or -1."""
+    k = int(np.searchsorted(axis, v))
+    return k if k < len(axis) and axis[k] == v else -1
+
+
+def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0) -> np.ndarray:
+    """log prior + log likelihood (Eq 5.1) at every cell, up to a constant, bearing by
+    bearing (arrays of one grid stay in cache).  The residual z_i - atan2(ey, ex),
+    wrapped to (-pi, pi], is atan2 of the cross and dot products of the bearing's
+    direction with the cell's offset; an ambiguous bearing's nearer half is
+    atan(|cross| / |dot|) in [0, pi/2], its far half's residual pi - near.  On a cell
+    that is the sensor itself the bearing's angle is atan2(0, 0) = 0 (the residual z)."""
     dx, dy = X - m0[0], Y - m0[1]
     lp = -0.5 * (L0[0, 0] * dx * dx + 2.0 * L0[0, 1] * dx * dy + L0[1, 1] * dy * dy)
+    cz, sz = np.cos(z), np.sin(z)
     for i in range(len(z)):
         ex, ey = X - S[i, 0], Y - S[i, 1]
-        r2 = np.maximum(ex * ex + ey * ey, 1e-12)
-        var = var0[i] + sp2[i] / r2
-        d = np.remainder(z[i] - np.arctan2(ey, ex) + math.pi, 2.0 * math.pi) - math.pi  # in [-pi, pi)
+        cross = sz[i] * ex
+        cross -= cz[i] * ey  # r sin(z - theta)
+        dot = cz[i] * ex
+        dot += sz[i] * ey  # r cos(z - theta)
         if amb[i]:
-            a = np.abs(d)
-            near = np.minimum(a, math.pi - a)  # the nearer half
-            far = math.pi - near  # the other half
-            lp += -0.5 * np.log(var) - 0.5 * near * near / var + np.log1p(np.exp(-0.5 * (far * far - near * near) / var))
+            np.abs(cross, out=cross)
+            np.abs(dot, out=dot)
+            dot += 1e-300  # on the sensor itself: 0 / 1e-300 = 0, as atan2(0, 0)
+            with np.errstate(over="ignore"):  # |dot| ~ 0 off the sensor: atan(inf) = pi / 2
+                d = np.arctan(np.divide(cross, dot, out=cross), out=cross)
         else:
-            lp += -0.5 * np.log(var) - 0.5 * d * d / var
+            d = np.arctan2(cross, dot, out=cross)
+        j, k = _on_cell(S[i, 1], ys), _on_cell(S[i, 0], xs)
+        if j >= 0 and k >= 0:
+            w = math.remainder(float(z[i]), 2.0 * math.pi)
+            d[j, k] = min(abs(w), math.pi - abs(w)) if amb[i] else w
+        if sp2[i] > 0.0:
+            ex *= ex
+            ey *= ey
+            ex += ey
+            np.maximum(ex, 1e-12, out=ex)
+            var = np.divide(sp2[i], ex, out=ex)
+            var += var0[i]
+            lp -= 0.5 * np.log(var)
+            iv = np.divide(1.0, var, out=var)
+        else:  # a constant variance: its log is a constant, which the moments ignore
+            iv = 1.0 / var0[i]
+        if amb[i]:  # log(1 + exp(-(far^2 - near^2) / 2 var)), far^2 - near^2 = pi (pi - 2 near)
+            e = (-0.5 * math.pi) * (math.pi - 2.0 * d)
+            e *= iv
+            np.exp(e, out=e)
+            lp += e  # log1p(e) - e > -5e-19 for e <= 1e-9 (most cells: e underflows to 0)
+            big = e > 1e-9
+            if big.any():
+                eb = e[big]
+                lp[big] += np.log1p(eb) - eb
+        d *= d
+        d *= iv
+        d *= 0.5
+        lp -= d
     return lp
 
 
@@ -94,7 +138,7 @@ def grid_posterior(z_rad, sensors_xy_m, sigma_rad, *, prior_mean, prior_cov, amb
     for k in range(passes):
         xs, ys = np.linspace(lo[0], hi[0], cells), np.linspace(lo[1], hi[1], cells)
         X, Y = np.meshgrid(xs, ys)
-        w, mean, cov = _moments(X, Y, _log_post(X, Y, z, S, var0, sp2, amb, m0, L0))
+        w, mean, cov = _moments(X, Y, _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0))
         cell = max(xs[1] - xs[0], ys[1] - ys[0])
         held = w > 1e-9 * w.max()
         nlo = np.array([X[held].min(), Y[held].min()]) - cell
