@@ -195,3 +195,26 @@ def test_batch_estimator_interface_and_gate():
         gated.update(zi, si)
     res = gated.update(bearing(S[0], truth) + 2.0, S[0])
     assert not res.accepted and res.reason.startswith("gated") and len(gated.rejected) == 1
+
+
+def test_the_few_bearing_solve_is_the_numpy_one_to_rounding():
+    """A fix of a few bearings runs in Python floats (``_FewProblem``): its residuals,
+    cost, information, gradient and second-order term are the vectorized ones to 1e-12,
+    for signed, ambiguous and mixed bearings, with a prior and without, at points near
+    and on the far side of the sensors (residuals near +-pi/2 and +-pi)."""
+    from twin.estimation.batch import FEW_BEARINGS, _FewProblem, _Problem
+
+    rng = np.random.default_rng(5)
+    for trial in range(60):
+        n = int(rng.integers(1, FEW_BEARINGS + 1))
+        sx, sy = rng.uniform(-50, 50, n), rng.uniform(-50, 50, n)
+        z = rng.uniform(-4, 4, n)
+        w = 1.0 / rng.uniform(0.01, 0.2, n) ** 2
+        amb = [np.ones(n, bool), np.zeros(n, bool), rng.random(n) < 0.5][trial % 3]
+        prior = None if trial % 2 else (rng.uniform(-9, 9, 2), np.diag(rng.uniform(5, 500, 2)))
+        a, b = _Problem(z, sx, sy, w, amb, prior), _FewProblem(z, sx, sy, w, amb, prior)
+        for x in rng.uniform(-80, 80, (4, 2)):
+            assert np.allclose(b.residuals(*x), a.residuals(*x), rtol=0, atol=1e-12)
+            assert math.isclose(b.cost(*x), a.cost(*x), rel_tol=1e-12)
+            la, lb = np.array(a.linearize(*x)), np.array(b.linearize(*x))
+            assert np.allclose(lb, la, rtol=1e-11, atol=1e-12 * np.max(np.abs(la))), (trial, la, lb)

@@ -203,6 +203,87 @@ class _Problem:
         return J, F00, F01, F11, g0, g1, T00, T01
 
 
+#: Up to this many bearings the solve runs in Python floats (``_FewProblem``): numpy's
+#: per-call cost is most of the time of arrays this short (a beta-cautious fix holds 1-6).
+FEW_BEARINGS = 12
+
+
+class _FewProblem(_Problem):
+    """``_Problem`` for a few bearings, in Python floats: the same residuals, cost,
+    information and gradient (summed in order, so they may differ from numpy's dot
+    products in the last bit)."""
+
+    def __init__(self, z, sx, sy, w, amb, prior):
+        super().__init__(z, sx, sy, w, amb, prior)
+        self._rows = list(zip(z.tolist(), sx.tolist(), sy.tolist(), w.tolist(), amb.tolist()))
+
+    def _residual(self, z: float, a: bool, dy: float, dx: float) -> float:
+        d = z - math.atan2(dy, dx)
+        if not self.all_amb:
+            d = d - TWO_PI * math.floor((d + math.pi) / TWO_PI)
+            if not a:
+                return d
+        d2 = 2.0 * d
+        return 0.5 * (d2 - TWO_PI * math.floor((d2 + math.pi) / TWO_PI))
+
+    def residuals(self, x0: float, x1: float) -> np.ndarray:
+        res = self._residual
+        return np.array([res(z, a, x1 - sy, x0 - sx) for z, sx, sy, _, a in self._rows])
+
+    def _prior_cost(self, x0: float, x1: float) -> float:
+        e0, e1 = x0 - self.m0[0], x1 - self.m0[1]
+        l00, l01, l11 = self.L
+        return l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1
+
+    def cost(self, x0: float, x1: float) -> float:
+        res = self._residual
+        J = 0.0
+        for z, sx, sy, w, a in self._rows:
+            r = res(z, a, x1 - sy, x0 - sx)
+            J += w * (r * r)
+        if self.prior is not None:
+            J += self._prior_cost(x0, x1)
+        return J
+
+    def linearize(self, x0: float, x1: float):
+        J = F00 = F01 = F11 = g0 = g1 = T00 = T01 = 0.0
+        wrap_all = not self.all_amb
+        pi, floor, atan2 = math.pi, math.floor, math.atan2
+        for z, sx, sy, w, a in self._rows:
+            dx, dy = x0 - sx, x1 - sy
+            r2 = dx * dx + dy * dy
+            if r2 < MIN_RANGE2_M2:
+                r2 = MIN_RANGE2_M2
+            r = z - atan2(dy, dx)  # the residual, as _residual
+            if wrap_all:
+                r = r - TWO_PI * floor((r + pi) / TWO_PI)
+            if a:
+                r = 2.0 * r
+                r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
+            h0, h1 = -dy / r2, dx / r2
+            wh0, wh1 = w * h0, w * h1
+            F00 += wh0 * h0
+            F01 += wh0 * h1
+            F11 += wh1 * h1
+            g0 += wh0 * r
+            g1 += wh1 * r
+            J += w * (r * r)
+            wr = w * r
+            T00 += wr * (h0 * h1)
+            T01 += wr * (h0 * h0 - h1 * h1)
+        T00 *= -2.0
+        if self.prior is not None:
+            e0, e1 = x0 - self.m0[0], x1 - self.m0[1]
+            l00, l01, l11 = self.L
+            J += l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1
+            F00 += l00
+            F01 += l01
+            F11 += l11
+            g0 -= l00 * e0 + l01 * e1
+            g1 -= l01 * e0 + l11 * e1
+        return J, F00, F01, F11, g0, g1, T00, T01
+
+
 def _start_candidates(z, sx, sy, w, amb) -> list[tuple[float, float]]:
     """Start points without a prior: pseudo-linear LS point of the bearing lines and
     the median of forward pairwise ray intersections (at most MAX_START_PAIRS pairs)."""
@@ -343,6 +424,7 @@ def solve_batch(
     with_pos = bool(np.any(sp > 0.0))
     sp2 = sp * sp
 
+    Problem = _FewProblem if n <= FEW_BEARINGS else _Problem
     cx, cy = float(np.mean(sx)), float(np.mean(sy))
     spread = max(float(np.max(np.hypot(sx - cx, sy - cy))), 1.0)
     max_range = max_range_factor * spread
@@ -376,7 +458,7 @@ def solve_batch(
         cands.append(_degenerate_start(z, sx, sy, amb))
     best = None
     for c in cands:
-        J = _Problem(z, sx, sy, weights_at(*c), amb, prior).cost(*c)
+        J = Problem(z, sx, sy, weights_at(*c), amb, prior).cost(*c)
         if best is None or J < best[0]:
             best = (J, c)
     xa, xb = best[1]
@@ -384,7 +466,7 @@ def solve_batch(
     it = 0
     for _ in range(_REWEIGHT_PASSES if with_pos else 1):
         w = weights_at(xa, xb)
-        prob = _Problem(z, sx, sy, w, amb, prior)
+        prob = Problem(z, sx, sy, w, amb, prior)
         xa0, xb0 = xa, xb
         xa, xb, J, F00, F01, F11, status, k = _gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range)
         it += k
@@ -395,7 +477,7 @@ def solve_batch(
             break
     # information and cost with the weights at the solution
     w = weights_at(xa, xb)
-    prob = _Problem(z, sx, sy, w, amb, prior)
+    prob = Problem(z, sx, sy, w, amb, prior)
     J, F00, F01, F11 = prob.linearize(xa, xb)[:4]
 
     info = np.array([[F00, F01], [F01, F11]])
