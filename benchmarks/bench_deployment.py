@@ -3,8 +3,10 @@
 The default lake and its 15 tags plus 5 more lone tags, one boat with a battery large
 enough (900 Wh) that the 6-hour duration limit, not the battery, ends the mission:
 search lanes, local searches, beta-cautious bearings and the trip home, all through the
-twin's physics. Target: at least 50,000 times real time (as for the world). A figure,
-not a pass/fail test.
+twin's physics. Target: at least 50,000 times real time (as for the world). Prints the
+wall and CPU time (``time.process_time``) of the best run, its events per second, the
+process's peak resident memory and the load average (other work on the machine slows
+the wall time, less the CPU time). A figure, not a pass/fail test.
 
     python benchmarks/bench_deployment.py [--repeat 3] [--profile]
 """
@@ -12,6 +14,8 @@ not a pass/fail test.
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import sys
 import time
 from pathlib import Path
@@ -49,12 +53,12 @@ def main() -> int:
     best = None
     for _ in range(args.repeat):
         s = scenario()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         summary = world.run(s)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         if best is None or wall < best[0]:
-            best = (wall, summary)
-    wall, summary = best
+            best = (wall, summary, cpu)
+    wall, summary, cpu = best
     sim = summary["sim_time_s"]
     r = summary["robots"]["boat1"]
     print(f"deployment: {len(summary['tags'])} tags, {summary['tags_detected']} detected, "
@@ -63,6 +67,9 @@ def main() -> int:
     print(f"simulated {sim / 3600:.2f} h in {wall:.3f} s wall (best of {args.repeat}): "
           f"{sim / wall:,.0f} x real time, {summary['events']:,} events ({summary['events'] / wall:,.0f} /s); "
           f"target 50,000 x")
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+    print(f"CPU {cpu:.3f} s ({sim / cpu:,.0f} x real time on CPU time), peak RSS {peak_mb:.0f} MB, "
+          f"load average {os.getloadavg()[0]:.1f}")
     if args.profile:
         import cProfile
         import pstats
