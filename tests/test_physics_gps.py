@@ -94,3 +94,19 @@ def test_determinism_and_monotone_queries():
         m.sample(9.0)
     with pytest.raises(ValueError):
         m.heading_error(-1.0)
+
+
+def test_normals_drawn_in_blocks_are_the_single_draws(monkeypatch):
+    """The model takes its normal draws a block at a time and rewinds the generator before
+    each exponential (outage) draw: any block size gives the outputs of single draws, bit
+    for bit, through fixes lost and regained and interleaved heading queries."""
+    import twin.physics.gps as gps_mod
+
+    times = np.cumsum(np.random.default_rng(1).exponential(1.5, 4000))
+    runs = []
+    for block in (1, 7, 256):
+        monkeypatch.setattr(gps_mod, "NORMAL_BLOCK", block)
+        m = gps_mod.GpsErrorModel(np.random.default_rng(3), dropout_rate_per_h=60.0, dropout_mean_s=30.0)
+        runs.append([(m.sample(t), m.heading_error(t)) for t in times])
+    assert runs[0] == runs[1] == runs[2]
+    assert not all(fix for (_, _, fix), _ in runs[0]) and any(fix for (_, _, fix), _ in runs[0])  # outages happened

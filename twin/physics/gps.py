@@ -26,7 +26,9 @@ iron error that changes with electrical load and attitude (assumptions).
 Query times of ``sample`` must be non-decreasing, and so must those of ``heading_error``
 (each keeps its own state); repeating a time is allowed (same position error; a fresh
 white heading noise). One ``numpy.random.Generator`` drives the model; same generator
-state and same query times give the same outputs bit for bit.
+state and same query times give the same outputs bit for bit. Its normal draws are taken
+``NORMAL_BLOCK`` at a time (``_Normals``: the same numbers as one call each, in order);
+before an exponential draw the generator is put back where single draws would have left it.
 """
 
 from __future__ import annotations
@@ -34,6 +36,38 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+
+#: Normal draws taken from the generator at once (a six-hour run takes about 30,000).
+NORMAL_BLOCK = 256
+
+
+class _Normals:
+    """Standard normal draws of ``rng`` in order, drawn a block at a time (a numpy
+    Generator's block of k normals is its next k single draws). ``sync()`` rewinds the
+    generator to just after the draws handed out, so another kind of draw comes next in
+    the same order as with single draws."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self._buf: list[float] = []
+        self._i = 0
+        self._state = None  # the generator's state before the block in ``_buf``
+
+    def __call__(self) -> float:
+        if self._i >= len(self._buf):
+            self._state = self.rng.bit_generator.state
+            self._buf = self.rng.standard_normal(NORMAL_BLOCK).tolist()
+            self._i = 0
+        self._i += 1
+        return self._buf[self._i - 1]
+
+    def sync(self) -> None:
+        if self._state is not None:
+            self.rng.bit_generator.state = self._state
+            if self._i:
+                self.rng.standard_normal(self._i)
+        self._buf, self._i, self._state = [], 0, None
 
 
 class GpsErrorModel:
@@ -49,13 +83,14 @@ class GpsErrorModel:
             raise ValueError("sigma_m >= 0, tau_s > 0, dropout_rate_per_h >= 0, "
                              "dropout_mean_s > 0 required")
         self.rng = rng
+        self._normal = _Normals(rng)
         self.sigma_m, self.tau_s = float(sigma_m), float(tau_s)
         self.dropout_rate_per_h, self.dropout_mean_s = float(dropout_rate_per_h), float(dropout_mean_s)
         self.drift_mps = float(drift_mps)
         self.heading_sigma_rad = float(heading_sigma_rad)
         self.heading_bias_sigma_rad = float(heading_bias_sigma_rad)
         self.heading_bias_tau_s = float(heading_bias_tau_s)
-        n = rng.standard_normal
+        n = self._normal
         self._t = float(t0_s)
         self._ex, self._ey = self.sigma_m * n(), self.sigma_m * n()  # stationary start
         self._fix = bool(start_with_fix)
@@ -70,6 +105,7 @@ class GpsErrorModel:
     # ------------------------------------------------------------------ internals
     def _holding(self) -> float:
         """Time to the next fix/no-fix switch from the current state, seconds."""
+        self._normal.sync()
         if self._fix:
             rate = self.dropout_rate_per_h / 3600.0
             return self.rng.exponential(1.0 / rate) if rate > 0 else math.inf
@@ -80,7 +116,7 @@ class GpsErrorModel:
         if dt > 0.0:
             phi = math.exp(-dt / self.tau_s)
             q = self.sigma_m * math.sqrt(-math.expm1(-2.0 * dt / self.tau_s))
-            n = self.rng.standard_normal
+            n = self._normal
             self._ex = phi * self._ex + q * n()
             self._ey = phi * self._ey + q * n()
             self._t = t
@@ -98,7 +134,7 @@ class GpsErrorModel:
             if self._fix:  # fix lost: dead-reckon from here
                 self._fix = False
                 self._loss_t, self._loss_ex, self._loss_ey = ts, self._ex, self._ey
-                n = self.rng.standard_normal
+                n = self._normal
                 self._vx, self._vy = self.drift_mps * n(), self.drift_mps * n()
             else:
                 self._fix = True
@@ -123,7 +159,7 @@ class GpsErrorModel:
         if t < self._th:
             raise ValueError(f"heading query times must not decrease: {t} < {self._th}")
         dt = t - self._th
-        n = self.rng.standard_normal
+        n = self._normal
         if dt > 0.0:
             phi = math.exp(-dt / self.heading_bias_tau_s)
             q = self.heading_bias_sigma_rad * math.sqrt(-math.expm1(-2.0 * dt / self.heading_bias_tau_s))
