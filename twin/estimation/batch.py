@@ -168,6 +168,13 @@ class _Problem:
             J += l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1
         return J
 
+    def _with_prior(self, x0: float, x1: float, J, F00, F01, F11, g0, g1):
+        """The prior's terms added to the cost, information and gradient."""
+        e0, e1 = x0 - self.m0[0], x1 - self.m0[1]
+        l00, l01, l11 = self.L
+        return (J + (l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1), F00 + l00, F01 + l01, F11 + l11,
+                g0 - (l00 * e0 + l01 * e1), g1 - (l01 * e0 + l11 * e1))
+
     def linearize(self, x0: float, x1: float):
         """(J, F00, F01, F11, g0, g1, T00, T01) at x: cost, information (Eq 3.14
         [+ prior]), the Gauss-Newton right-hand side of Eq 3.13, and the second-order
@@ -192,14 +199,7 @@ class _Problem:
         T00 = -2.0 * float(np.dot(wr, h0 * h1))
         T01 = float(np.dot(wr, h0 * h0 - h1 * h1))
         if self.prior is not None:
-            e0, e1 = x0 - self.m0[0], x1 - self.m0[1]
-            l00, l01, l11 = self.L
-            J += l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1
-            F00 += l00
-            F01 += l01
-            F11 += l11
-            g0 -= l00 * e0 + l01 * e1
-            g1 -= l01 * e0 + l11 * e1
+            return self._with_prior(x0, x1, J, F00, F01, F11, g0, g1) + (T00, T01)
         return J, F00, F01, F11, g0, g1, T00, T01
 
 
@@ -273,14 +273,7 @@ class _FewProblem(_Problem):
             T01 += wr * (h0 * h0 - h1 * h1)
         T00 *= -2.0
         if self.prior is not None:
-            e0, e1 = x0 - self.m0[0], x1 - self.m0[1]
-            l00, l01, l11 = self.L
-            J += l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1
-            F00 += l00
-            F01 += l01
-            F11 += l11
-            g0 -= l00 * e0 + l01 * e1
-            g1 -= l01 * e0 + l11 * e1
+            return self._with_prior(x0, x1, J, F00, F01, F11, g0, g1) + (T00, T01)
         return J, F00, F01, F11, g0, g1, T00, T01
 
 
