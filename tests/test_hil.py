@@ -303,3 +303,50 @@ def test_killed_mid_sweep_then_resumed_completes_the_mission(tmp_path, sim_and_h
         sep = math.dist(end["tags"]["a"]["estimate_xy_m"], hil["tags"]["a"]["estimate_xy_m"])
         assert sep < 3.0 * math.hypot(end["tags"]["a"]["uncertainty_m"], hil["tags"]["a"]["uncertainty_m"])
         print(f"\nresumed HIL estimate {sep:.1f} m from the uninterrupted one")
+
+
+GATHER = Path(__file__).parent / "data" / "hil_gather.yaml"
+
+
+def test_hil_gather_plans_as_the_simulation_and_fixes_every_tag_from_its_bearings():
+    """``mission.controller: gather`` through the real drivers: the same plan as the
+    simulation (one covering point, its three locations, the same tour), a bearing on both
+    tags at each location, and each tag's reported fix and uncertainty area are the
+    consistent batch fix of exactly the bearings the drivers delivered."""
+    from twin.estimation import make_estimator
+    from twin.missions.gather import GatherParams, final_fix, uncertainty_area_m2
+
+    sim_sink, hil_sink = ListSink(), ListSink()
+    sim = run_sim(load_scenario(GATHER), telemetry=Telemetry([sim_sink]))
+    hil = run_hil(load_scenario(GATHER), factor=FACTOR, telemetry=Telemetry([hil_sink]), use_gpsd=HAVE_GPSD)
+    assert hil["aborted"] is None
+    plan_keys = ("covering_points", "locations", "locations_moved", "R_m", "R_prime_m", "bound_m2",
+                 "fraction_above_bound", "u_max_m2", "tour_length_m", "tour_routed_m", "measurement_s", "cost_s")
+    g, gs = hil["gather"], sim["gather"]
+    assert {k: g[k] for k in plan_keys} == {k: gs[k] for k in plan_keys}
+    assert (g["covering_points"], g["locations"], g["locations_moved"], g["bound_m2"]) == (1, 3, 0, 5.5 * 20.0)
+    assert 0.0 < g["tour_end_s"] <= hil["sim_time_s"]
+    assert [p["next_xy_m"] for p in hil_sink.of("plan")] == [p["next_xy_m"] for p in sim_sink.of("plan")]
+    assert len(hil_sink.of("plan")) == 3
+    bearings = hil_sink.of("bearing")
+    assert sorted((b["step"], b["tag"]) for b in bearings) == [(s, t) for s in range(3) for t in ("a", "b")]
+    params = GatherParams(**load_scenario(GATHER).mission.params)
+    for name in ("a", "b"):
+        ok = [b for b in bearings if b["tag"] == name and b["ok"]]
+        assert len(ok) >= 2  # (a HIL fit may fail, 1 in 15 seen)
+        est = make_estimator("batch", sigma_rad=math.radians(params.sigma_deg), position_sigma_m=params.position_sigma_m)
+        times = []
+        for b in ok:  # as a resume feeds the journaled bearings
+            if est.update(b["z_rad"], tuple(b["sensor_xy_m"]), ambiguous=True).accepted:
+                times.append(b["t_s"] - b["duration_s"])
+        fix = final_fix(est, times, params)
+        t, tg = hil["tags"][name], g["tags"][name]
+        assert tg["bearings"] == len(ok) and tg["rejected"] == len(fix.rejected)
+        area = uncertainty_area_m2(fix.result.cov_m2 if fix.resolved or not fix.result.ok else fix.mixture_cov_m2)
+        assert tg["area_m2"] == pytest.approx(area, rel=1e-9)
+        assert tg["area_over_u_star"] == pytest.approx(area / 20.0, rel=1e-9)
+        assert tg["within_5_5U"] == (area <= 110.0)
+        assert tg["trusted"] == (fix.result.ok and fix.consistent and area <= 110.0)
+        assert t["estimate_xy_m"] == pytest.approx(
+            (fix.result.estimate_xy_m if fix.resolved or not fix.result.ok else fix.mixture_mean_xy_m).tolist(), abs=1e-9)
+        assert 0.0 < area < 1e4
