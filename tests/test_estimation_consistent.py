@@ -211,3 +211,38 @@ def test_the_fast_grid_terms_are_eq_5_1_to_rounding():
         scale = np.sqrt(np.max(np.linalg.eigvalsh(cov)))
         assert np.max(np.abs(g.mean_xy_m - mean)) <= 1e-9 * scale, trial
         assert np.max(np.abs(g.cov_m2 - cov)) <= 1e-9 * np.max(np.abs(cov)), trial
+def test_a_uniform_prior_on_a_support_is_its_moments_and_truncates_the_likelihood():
+    """``support`` without ``prior_cov``: a uniform prior there. A bearing far from a disc
+    leaves the disc's own moments (covariance a^2/4); a bearing through it leaves a chord;
+    outside the support there is no mass; nothing to grid is a clear error."""
+    import pytest
+    import shapely
+
+    from twin.estimation import grid_posterior
+
+    a = 20.0
+    geom = shapely.Point(5.0, -3.0).buffer(a, quad_segs=64)
+
+    def disc(X, Y):
+        return shapely.contains_xy(geom, X, Y)
+
+    kw = dict(support=disc, support_bounds=geom.bounds)
+    # a bearing from 100 km pointing away from the disc: the same likelihood all over it
+    g = grid_posterior([0.0], [[1e5, 0.0]], SIG, ambiguous=False, **kw)
+    assert g.mean_xy_m == pytest.approx([5.0, -3.0], abs=0.05)
+    assert np.diag(g.cov_m2) == pytest.approx([a * a / 4.0] * 2, rel=0.03)
+    # a sharp bearing along y = -3 from 3 km east: the chord of the disc, x in [-15, 25] (the
+    # band's width grows with range, so the mean moves var / range = 0.05 m west)
+    g = grid_posterior([math.pi], [[3000.0, -3.0]], math.radians(0.02), ambiguous=False, **kw)
+    assert g.mean_xy_m == pytest.approx([5.0, -3.0], abs=0.3)
+    assert g.cov_m2[0, 0] == pytest.approx((2 * a) ** 2 / 12.0, rel=0.05)  # uniform along the chord
+    assert g.cov_m2[1, 1] < 1.5
+    # a Gaussian prior truncated to the half plane x > 5: the half-normal's mean sd sqrt(2/pi)
+    g = grid_posterior([0.0], [[1e5, 0.0]], SIG, ambiguous=False, prior_mean=[5.0, -3.0],
+                       prior_cov=100.0 * np.eye(2), support=lambda X, Y: X >= 5.0)
+    assert g.mean_xy_m == pytest.approx([5.0 + 10.0 * math.sqrt(2 / math.pi), -3.0], abs=0.3)
+    assert g.cov_m2[0, 0] == pytest.approx(100.0 * (1 - 2 / math.pi), rel=0.05)
+    with pytest.raises(ValueError, match="support"):
+        grid_posterior([0.0], [[0.0, 0.0]], SIG)
+    with pytest.raises(ValueError, match="support_bounds"):
+        grid_posterior([0.0], [[0.0, 0.0]], SIG, support=disc, support_bounds=(1.0, 0.0, 0.0, 1.0))

@@ -134,10 +134,20 @@ def test_random_targets_stay_under_5_5U_star_in_the_large_majority():
     rows, c = _run_config(((math.pi / 12, 32.0), 300, 0))
     assert len(rows) == 300
     assert c["eq_9_4_max_m2"] < 5.5 * 32.0  # the geometry's guarantee at the true target (Lemma 9.1)
-    # the estimated area (at the noisy fix) exceeds it when the noise throws the fix out of the
-    # disc or onto a sensor: the thesis saw 0.4 %, this batch MAP about 10 % (README)
-    assert c["fraction_above_5_5U"] < 0.15
+    assert c["at_target"]["crlb_max_m2"] < 5.5 * 32.0  # all three bearings at the target: smaller still
+    # the exact posterior of the three bearings under the targets' own (uniform disc) prior
+    # stays under 5.5 U* (the thesis saw 0.4 %) and its ellipses hold the truth as they say
+    post = c["posterior"]
+    assert post["fraction_above_5_5U"] <= 0.01
+    assert 0.01 <= post["nees_over_5_99"] <= 0.10
+    assert post["mean_area"] < 2 * 32.0 and post["mean_error_m"] < c["mean_error_m"]
+    # the thesis' measure, the batch ML's Eq 3.14 area at the estimate, exceeds it when the
+    # noise throws the fix out of the disc or onto a sensor: about 10 % here (README), and
+    # its ellipses miss the truth far more often than 5 %
+    assert 0.03 < c["fraction_above_5_5U"] < 0.2
+    assert c["nees_over_5_99"] > 0.12
     assert c["above_5_5U"] == sum(r["above_5_5U"] for r in rows)
+    assert c["posterior"]["above_5_5U"] == sum(r["posterior_area_m2"] > 5.5 * 32.0 for r in rows)
 
 
 def test_study_cli_writes_csv_png_json(tmp_path, capsys, monkeypatch):
@@ -153,6 +163,7 @@ def test_study_cli_writes_csv_png_json(tmp_path, capsys, monkeypatch):
     assert len(out["configs"]) == 24
     for c in out["configs"]:
         assert {"mean_area", "mean_error_m", "fraction_above_5_5U", "tour_over_lower_bound"} <= set(c)
+        assert {"mean_area", "mean_error_m", "fraction_above_5_5U", "nees_over_5_99"} <= set(c["posterior"])
         assert c["tour_over_lower_bound"] > 1.0
     assert out["tour_over_lower_bound"]["max"] == max(c["tour_over_lower_bound"] for c in out["configs"])
     assert (tmp_path / "placesensors.png").stat().st_size > 10_000

@@ -15,7 +15,11 @@ finer grid over the cells that hold the mass, and returns the posterior mean and
 covariance (moments, m and m^2).  Each bearing's likelihood is the normal density of
 the residual with variance sigma_s^2 + sigma_pos^2 / r^2 + sigma_c^2 at each cell (the
 sensor position error at that cell's range, Lemma 5.1's sigma_s and a compass error);
-an ambiguous bearing sums the densities of its two halves z and z + pi (Eq 5.1).  Cost:
+an ambiguous bearing sums the densities of its two halves z and z + pi (Eq 5.1).  A
+``support`` (a mask ``inside(X, Y) -> bool array``: the regions known to hold the tag,
+e.g. ``lambda X, Y: shapely.contains_xy(regions, X, Y)``, or the disc of a simulation's
+targets) restricts the prior to it: the Gaussian truncated there, or, without
+``prior_cov``, uniform over it (the first grid then spans ``support_bounds``).  Cost:
 O(cells x bearings), about 15 000 cells per pass, each bearing's terms evaluated with at most
 three transcendental calls a cell (atan2 or atan, the log of the variance, an exp if ambiguous).
 """
@@ -48,15 +52,20 @@ def _on_cell(v: float, axis: np.ndarray) -> int:
     return k if k < len(axis) and axis[k] == v else -1
 
 
-def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0) -> np.ndarray:
+def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None) -> np.ndarray:
     """log prior + log likelihood (Eq 5.1) at every cell, up to a constant, bearing by
     bearing (arrays of one grid stay in cache).  The residual z_i - atan2(ey, ex),
     wrapped to (-pi, pi], is atan2 of the cross and dot products of the bearing's
     direction with the cell's offset; an ambiguous bearing's nearer half is
     atan(|cross| / |dot|) in [0, pi/2], its far half's residual pi - near.  On a cell
     that is the sensor itself the bearing's angle is atan2(0, 0) = 0 (the residual z)."""
-    dx, dy = X - m0[0], Y - m0[1]
-    lp = -0.5 * (L0[0, 0] * dx * dx + 2.0 * L0[0, 1] * dx * dy + L0[1, 1] * dy * dy)
+    if L0 is None:  # a uniform prior on the support
+        lp = np.zeros_like(X)
+    else:
+        dx, dy = X - m0[0], Y - m0[1]
+        lp = -0.5 * (L0[0, 0] * dx * dx + 2.0 * L0[0, 1] * dx * dy + L0[1, 1] * dy * dy)
+    if support is not None:
+        lp = np.where(support(X, Y), lp, -np.inf)
     cz, sz = np.cos(z), np.sin(z)
     for i in range(len(z)):
         ex, ey = X - S[i, 0], Y - S[i, 1]
@@ -112,11 +121,14 @@ def _moments(X, Y, lp):
     return w, np.array([mx, my]), cov
 
 
-def grid_posterior(z_rad, sensors_xy_m, sigma_rad, *, prior_mean, prior_cov, ambiguous=True, position_sigma_m=0.0,
-                   common_sigma_rad: float = 0.0, extent_sigma: float = 4.5, cells: int = 121,
-                   passes: int = 3) -> GridPosterior:
+def grid_posterior(z_rad, sensors_xy_m, sigma_rad, *, prior_mean=None, prior_cov=None, ambiguous=True,
+                   position_sigma_m=0.0, common_sigma_rad: float = 0.0, extent_sigma: float = 4.5, cells: int = 121,
+                   passes: int = 3, support=None, support_bounds=None) -> GridPosterior:
     """Posterior mean and covariance of the position given bearings ``z_rad`` (N,) from
-    ``sensors_xy_m`` (N, 2) and a Gaussian prior (module docstring).  ``sigma_rad``,
+    ``sensors_xy_m`` (N, 2) and a Gaussian prior (``prior_mean``, ``prior_cov``), that
+    prior truncated to ``support`` (a mask ``inside(X, Y)`` of arrays of m), or a uniform
+    prior on ``support`` within ``support_bounds`` (xmin, ymin, xmax, ymax; no
+    ``prior_cov``; module docstring).  ``sigma_rad``,
     ``ambiguous`` and ``position_sigma_m`` are scalars or (N,).  Each refining pass
     zooms onto the cells holding all but 1e-9 of the mass (plus a cell each side) while
     that window is less than half the previous one.  Raises ValueError for malformed input."""
@@ -128,17 +140,30 @@ def grid_posterior(z_rad, sensors_xy_m, sigma_rad, *, prior_mean, prior_cov, amb
     sp = np.broadcast_to(np.asarray(position_sigma_m, dtype=float), (n,))
     sp2 = sp * sp
     amb = np.broadcast_to(np.asarray(ambiguous, dtype=bool), (n,))
-    m0 = np.asarray(prior_mean, dtype=float).reshape(2)
-    P0 = np.asarray(prior_cov, dtype=float).reshape(2, 2)
     if not (np.all(np.isfinite(z)) and np.all(np.isfinite(S)) and np.all(sig > 0)):
         raise ValueError("bearings, sensors and sigma_rad must be finite (sigma > 0)")
-    L0 = np.linalg.inv(0.5 * (P0 + P0.T))
-    half = extent_sigma * math.sqrt(max(float(np.linalg.eigvalsh(P0)[-1]), 1e-12))
-    lo, hi = m0 - half, m0 + half
+    if prior_cov is None:
+        if support is None or support_bounds is None:
+            raise ValueError("grid_posterior needs prior_mean and prior_cov, or a support and its support_bounds")
+        m0 = L0 = None
+        b = np.asarray(support_bounds, dtype=float).reshape(4)
+        if not (np.all(np.isfinite(b)) and b[2] > b[0] and b[3] > b[1]):
+            raise ValueError("support_bounds must be finite (xmin, ymin, xmax, ymax) with xmax > xmin, ymax > ymin")
+        pad = 0.5 * max(b[2] - b[0], b[3] - b[1]) / (cells - 1)  # half a cell beyond the support
+        lo, hi = b[:2] - pad, b[2:] + pad
+    else:
+        m0 = np.asarray(prior_mean, dtype=float).reshape(2)
+        P0 = np.asarray(prior_cov, dtype=float).reshape(2, 2)
+        L0 = np.linalg.inv(0.5 * (P0 + P0.T))
+        half = extent_sigma * math.sqrt(max(float(np.linalg.eigvalsh(P0)[-1]), 1e-12))
+        lo, hi = m0 - half, m0 + half
     for k in range(passes):
         xs, ys = np.linspace(lo[0], hi[0], cells), np.linspace(lo[1], hi[1], cells)
         X, Y = np.meshgrid(xs, ys)
-        w, mean, cov = _moments(X, Y, _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0))
+        lp = _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support)
+        if not np.isfinite(lp.max()):
+            raise ValueError("no grid cell lies inside the support")
+        w, mean, cov = _moments(X, Y, lp)
         cell = max(xs[1] - xs[0], ys[1] - ys[0])
         held = w > 1e-9 * w.max()
         nlo = np.array([X[held].min(), Y[held].min()]) - cell
