@@ -7,7 +7,11 @@ delivered over that stretch of the mission clock, from the emulated world's trut
 true track, the servo emulator's angle at each pulse, the twin's radio physics and keyed
 fading: ``twin.sim.pulses.KeyedListener.true_pulses``) and ``twin.sdr.synth``. Samples
 exist only up to the world's present (``available_until``). ``silence()`` stops them
-(a dongle unplugged), ``resume()``.
+(a dongle unplugged), ``resume()``. ``analytic`` keeps what the analytic receiver
+(``fidelity: analytic``: the same keyed pulses with its level noise and misses) reports
+over the same windows on every tag channel of the tuning, {(MHz, world time s): dBm}, so
+a bearing through the IQ chain can be compared with the analytic chain's on the very
+same pulses, angles and places.
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ class EmuIQSource:
         self.tuned: float | None = None  # for the HIL checkpoint (as the RSSI emulator's)
         self.silent = False
         self.windows = 0
+        self.analytic: dict[tuple[float, float], float] = {}
         self._to_unix = self._from_unix = None
         self.token = register(self)
 
@@ -96,6 +101,9 @@ class EmuIQSource:
                 return np.array([body.heading_at(float(x)) + robot.antenna_angle(float(x)) for x in ts])
 
             got = rx.keyed.true_pulses(wa, wb, sources, rx_xy, alpha, rx.antenna, rx.propagation)
+            for tag, _, _ in sources:  # the analytic chain on the same windows (keyed by pulse: no double)
+                ts, rs = robot.pulses(tag.frequency_mhz, wa, wb)
+                self.analytic.update({(tag.frequency_mhz, round(t, 6)): r for t, r in zip(ts.tolist(), rs.tolist())})
         pulses = [TruePulse(f"{tag.frequency_mhz:.4f}", tag.frequency_mhz, float(t), tag.schedule.width_s, float(p))
                   for tag, ts, ps in got for t, p in zip(ts.tolist(), ps.tolist())]
         rng = np.random.default_rng([rx.keyed.key, int(round(wa * 1e6)), int(round(self.center_mhz * 1e6))])
