@@ -147,3 +147,56 @@ def test_synth_errors(tmp_path, capsys):
                             "--out", str(tmp_path / "x"), "--sample-rate-hz", "20000", "--center-mhz", "49.5"], capsys)
     assert code == 2 and "no tag within" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_synth_sweep_records_a_bearing_that_detect_fits(tmp_path, capsys):
+    """``--sweep``: the antenna turns as in the robot's bearings (24 angles of 15 deg from
+    the limit nearest --servo-deg, 3 s each, the servo's moves between); each dwell is
+    annotated. ``twin iq detect`` fits a bearing per full sweep from its detections; the
+    same fit on the recording's true pulses (the analytic chain's pulses, without its
+    receiver) agrees within the bearing noise, and both point along the tag's axis."""
+    import math
+
+    from twin.bearing import BearingParams, fit_bearing
+    from twin.sdr.record import dwell_levels
+    from twin.sdr.sweep import ServoSweep
+
+    out = tmp_path / "sweep"
+    scenario = DATA / "sdr.yaml"
+    code, text, err = run_cli(["iq", "synth", str(scenario), "--robot", "boat1", "--duration-s", "100", "--sweep",
+                               "--sample-rate-hz", "50000", "--out", str(out)], capsys)
+    assert code == 0, err
+    rec = open_recording(out)
+    dwells = rec.annotated("dwell")
+    first = [a for a in dwells if a["twin:sweep"] == 0]
+    assert len(first) == 24 and f"{len(dwells)} sweep dwells" in text
+    servo = [a["twin:servo_deg"] for a in first]
+    assert servo[0] == pytest.approx(165.0) and np.allclose(np.diff(servo), -15.0)  # from the limit nearest 0 deg
+    assert all(a["twin:dwell_s"] == 3.0 for a in first)
+    starts = np.array([a["twin:t_s"] for a in first])
+    from twin.scenario import load_scenario
+    from twin.sim import kinds
+
+    rc = load_scenario(scenario).robots[0]
+    move = kinds.servo(rc).move_time(0.0, math.radians(15.0))
+    assert np.allclose(np.diff(starts), 3.0 + move)  # a dwell, then the next step's move and settle
+    assert ServoSweep.for_robot(rc, 0.0, 100.0).sweep_s() == pytest.approx(starts[-1] + 3.0)
+    code, text, err = run_cli(["iq", "detect", str(out) + ".sigmf-meta", "--json", str(tmp_path / "d.json")], capsys)
+    assert code == 0, err
+    assert "bearings per sweep" in text
+    bearings = json.loads((tmp_path / "d.json").read_text())["bearings"]
+    (iq,) = [b for b in bearings if b["frequency_mhz"] == 48.5 and b["sweep"] == 0]
+    assert iq["angles"] == 24 and iq["z_deg"] is not None, iq
+    # the true pulses of the recording (the analytic chain's, before the receiver) the same way
+    true = [type("P", (), {"t_s": a["twin:t_s"], "width_s": 0.02, "frequency_mhz": a["twin:frequency_mhz"],
+                           "mean_db": a["twin:power_dbm"]}) for a in rec.annotated("pulse")]
+    rows = dwell_levels(first, true, 48.5)[0]
+    fit = fit_bearing([r[0] for r in rows], [r[1] for r in rows], BearingParams())
+
+    def axial(a, b):
+        d = (a - b) % 180.0
+        return min(d, 180.0 - d)
+
+    assert axial(iq["z_deg"], math.degrees(fit.z_rad)) < 15.0  # within the bearing noise (thesis ch 2)
+    to_tag = math.degrees(math.atan2(110 - 80, 130 - 100))  # boat1 at (100, 80), tag a at (130, 110)
+    assert axial(iq["z_deg"], to_tag) < 30.0  # the site's multipath moves it, not beyond 2 sigma

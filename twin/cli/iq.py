@@ -4,7 +4,7 @@
                    [--pulse-width-s 0.02] [--bandwidth-khz 5] [--calibration-db DB] [--ppm P]
                    [--center-mhz F]
     twin iq synth SCENARIO --robot NAME --duration-s T --out REC [--start-s 0] [--servo-deg 0]
-                  [--sample-rate-hz 2.4e6] [--center-mhz F] [--gain-db 30] [--ppm 0]
+                  [--sweep] [--sample-rate-hz 2.4e6] [--center-mhz F] [--gain-db 30] [--ppm 0]
                   [--bits N] [--datatype ci16_le|cf32_le] [--cw-mhz F --cw-dbm P]
 """
 
@@ -43,14 +43,19 @@ def register(subparsers) -> None:
     s = sub.add_parser("synth", help="write what a robot's SDR would record (SigMF)",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
                        description="Synthesize the IQ samples of a robot's SDR standing at its start, the antenna at "
-                                   "a fixed servo angle: the scenario's tags, propagation, loop gain and receiver "
-                                   "noise. The true pulses and the tag list go in the annotations.")
+                                   "a fixed servo angle or (--sweep) turning as in a bearing: the scenario's tags, "
+                                   "propagation, loop gain and receiver noise. The true pulses, the tag list and "
+                                   "(--sweep) every dwell's servo angle go in the annotations.")
     add_scenario_args(s, optional=False)
     s.add_argument("--robot", required=True, help="the robot whose SDR records")
     s.add_argument("--duration-s", type=float, required=True, help="length of the recording, s")
     s.add_argument("--out", required=True, metavar="REC", help="REC.sigmf-meta and REC.sigmf-data are written")
     s.add_argument("--start-s", type=float, default=0.0, help="mission time of the first sample, s")
-    s.add_argument("--servo-deg", type=float, default=0.0, help="antenna angle from the bow, deg")
+    s.add_argument("--servo-deg", type=float, default=0.0,
+                   help="antenna angle from the bow, deg (with --sweep: where the servo starts)")
+    s.add_argument("--sweep", action="store_true",
+                   help="turn the antenna as in a bearing, sweep after sweep (the robot's servo step, speed, "
+                        "limits and dwell); `twin iq detect` then fits a bearing per sweep")
     s.add_argument("--sample-rate-hz", type=float, default=2.4e6)
     s.add_argument("--center-mhz", type=float, default=None, help="the tuning (default: the middle of the tags)")
     s.add_argument("--gain-db", type=float, default=30.0, help="SDR gain (0 dBFS = -30 dBm - gain)")
@@ -101,14 +106,50 @@ def run_detect(args) -> int:
             for p in mine:
                 print(f"  {p.t_s:10.4f} {p.peak_db:8.1f} {p.mean_db:8.1f} {p.noise_db:8.1f} {p.snr_db:7.1f} "
                       f"{p.width_s * 1e3:8.1f}")
+    bearings = _sweep_bearings(rec.annotated("dwell"), pulses, freqs)
+    if bearings:
+        print("\nbearings per sweep (the recording's dwell annotations; world angle, counter-clockwise from east, "
+              "an axis: z or z + 180)")
+        for b in bearings:
+            z = "-" if b["z_deg"] is None else f"{b['z_deg']:7.1f} deg"
+            print(f"  {b['frequency_mhz']:.6f} MHz sweep {b['sweep']}: {z}  ({b['angles_heard']} of {b['angles']} "
+                  f"angles heard{'; ' + b['reason'] if b['reason'] else ''})")
     if args.json:
         write_json_atomic(args.json, {
+            "bearings": bearings,
             "recording": str(rec.path), "sample_rate_hz": rec.sample_rate_hz, "center_mhz": rec.center_mhz,
             "duration_s": duration, "units": units, "calibration_db": cal, "frequencies_mhz": list(freqs),
             "detector": {"threshold_db": cfg.threshold_db, "pulse_width_s": cfg.pulse_width_s,
                          "bandwidth_khz": cfg.bandwidth_khz, "ppm": cfg.ppm},
             "pulses": [p.as_dict() for p in pulses]})
     return 0
+
+
+def _sweep_bearings(dwells, pulses, freqs) -> list[dict]:
+    """A bearing (``twin.bearing.fit_bearing``, default procedure) per sweep and frequency
+    from the detections and the dwell annotations of a ``--sweep`` recording."""
+    if not dwells:
+        return []
+    from twin.bearing import BearingParams, fit_bearing
+    from twin.sdr.record import dwell_levels
+
+    bp, out = BearingParams(), []
+    for f in freqs:
+        per_sweep = dwell_levels(dwells, pulses, f, bp.min_pulses)
+        full = max(len(rows) for rows in per_sweep.values())
+        for k, rows in sorted(per_sweep.items()):
+            heard = sum(1 for r in rows if math.isfinite(r[1]))
+            z, peak, reason = None, None, ""
+            if len(rows) < full:
+                reason = "the recording ends mid-sweep"
+            elif heard < bp.min_angles:
+                reason = f"{heard} angles heard (a bearing needs {bp.min_angles})"
+            else:
+                fit = fit_bearing([r[0] for r in rows], [r[1] for r in rows], bp)
+                z, peak, reason = fit.z_rad, fit.peak_dbm, fit.reason
+            out.append({"frequency_mhz": f, "sweep": k, "angles": len(rows), "angles_heard": heard,
+                        "z_deg": None if z is None else round(math.degrees(z), 3), "peak_db": peak, "reason": reason})
+    return out
 
 
 def run_synth(args) -> int:
@@ -133,12 +174,14 @@ def run_synth(args) -> int:
     try:
         info = synth_recording(scenario, args.robot, args.out, args.duration_s, front, start_s=args.start_s,
                                servo_rad=math.radians(args.servo_deg), center_mhz=args.center_mhz,
-                               datatype=args.datatype, cw=(args.cw_mhz, args.cw_dbm) if args.cw_mhz else None)
+                               datatype=args.datatype, cw=(args.cw_mhz, args.cw_dbm) if args.cw_mhz else None,
+                               sweep=args.sweep)
     except (RecordingError, ValueError) as exc:
         raise CliError(str(exc)) from None
     print(f"{info['meta']}: {args.duration_s:g} s of {args.robot}'s SDR at {front.sample_rate_hz / 1e6:g} MS/s, "
           f"tuned to {info['center_mhz']:.6f} MHz; {len(info['tags'])} tags in the band "
-          f"({', '.join(info['tags'])}), {info['pulses']} pulses annotated")
+          f"({', '.join(info['tags'])}), {info['pulses']} pulses annotated"
+          + (f", {info['dwells']} sweep dwells" if args.sweep else ""))
     if info["left_out"]:
         print(f"outside the band (not recorded): {', '.join(info['left_out'])}", file=sys.stderr)
     if info["clipped"]:

@@ -16,10 +16,26 @@ def receiver_scene(receiver, t0_s: float, t1_s: float, center_mhz: float, half_b
     """The pulses a ``twin.sim.receiver.SimReceiver``'s antenna gets over ``[t0_s, t1_s)``
     from the tags within ``half_band_hz`` of ``center_mhz``, with the robot where it is
     (moving or not) and the servo where it is now (or at ``servo_rad``, rad from the
-    bow). ``names``: tag name per frequency."""
+    bow, or at ``servo_rad(t)`` for pulse times t: a turning antenna,
+    ``twin.sdr.sweep.ServoSweep.angle_at``). ``names``: tag name per frequency."""
     from twin.sim.receiver import _Track
 
     body = receiver.body
+    if callable(servo_rad):
+        if body.plan is None:
+            rx, heading = body.position_at(t0_s), body.heading_at(t0_s)
+
+            def alpha(ts):
+                return heading + servo_rad(ts)
+        else:
+            plan = body.plan
+
+            def rx(ts):
+                return plan.poses_at(ts)[0]
+
+            def alpha(ts):
+                return plan.poses_at(ts)[1] + servo_rad(ts)
+        return _scene(receiver, t0_s, t1_s, center_mhz, half_band_hz, names, rx, alpha)
     servo_angle = receiver.servo.angle() if servo_rad is None else float(servo_rad)
     if body.plan is None:
         rx = body.position_at(t0_s)
@@ -27,6 +43,10 @@ def receiver_scene(receiver, t0_s: float, t1_s: float, center_mhz: float, half_b
     else:
         track = _Track(body.plan, servo_angle)
         rx, alpha = track.positions, track.angles
+    return _scene(receiver, t0_s, t1_s, center_mhz, half_band_hz, names, rx, alpha)
+
+
+def _scene(receiver, t0_s, t1_s, center_mhz, half_band_hz, names, rx, alpha) -> Scene:
     mid = 0.5 * (t0_s + t1_s)
     sources = [(tag, fish.position_at(mid), depth) for tag, fish, depth in receiver.sources
                if abs(tag.frequency_mhz - center_mhz) * 1e6 <= half_band_hz]
