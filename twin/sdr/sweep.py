@@ -30,7 +30,6 @@ class ServoSweep:
     def __init__(self, servo_model, step_rad: float, dwell_s: float, start_rad: float, t0_s: float, t_end_s: float):
         if not (dwell_s > 0 and step_rad > 0):
             raise ValueError("a sweep needs a positive dwell and step")
-        self.model = servo_model
         self.dwells: list[Dwell] = []
         knots_t, knots_a = [t0_s], [float(servo_model.clamp(start_rad))]
         t, angle, k = t0_s, knots_a[0], 0
