@@ -97,8 +97,6 @@ def _measures(area, err, nees, u_star) -> dict:
 
 def _run_config(args) -> tuple[list[dict], dict]:
     (sigma, u_star), trials, seed = args
-    import shapely
-
     from ..estimation import grid_posterior, solve_batch
     from ..gather.uncertainty import covering_radius_m, set_uncertainty
 
@@ -112,13 +110,18 @@ def _run_config(args) -> tuple[list[dict], dict]:
     targets = np.column_stack([r * np.cos(th), r * np.sin(th)])
     noise = rng.normal(0.0, sigma, size=(trials, 3))
     u_true = set_uncertainty(sensors, targets, sigma)
-    disc = shapely.Point(0.0, 0.0).buffer(2.0 * R, quad_segs=64)  # the targets' distribution: the prior
+    r_disc2 = (2.0 * R) ** 2
+
+    def disc(X, Y):  # the targets' distribution D(x, 2R): the prior
+        return X * X + Y * Y <= r_disc2
+
+    disc_bounds = (-2.0 * R, -2.0 * R, 2.0 * R, 2.0 * R)
     rows = []
     for i, w in enumerate(targets):
         d = w - sensors
         z = np.arctan2(d[:, 1], d[:, 0]) + noise[i]
         res = solve_batch(z, sensors, sigma)
-        post = grid_posterior(z, sensors, sigma, ambiguous=False, support=disc)
+        post = grid_posterior(z, sensors, sigma, ambiguous=False, support=disc, support_bounds=disc_bounds)
         r2 = np.einsum("ij,ij->i", d, d)
         H = np.column_stack([-d[:, 1], d[:, 0]]) / r2[:, None]
         crlb_area = math.pi * sigma**2 / math.sqrt(max(np.linalg.det(H.T @ H), 1e-300))
