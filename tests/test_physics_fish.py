@@ -62,3 +62,66 @@ def test_every_model_stays_in_the_water():
               fish("diurnal", sites=shore, cruise_mps=0.5, sigma=0.3)):
         xy = f.positions_at(np.arange(0, 2000) * 60.0)
         assert shapely.contains_xy(LAKE, xy[:, 0], xy[:, 1]).all()
+
+
+def evader(strategy="away", robot=(450.0, 300.0), **kw) -> FishMotion:
+    return FishMotion((500.0, 300.0), LAKE, "evader", kw.pop("sigma", 0.0), 60.0, stream(5, "fish", "e"),
+                      cruise_mps=kw.pop("cruise_mps", 0.1), strategy=strategy,
+                      robots_xy=lambda t: np.array([robot]), **kw)
+
+
+def test_evader_swims_away_from_the_nearest_robot_at_its_cruise_speed():
+    xy = evader(flee_range_m=200.0).positions_at(np.arange(0, 20) * 60.0)
+    dist = np.hypot(*(xy - (450.0, 300.0)).T)
+    assert np.allclose(np.diff(dist), 6.0)  # 0.1 m/s x 60 s, straight away from the robot
+    assert np.allclose(xy[:, 1], 300.0)
+    far = evader(flee_range_m=200.0).positions_at(np.arange(0, 40) * 60.0)
+    assert np.allclose(np.diff(np.hypot(*(far - (450.0, 300.0)).T))[26:], 0.0)  # beyond 200 m it stops fleeing
+
+
+def test_evader_speed_cap_and_jitter():
+    steps = np.diff(evader(sigma=0.2, cruise_mps=0.3, max_speed_mps=0.15, flee_range_m=1e4)
+                    .positions_at(np.arange(0, 300) * 60.0), axis=0)
+    speed = np.hypot(*steps.T) / 60.0
+    assert speed.max() <= 0.15 + 1e-12 and np.mean(speed > 0.1499) > 0.8
+
+
+def test_perpendicular_evader_circles_the_robot_in_one_sense():
+    xy = evader("perpendicular", flee_range_m=1e4).positions_at(np.arange(0, 30) * 60.0)
+    ang = np.unwrap(np.arctan2(xy[:, 1] - 300.0, xy[:, 0] - 450.0))
+    assert np.all(np.diff(ang) > 0.05)  # the bearing from the robot turns every step, the same way
+    dist = np.hypot(*(xy - (450.0, 300.0)).T)
+    assert np.all(np.diff(dist) > 0) and dist[-1] < 80.0  # across the line: the range grows only slowly
+
+
+def test_cornered_evader_slides_along_the_shore():
+    f = evader(robot=(900.0, 300.0), cruise_mps=0.2, flee_range_m=1e4, sigma=0.05)
+    f.xy0 = f._knots[0] = np.array([960.0, 300.0])  # between the robot and the east shore
+    xy = f.positions_at(np.arange(0, 300) * 60.0)
+    assert shapely.contains_xy(LAKE, xy[:, 0], xy[:, 1]).all()
+    assert np.hypot(*(xy[-1] - (900.0, 300.0))) > 250.0  # it got past the shore, not stuck against it
+
+
+def test_an_evader_needs_the_robots_and_a_known_strategy():
+    import pytest
+
+    with pytest.raises(ValueError, match="robots"):
+        FishMotion((500.0, 300.0), LAKE, "evader", rng=stream(5, "fish", "e"))
+    with pytest.raises(ValueError, match="strategy"):
+        evader("zigzag")
+
+
+def test_random_walk_q_is_the_walks_diffusion():
+    """Position variance over 30 min against q dt (the tracker's process noise), capped and not."""
+    from twin.physics.fish import random_walk_q
+
+    for sigma, cap in ((0.05, None), (0.1, 0.08)):
+        d = []
+        for seed in range(300):
+            f = FishMotion((500.0, 300.0), LAKE, "random_walk", sigma, 60.0, stream(seed, "fish", "q"),
+                           max_speed_mps=cap)
+            d.append(f.position_at(1800.0) - (500.0, 300.0))
+        var = np.var(np.array(d), axis=0).mean()
+        q = random_walk_q(sigma, 60.0, cap)
+        assert 0.8 < var / (q * 1800.0) < 1.2, (sigma, cap, var, q * 1800.0)
+    assert random_walk_q(0.1, 60.0, 0.08) < random_walk_q(0.1, 60.0)

@@ -70,7 +70,8 @@ class World:
             m = t.motion
             fish = FishMotion(t.position, self.water_polygon, m.model, m.speed_sigma_mps, m.step_s,
                               rngs.stream(seed, "fish", t.name), max_speed_mps=m.max_speed_mps, sites=m.sites,
-                              cruise_mps=m.cruise_mps, day_start_h=m.day_start_h, night_start_h=m.night_start_h)
+                              cruise_mps=m.cruise_mps, day_start_h=m.day_start_h, night_start_h=m.night_start_h,
+                              strategy=m.strategy, flee_range_m=m.flee_range_m, robots_xy=self._robots_xy)
             self.tags.append((t, radio, fish))
         sources = [(radio, fish, t.depth_m) for t, radio, fish in self.tags]
         freqs = tuple(t.frequency_mhz for t in s.tags)
@@ -107,7 +108,17 @@ class World:
         for robot in self.robots:
             robot.radio = SimRadio(env, robot.name, self.network)
 
+    def _robots_xy(self, t_s: float) -> np.ndarray:
+        """The robots' true positions at ``t_s`` (now, or ahead on their motion plans), (N, 2) m."""
+        return np.array([b.position_at(t_s) for b in self.bodies.values()]).reshape(-1, 2)
+
     # -- processes -------------------------------------------------------------------
+    def _evader(self, fish):
+        """An evader decides each step when it starts, from where the robots are then."""
+        while True:
+            fish.position_at(self.env.now)
+            yield self.env.timeout(fish.step_s)
+
     def _reporter(self, robot: Robot, period_s: float):
         """Each robot reports its pose and battery to the base, as the field system does
         (until it is docked: switched off)."""
@@ -158,7 +169,9 @@ class World:
         if resume is not None:
             from twin.runtime import resume_refusal
 
-            why = resume_refusal(s)
+            why = resume_refusal(s) or next((f"tag {t.name!r} is an evader: its track depends on where the robots "
+                                              "were, which a resumed world does not hold" for t in s.tags
+                                              if t.motion.model == "evader"), None)
             if why:  # before the journal is touched
                 raise ValueError(why)
         if tel.enabled:
@@ -170,6 +183,9 @@ class World:
         for robot in self.robots:
             if self.network.link(robot.name, "base") is not None:
                 env.process(self._reporter(robot, s.comms.report_period_s))
+        for _, _, fish in self.tags:
+            if fish.model == "evader":
+                env.process(self._evader(fish))
         ctx = execute(env, self.robots, s, tel, until_s, resumed=resume, truth=self.truth, on_dock=self._dock)
         for body in self.bodies.values():
             body.integrate()  # energy up to the end

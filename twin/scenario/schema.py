@@ -96,9 +96,10 @@ class LakeConfig:
 class MotionConfig:
     """How a tagged fish moves (``twin.physics.fish``): ``fixed``; ``random_walk`` (carp
     cruise slowly); ``drift`` toward the nearest aggregation site; ``diurnal`` between a
-    day site and a night site."""
+    day site and a night site; ``evader`` flees the nearest robot within ``flee_range_m``
+    at ``cruise_mps`` (``strategy``: ``away`` from it or ``perpendicular`` to it)."""
 
-    model: Literal["fixed", "random_walk", "drift", "diurnal"] = "fixed"
+    model: Literal["fixed", "random_walk", "drift", "diurnal", "evader"] = "fixed"
     speed_sigma_mps: float = 0.05  # std of the walk's velocity per axis
     step_s: float = 60.0  # velocity redraw interval
     max_speed_mps: float | None = None  # speed cap (None: uncapped)
@@ -106,9 +107,11 @@ class MotionConfig:
     cruise_mps: float = 0.05  # drift / diurnal: speed of the pull toward the site
     day_start_h: float = 6.0  # diurnal: hours of simulated time (from t = 0, mod 24)
     night_start_h: float = 18.0
+    strategy: Literal["away", "perpendicular"] = "away"  # evader: away from the nearest robot, or across
+    flee_range_m: float = 100.0  # evader: reacts to robots within this range (m)
 
     def validate(self) -> None:
-        _positive(self, "step_s")
+        _positive(self, "step_s", "flee_range_m")
         _non_negative(self, "speed_sigma_mps", "cruise_mps")
         if self.max_speed_mps is not None:
             _positive(self, "max_speed_mps")
