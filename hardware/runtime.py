@@ -346,7 +346,15 @@ class HardwareRun:
             "messages": {"sent": sum(r.radio.sent for r in self.robots),
                          "delivered": sum(r.radio.received for r in self.robots), "dropped": 0, "by_reason": {}},
             "log": (ctx.events[-50:] if ctx else []),
+            **(self._controller_sections(ctx) if ctx else {}),
         }
+
+    def _controller_sections(self, ctx) -> dict:
+        """The controller's own summary sections (``summary_sections``), without the truth at past times."""
+        from twin.missions.registry import controller_module
+
+        extra = getattr(controller_module(self.scenario.mission.controller), "summary_sections", None)
+        return {} if extra is None else extra(ctx)
 
     def close(self) -> None:
         self.bridge.close()

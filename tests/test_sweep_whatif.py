@@ -42,7 +42,7 @@ def _winter(t):
 EDITS = {"battery_300wh.yaml": _battery, "speed_1_5.yaml": _speed, "two_boats.yaml": _two_boats,
          "quick_bearings.yaml": _quick, "winter_ice.yaml": _winter}
 # what-ifs on a lake of their own, not derived from the default (tested where their controller is)
-STANDALONE = {"lake_staring_multistep.yaml", "lake_staring_multistep_four.yaml"}
+STANDALONE = {"lake_staring_multistep.yaml", "lake_staring_multistep_four.yaml", "swimming_carp.yaml"}
 
 
 def _tree(path):

@@ -74,6 +74,7 @@ class MissionContext:
         self.duration_s = scenario.mission.duration_s
         self.outcomes = {t.name: TagOutcome(t.name, t.frequency_mhz) for t in self.tags}
         self.localizations: list[dict] = []  # one ``localization`` record per beta-cautious run (summary)
+        self.estimate_history: list[dict] = []  # every ``record_estimate`` call: tag, t_s, mean, cov, method
         self.sections: dict[str, Any] = {}  # a controller's own summary sections (``gather``)
         self.bearings: dict[str, int] = {r.name: 0 for r in robots}
         self.failed_bearings: dict[str, int] = {r.name: 0 for r in robots}
@@ -231,6 +232,8 @@ class MissionContext:
             out.reason = "localized"
         elif not out.localized:
             out.reason = f"uncertainty {uncertainty_m(cov):.1f} m above the {self.precision_m:g} m target"
+        self.estimate_history.append({"tag": tag.name, "t_s": out.estimate_t_s, "mean_xy_m": out.estimate_xy_m,
+                                      "cov_m2": out.cov_m2, "method": method, "untrusted": untrusted})
         self.telemetry.emit("estimate", self.env.now, tag=tag.name, mean_xy_m=out.estimate_xy_m, cov_m2=out.cov_m2,
                             n_bearings=n_bearings, method=method, target_m=self.precision_m,
                             **({} if untrusted is None else {"untrusted": untrusted}))

@@ -206,6 +206,10 @@ class World:
 
         return world_truth(self)
 
+    def _tag_xy(self, name: str, t_s: float) -> list[float]:
+        """Tag ``name``'s true position at ``t_s``, m (for a controller's summary sections)."""
+        return next(fish for t, _, fish in self.tags if t.name == name).position_at(t_s).tolist()
+
     def _run_start(self) -> dict:
         s = self.scenario
         origin = s.lake.origin
@@ -290,7 +294,7 @@ class World:
             "messages": {"sent": counts["sent"], "delivered": counts["delivered"], "dropped": counts["dropped"],
                          "by_reason": {k[9:]: v for k, v in sorted(counts.items()) if k.startswith("dropped: ")}},
             "log": ctx.events[-50:],
-            **({} if extra is None else extra(ctx)),
+            **({} if extra is None else extra(ctx, truth_xy=self._tag_xy)),
         }
 
 

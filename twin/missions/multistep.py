@@ -307,8 +307,9 @@ def run(env, robots, ctx):
         stop.succeed()
 
 
-def summary_sections(ctx) -> dict:
-    """The summary's ``rendezvous``, ``final_estimate`` and ``multistep`` (see the module docstring)."""
+def summary_sections(ctx, truth_xy=None) -> dict:
+    """The summary's ``rendezvous``, ``final_estimate`` and ``multistep`` (see the module
+    docstring); ``truth_xy`` (the simulation's tag truth) is not used."""
     shared = ctx.report.get("multistep")
     if shared is None:
         return {}

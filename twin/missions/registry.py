@@ -16,6 +16,7 @@ CONTROLLERS: dict[str, tuple[str, str]] = {
     "executive": ("twin.missions.executive", "ExecutiveParams"),
     "gather": ("twin.missions.gather", "GatherParams"),
     "multistep": ("twin.missions.multistep", "MultiStepParams"),
+    "tracking": ("twin.missions.tracking", "TrackingParams"),
 }
 
 
