@@ -168,16 +168,17 @@ class TrackingFilter:
             self._resample()
         return UpdateResult(True, "", z_used_rad=z_used, innovation_rad=y, n_hypotheses=len(self.w))
 
-    def no_bearing(self, sensor_xy_m, hearing_range_m: float, p_fail_near: float, t_s: float | None = None) -> None:
-        """A failed bearing (nothing heard, weak or flat peak) from ``sensor_xy_m``: the
-        tag is less likely within ``hearing_range_m`` (m), where a bearing fails with
-        probability ``p_fail_near``, than beyond it, where it always fails (negative
-        information: the cloud moves out of the circle)."""
+    def no_bearing(self, sensor_xy_m, hearing_range_m: float, hearing_limit_m: float, p_fail_near: float,
+                   t_s: float | None = None) -> None:
+        """A failed bearing (nothing heard, weak or flat peak) from ``sensor_xy_m``:
+        negative information. A bearing fails with probability ``p_fail_near`` within
+        ``hearing_range_m`` (m) of the tag, always beyond ``hearing_limit_m``, linearly
+        in between; each particle is weighted by that probability at its range."""
         if t_s is not None:
             self.predict(t_s)
-        sx, sy = float(sensor_xy_m[0]), float(sensor_xy_m[1])
-        near = np.hypot(self.x[:, 0] - sx, self.x[:, 1] - sy) < hearing_range_m
-        w = self.w * np.where(near, p_fail_near, 1.0)
+        r = np.hypot(self.x[:, 0] - float(sensor_xy_m[0]), self.x[:, 1] - float(sensor_xy_m[1]))
+        ramp = np.clip((r - hearing_range_m) / max(hearing_limit_m - hearing_range_m, 1e-9), 0.0, 1.0)
+        w = self.w * (p_fail_near + (1.0 - p_fail_near) * ramp)
         if w.sum() > 0.0:
             self.w = w / w.sum()
             if 1.0 / float(np.sum(self.w**2)) < 0.5 * len(self.w):

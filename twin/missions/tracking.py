@@ -7,8 +7,9 @@ location from that forecast as beta-cautious does (Eq 5.7, perpendicular to the 
 axis, the closer candidate; the range held within [``standoff_m``, ``max_range_m``]),
 drive there, take an ambiguous bearing, predict the filter to the middle of the sweep,
 weight it by both halves, predict it on to now and report the estimate. A failed
-bearing is information too: the tag is probably beyond ``hearing_range_m``
-(``TrackingFilter.no_bearing``), and the next spot is ``standoff_m`` short of the
+bearing is information too: the tag is probably far
+(``TrackingFilter.no_bearing``: a bearing rarely fails within ``hearing_range_m``,
+always beyond ``hearing_limit_m``), and the next spot is ``standoff_m`` short of the
 heaviest part of the cloud (``TrackingFilter.heaviest_sector``) rather than its mean. The filter's
 process noise is the fish model's: q = ``twin.physics.fish.random_walk_q`` of
 ``speed_sigma_mps``, ``step_s`` and ``max_speed_mps``, and a drift velocity
@@ -66,9 +67,10 @@ class TrackingParams:
     min_bearings: int = 6  # before a hand-over
     handover: bool = True  # False: track until max_bearings or the duration
     max_bearings: int = 120
-    max_failed: int = 6  # failed bearings in a row before the tag counts as lost
-    hearing_range_m: float = 60.0  # a failed bearing says the tag is probably farther than this ...
-    p_fail_near: float = 0.3  # ... where bearings fail this often (README: ~25 %)
+    max_failed: int = 8  # failed bearings in a row before the tag counts as lost
+    hearing_range_m: float = 40.0  # bearings fail with p_fail_near within this range of the tag, ...
+    hearing_limit_m: float = 90.0  # ... always beyond this, linearly in between (swimming_carp: README)
+    p_fail_near: float = 0.05
     localization: BetaCautiousParams = field(default_factory=BetaCautiousParams)
     return_home: bool = True
 
@@ -93,8 +95,10 @@ class TrackingParams:
             raise FieldError("max_range_m", "must not be below standoff_m")
         if self.particles < 100:
             raise FieldError("particles", "must be at least 100")
-        if not self.hearing_range_m > 0 or not 0.0 < self.p_fail_near <= 1.0:
-            raise FieldError("hearing_range_m", "hearing_range_m must be positive and p_fail_near in (0, 1]")
+        if not 0 < self.hearing_range_m < self.hearing_limit_m:
+            raise FieldError("hearing_limit_m", "must be above hearing_range_m, itself positive")
+        if not 0.0 < self.p_fail_near <= 1.0:
+            raise FieldError("p_fail_near", "must be in (0, 1]")
         if self.max_bearings < 1 or self.max_failed < 1 or self.min_bearings < 1:
             raise FieldError("max_bearings", "max_bearings, max_failed and min_bearings must be >= 1")
         self.localization.validate()
@@ -186,7 +190,7 @@ def _track(env, robot, ctx, params: TrackingParams, tag, water, report: _Report)
             ctx.record_bearing(robot, tag, result, sweep_id=sweep)
             streak += 1
             f.no_bearing((result.sensor_pose.x_m, result.sensor_pose.y_m), params.hearing_range_m,
-                         params.p_fail_near, t_s=result.t_start_s + 0.5 * result.duration_s)
+                         params.hearing_limit_m, params.p_fail_near, t_s=result.t_start_s + 0.5 * result.duration_s)
             f.predict(env.now)
             if streak >= params.max_failed:
                 report.status = f"lost: {streak} failed bearings in a row ({result.reason})"
