@@ -12,6 +12,7 @@ seed: 17
 
 lake:
   name: Long lake (idealized)
+  origin: {lat_deg: 44.9931, lon_deg: -93.0577}   # for twin hil (GPS speaks lat/lon)
   season: summer
   outline:
     - [0, 0]

@@ -296,6 +296,7 @@ def summary_sections(ctx, truth_xy=None) -> dict:
         rows.append(row)
     lag = {src: _lag([r for r in rows if r["source"] == src]) for src in ("tracker", "beta-cautious")
            if any(r["source"] == src for r in rows)}
-    return {"tracking": {"tag": report.tag, "mode": report.mode, "status": report.status,
+    status = "stopped by the time limit" if report.status == "running" else report.status
+    return {"tracking": {"tag": report.tag, "mode": report.mode, "status": status,
                          "handover": report.handover, "lag": lag if truth_xy is not None else None,
                          "estimates": rows}}
