@@ -45,7 +45,7 @@ def run_one(job):
     t = s["tags"][tag]
     return {"seed": seed, "mode": mode, "error_m": t["error_m"], "nees": t["nees"], "localized": t["localized"],
             "status": s["tracking"]["status"], "estimates": s["tracking"]["estimates"],
-            "precision_m": s.get("precision_m"), "wall_s": s["wall_time_s"]}
+            "wall_s": s["wall_time_s"]}
 
 
 def _row(runs, precision_m):

@@ -119,7 +119,6 @@ class _Report:
 
     tag: str
     mode: str
-    t0_s: float
     status: str = "running"
     updates: list = field(default_factory=list)  # the tracker's: t_s, t_bearing_s, age_s, speed_mps, ...
     handover: dict | None = None
@@ -233,7 +232,7 @@ def run(env, robots, ctx):
     robot = robots[0]
     tag = next(t for t in ctx.tags if params.tag in (None, t.name))
     water = WaterMap(ctx.water)
-    report = _Report(tag.name, params.mode, float(env.now))
+    report = _Report(tag.name, params.mode)
     ctx.report["tracking"] = report
     speed = float(ctx.scenario.robot(robot.name).speed_mps)
     if params.mode == "track":
@@ -288,8 +287,9 @@ def summary_sections(ctx, truth_xy=None) -> dict:
         if row["source"] == "tracker":
             row.update({k: v for k, v in by_t.get(e["t_s"], {}).items() if k != "t_s"})
         if truth_xy is not None:
-            d = np.asarray(e["mean_xy_m"]) - np.asarray(truth_xy(report.tag, e["t_s"]))
-            row["true_xy_m"] = (np.asarray(e["mean_xy_m"]) - d).tolist()
+            truth = np.asarray(truth_xy(report.tag, e["t_s"]), dtype=float)
+            d = np.asarray(e["mean_xy_m"]) - truth
+            row["true_xy_m"] = truth.tolist()
             row["error_m"] = float(np.hypot(*d))
             P = np.asarray(e["cov_m2"], dtype=float)
             row["nees"] = float(d @ np.linalg.solve(P, d)) if np.linalg.det(P) > 0 else None
