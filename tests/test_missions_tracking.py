@@ -67,7 +67,8 @@ def test_filter_alone_follows_a_drifting_fish_consistently():
                           sites=[(800.0, 350.0)], cruise_mps=0.12, max_speed_mps=0.3)
         noise = stream(seed, "noise")
         f = TrackingFilter([310.0, 290.0], 30.0**2 * np.eye(2), q_m2_s=random_walk_q(0.03, 60, 0.3),
-                           drift_sigma_mps=0.1, max_speed_mps=0.3, sigma_rad=sig, water=LAKE, n_particles=2000,
+                           drift_sigma_mps=0.1, max_speed_mps=0.3, sigma_rad=sig, n_particles=2000,
+                           in_water=lambda x, y: shapely.contains_xy(LAKE, x, y),
                            rng=stream(seed, "pf"))
         for k in range(40):
             t = 100.0 * (k + 1)

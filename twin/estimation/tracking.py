@@ -14,8 +14,9 @@ swim (towards an aggregation site, away from a boat). ``predict(t_s)`` over dt:
 w1, w2 standard normal per axis: the drift is Ornstein-Uhlenbeck (stationary sd
 ``drift_sigma_mps``, correlation time ``drift_tau_s``), the walk around it a diffusion
 with the random walk's q (its velocity sigma, redraw step and speed cap); a drift
-above the speed cap is clipped to it, and particles that land outside ``water`` are
-dropped (weight 0: the fish stays in the water).
+above the speed cap is clipped to it, and particles where ``in_water(x, y)`` is false
+are dropped (weight 0: the fish stays in the water; e.g. ``shapely.contains_xy`` of the
+lake, kept out of this package, which needs numpy only).
 
 ``update`` weights each particle by the bearing likelihood of ``twin.estimation.grid``:
 a normal residual of variance sigma^2 + sigma_pos^2 / r^2 and, for an ambiguous bearing,
@@ -39,7 +40,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import shapely
 
 from .base import UpdateResult, check_prior, make_bearing
 from .measurement import DEFAULT_SIGMA_RAD, Bearing
@@ -57,7 +57,7 @@ class TrackingFilter:
     def __init__(self, prior_mean, prior_cov, *, t_s: float = 0.0, q_m2_s: float = 0.0,
                  drift_sigma_mps: float = 0.0, drift_tau_s: float = 1800.0, max_speed_mps: float | None = None,
                  sigma_rad: float = DEFAULT_SIGMA_RAD, position_sigma_m: float = 0.0, outlier_prob: float = 0.02,
-                 n_particles: int = 4000, water=None, rng: np.random.Generator | None = None) -> None:
+                 n_particles: int = 4000, in_water=None, rng: np.random.Generator | None = None) -> None:
         prior = check_prior(prior_mean, prior_cov)
         if prior is None:
             raise ValueError("the tracker needs a prior (where the tag was last known)")
@@ -74,9 +74,7 @@ class TrackingFilter:
         self.sigma_rad = float(sigma_rad)
         self.position_sigma = float(position_sigma_m)
         self.outlier = float(outlier_prob)
-        self.water = water
-        if water is not None:
-            shapely.prepare(water)  # many points per call
+        self.in_water = in_water  # (x, y) arrays -> bool array, or None: everywhere is water
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.t_s = float(t_s)
         m, P = prior
@@ -104,9 +102,9 @@ class TrackingFilter:
         self.x[over, 2:] *= (self.max_speed / s[over])[:, None]
 
     def _drop_dry(self) -> None:
-        if self.water is None:
+        if self.in_water is None:
             return
-        wet = shapely.contains_xy(self.water, self.x[:, 0], self.x[:, 1])
+        wet = np.asarray(self.in_water(self.x[:, 0], self.x[:, 1]), dtype=bool)
         if wet.any():
             self.w = np.where(wet, self.w, 0.0)
             self.w /= self.w.sum()

@@ -37,6 +37,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 
 from twin.missions.beta_cautious import BetaCautiousParams
 from twin.scenario.errors import FieldError
@@ -130,11 +131,13 @@ def _filter(ctx, params: TrackingParams, robot_name: str):
     from twin.physics.fish import random_walk_q
 
     q = random_walk_q(params.speed_sigma_mps, params.step_s, params.max_speed_mps)
+    water = ctx.water
+    shapely.prepare(water)  # the particles are tested against it every predict
     return TrackingFilter(params.prior_xy_m, params.prior_sigma_m**2 * np.eye(2), t_s=ctx.env.now, q_m2_s=q,
                           drift_sigma_mps=params.drift_sigma_mps, drift_tau_s=params.drift_tau_s,
                           max_speed_mps=params.max_speed_mps, sigma_rad=params.sigma_rad,
                           position_sigma_m=params.position_sigma_m, outlier_prob=params.outlier_prob,
-                          n_particles=params.particles, water=ctx.water,
+                          n_particles=params.particles, in_water=lambda x, y: shapely.contains_xy(water, x, y),
                           rng=rng.stream(ctx.scenario.seed, "tracking", robot_name))
 
 
