@@ -194,26 +194,36 @@ class MissionContext:
                 out.detected = True
                 out.estimate_xy_m, out.cov_m2 = list(rec["mean_xy_m"]), rec["cov_m2"]
                 out.n_bearings, out.method = rec["n_bearings"], rec["method"]
-                u = uncertainty_m(np.asarray(rec["cov_m2"], dtype=float))
-                if rec.get("untrusted"):
-                    if not out.localized:
-                        out.reason = f"not localized: {rec['untrusted']}"
-                elif u <= self.precision_m:
-                    if not out.localized:
-                        out.localized, out.time_to_localize_s = True, float(rec["t_s"])
-                    out.reason = "localized"
-                elif not out.localized:
-                    out.reason = f"uncertainty {u:.1f} m above the {self.precision_m:g} m target"
+                self._judge(out, rec["cov_m2"], rec.get("untrusted"), float(rec["t_s"]))
             elif kind == "log":
                 self.events.append(f"[{rec['t_s']:9.1f} s] {rec.get('level', 'info')}: {rec.get('text', '')}")
             if kind in ("sample", "bearing") and isinstance(rec.get("sweep_id"), int):
                 self._sweep_id = max(self._sweep_id, rec["sweep_id"])
 
+    def _judge(self, out: TagOutcome, cov_m2, untrusted: str | None, t_s: float) -> None:
+        """Set ``out.localized`` and ``out.reason`` for the estimate just stored: the flag
+        always describes the stored estimate, so a later untrusted or wider estimate that
+        replaces a localized one un-localizes the tag (``time_to_localize_s`` is when the
+        stored estimate first met the target)."""
+        u = uncertainty_m(np.asarray(cov_m2, dtype=float))
+        was = out.localized
+        if untrusted:
+            out.localized, out.reason = False, f"not localized: {untrusted}"
+        elif u <= self.precision_m:
+            out.localized, out.reason = True, "localized"
+        else:
+            out.localized, out.reason = False, f"uncertainty {u:.1f} m above the {self.precision_m:g} m target"
+        if out.localized and not was:
+            out.time_to_localize_s = t_s
+        elif not out.localized:
+            out.time_to_localize_s = None
+
     def record_estimate(self, tag: TagInfo, mean_xy_m, cov_m2, n_bearings: int, method: str,
                         untrusted: str | None = None) -> TagOutcome:
-        """Store the latest estimate of a tag; it is localized once its 1-sigma major axis
-        (``uncertainty_m``) is at most the mission's ``precision_m`` and the controller
-        trusts it (``untrusted``: why not, e.g. a fix inconsistent with its bearings)."""
+        """Store the latest estimate of a tag; it is localized while this estimate's 1-sigma
+        major axis (``uncertainty_m``) is at most the mission's ``precision_m`` and the
+        controller trusts it (``untrusted``: why not, e.g. a fix inconsistent with its
+        bearings); an estimate that fails either replaces a localized one and clears the flag."""
         out = self.outcomes[tag.name]
         out.detected = True
         out.estimate_xy_m = [float(mean_xy_m[0]), float(mean_xy_m[1])]
@@ -222,16 +232,7 @@ class MissionContext:
         out.n_bearings = n_bearings
         out.method = method
         out.estimate_t_s = float(self.env.now)
-        if untrusted is not None:
-            if not out.localized:
-                out.reason = f"not localized: {untrusted}"
-        elif uncertainty_m(cov) <= self.precision_m:
-            if not out.localized:
-                out.localized = True
-                out.time_to_localize_s = float(self.env.now)
-            out.reason = "localized"
-        elif not out.localized:
-            out.reason = f"uncertainty {uncertainty_m(cov):.1f} m above the {self.precision_m:g} m target"
+        self._judge(out, cov, untrusted, float(self.env.now))
         self.estimate_history.append({"tag": tag.name, "t_s": out.estimate_t_s, "mean_xy_m": out.estimate_xy_m,
                                       "cov_m2": out.cov_m2, "method": method, "untrusted": untrusted})
         self.telemetry.emit("estimate", self.env.now, tag=tag.name, mean_xy_m=out.estimate_xy_m, cov_m2=out.cov_m2,

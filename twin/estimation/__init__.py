@@ -16,6 +16,7 @@ from .batch import BatchEstimator, BatchResult, solve_batch
 from .consistent import ConsistentFix, Mode, consistent_fix
 from .ekf import EKF, ekf_update
 from .grid import GridPosterior, grid_posterior
+from .posterior import PosteriorFix, posterior_fix
 from .fisher import (
     EllipseAxes,
     confidence_scale,
@@ -54,7 +55,7 @@ __all__ = [
     "BatchEstimator", "BatchResult", "solve_batch",
     "ConsistentFix", "Mode", "consistent_fix",
     "EKF", "ekf_update",
-    "GridPosterior", "grid_posterior",
+    "GridPosterior", "grid_posterior", "PosteriorFix", "posterior_fix",
     "GaussianSumFilter", "Hypothesis", "MultiHypothesisEKF",
     "EllipseAxes", "confidence_scale", "crlb", "ellipse_area", "ellipse_axes",
     "fisher_information", "fisher_information_polar", "information_update",

@@ -226,7 +226,7 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     within ``precision_m`` (or gamma sigma_0) and the MAP fix is consistent with its
     bearings.
     ``final_fix="ekf"`` is Algorithm 5.1 as printed: the EKF plans and stops."""
-    from twin.estimation import consistent_fix, grid_posterior, make_estimator
+    from twin.estimation import make_estimator, posterior_fix
 
     if bearing_fn is None:
         from twin.bearing import BearingParams, measure_bearing
@@ -347,21 +347,18 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
             hyp = getattr(est, "hypotheses", None)
             if hyp is not None:
                 x0s += [h.mean_xy_m for h in hyp()[:3]]
-            cf = consistent_fix(zs, np.array(sensors), params.sigma_rad, prior_mean=m0, prior_cov=P0,
-                                position_sigma_m=params.position_sigma_m, times_s=times,
-                                position_tau_s=params.position_tau_s, common_sigma_rad=params.common_sigma_rad,
-                                x0s=x0s, alpha=params.alpha, resolve_prob=params.resolve_prob,
-                                max_reject=params.max_reject)
+            # the reported fix: the moments of the exact posterior of the kept bearings (the
+            # Laplace covariance of the batch MAP understates a fix from a few bearings)
+            pf = posterior_fix(zs, np.array(sensors), params.sigma_rad, prior_mean=m0, prior_cov=P0,
+                               position_sigma_m=params.position_sigma_m, times_s=times,
+                               position_tau_s=params.position_tau_s, common_sigma_rad=params.common_sigma_rad,
+                               x0s=x0s, alpha=params.alpha, resolve_prob=params.resolve_prob,
+                               max_reject=params.max_reject)
+            cf = pf.consistent
             for note in cf.notes:
                 ctx.log(f"{name}: {tag.name}: {note}", level="warn", robot=name)
             n_ok, n_gated_fix = len(cf.kept), len(cf.rejected)
-            # the reported fix: the moments of the exact posterior of the kept bearings (the
-            # Laplace covariance of the batch MAP understates a fix from a few bearings)
-            kept = np.array(cf.kept, dtype=int)
-            post = grid_posterior(np.asarray(zs)[kept], np.asarray(sensors)[kept], params.sigma_rad,
-                                  prior_mean=m0, prior_cov=P0, position_sigma_m=params.position_sigma_m,
-                                  common_sigma_rad=params.common_sigma_rad)
-            fix_mean, fix_cov = post.mean_xy_m, post.cov_m2
+            fix_mean, fix_cov = pf.mean_xy_m, pf.cov_m2
             facts["sigma_after_m"].append(_sigma_major(fix_cov))
             resolved = cf.resolved
             trusted = cf.result.ok and cf.consistent

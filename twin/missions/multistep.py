@@ -118,17 +118,18 @@ class _Shared:
 
 
 def _fix(know, params, prior_mean, prior_cov, x0):
-    from twin.estimation import consistent_fix
+    """``twin.estimation.posterior_fix`` of every bearing ``know`` holds (None without any), and those records."""
+    from twin.estimation import posterior_fix
 
     recs = [know.records[i] for i in sorted(know.records)]
     if not recs:
         return None, recs
-    cf = consistent_fix([r["z_rad"] for r in recs], np.array([r["sensor_xy_m"] for r in recs]), params.sigma_rad,
+    fix = posterior_fix([r["z_rad"] for r in recs], np.array([r["sensor_xy_m"] for r in recs]), params.sigma_rad,
                         prior_mean=prior_mean, prior_cov=prior_cov, position_sigma_m=params.position_sigma_m,
                         times_s=[r["t_s"] for r in recs], position_tau_s=params.position_tau_s,
                         common_sigma_rad=params.common_sigma_rad, x0s=[x0], alpha=params.alpha,
                         resolve_prob=params.resolve_prob, max_reject=params.max_reject)
-    return cf, recs
+    return fix, recs
 
 
 def site_covariance(cf, sensors_xy_m, prior_cov, site_corr: float, site_corr_m: float, common_sigma_rad: float
@@ -165,7 +166,6 @@ def site_covariance(cf, sensors_xy_m, prior_cov, site_corr: float, site_corr_m: 
 
 def _robot(env, robot, ctx, params, index, know, shared, names, tag, water, r_c, bparams, done):
     from twin.bearing import measure_bearing
-    from twin.estimation import grid_posterior
     from twin.multirobot.multistep import call_lambda, region_point
     from twin.multirobot.offline import communication_constrained
 
@@ -181,17 +181,13 @@ def _robot(env, robot, ctx, params, index, know, shared, names, tag, water, r_c,
 
     def estimate(step, when):
         nonlocal mean, cov
-        cf, recs = _fix(know, params, prior_mean, prior_cov, mean)
-        if cf is None:
+        fix, recs = _fix(know, params, prior_mean, prior_cov, mean)
+        if fix is None:
             return None
         # the reported fix: the moments of the exact posterior of the kept bearings (both
-        # halves, the position error at every range; twin.estimation.grid_posterior), widened
+        # halves, the position error at every range; twin.estimation.posterior_fix), widened
         # by the site correlation of nearby spots as the sandwich widens the batch covariance
-        kept = np.array(cf.kept, dtype=int)
-        post = grid_posterior(np.array([r["z_rad"] for r in recs])[kept],
-                              np.array([r["sensor_xy_m"] for r in recs])[kept], params.sigma_rad,
-                              prior_mean=prior_mean, prior_cov=prior_cov, position_sigma_m=params.position_sigma_m,
-                              common_sigma_rad=params.common_sigma_rad)
+        cf, post = fix.consistent, fix.posterior
         sandwich = site_covariance(cf, [r["sensor_xy_m"] for r in recs], prior_cov, params.site_corr,
                                    params.site_corr_m, params.common_sigma_rad)
         laplace = np.asarray(cf.result.cov_m2, dtype=float)
