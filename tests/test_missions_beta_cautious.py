@@ -158,3 +158,55 @@ def test_a_run_over_its_bound_says_what_the_fix_held_when_lemma_5_3_said_it_was_
     assert over["within_bound"] is False
     assert over["why_over"].startswith("5 bearings against Lemma 5.3's N = 4")
     assert "after 4 the fix's 1-sigma was 5.4 m against the 5.0 m target" in over["why_over"]
+
+
+def gps_bearings(target, rng, gps_sigma_m=2.5, compass_sigma_rad=math.radians(2.0)):
+    """Like ``ideal_bearings``, with the pose the GPS reports (2.5 m per axis off the true
+    spot) and a compass error: the errors the default controller models."""
+
+    def bearing_fn(env, robot, f):
+        pose = robot.vehicle.pose()
+        yield env.timeout(T_M)
+        z = (math.atan2(target[1] - pose.y_m, target[0] - pose.x_m)
+             + float(rng.normal(0.0, math.hypot(SIG, compass_sigma_rad))))
+        z = math.remainder(z, 2 * math.pi) % math.pi
+        dx, dy = rng.normal(0.0, gps_sigma_m, 2)
+        seen = Pose(pose.x_m + float(dx), pose.y_m + float(dy), 0.0, pose.t_s)
+        return SimpleNamespace(ok=True, reason="", z_rad=z, z_twin_rad=z - math.pi, sensor_pose=seen,
+                               duration_s=T_M, samples=())
+
+    return bearing_fn
+
+
+def test_the_default_controllers_bound_is_the_bound_of_its_run_and_holds_or_says_why():
+    """The default controller (exact posterior, GPS and compass error, 7 m stand-off) on
+    12 seeded tags drawn from a 25 m prior: each record's bound is ``twin bounds`` at its
+    inputs plus t_m per failed or outside bearing, its sigma is Lemma 5.2's for the
+    run's model, and a run over its bound says why."""
+    P0 = 25.0**2 * np.eye(2)
+    p = BetaCautiousParams()
+    recs = []
+    for i, x in enumerate(np.random.default_rng(41).normal(0.0, 25.0, (12, 2))):
+        env, robot, ctx, water = _setup((90.0, 0.0))
+        proc = env.process(localize(env, robot, ctx, TagInfo("a", 48.5), (0.0, 0.0), P0, p, water,
+                                    bearing_fn=gps_bearings(x, np.random.default_rng(500 + i))))
+        env.run(until=proc)
+        res = proc.value
+        rec = res.localization
+        recs.append(rec)
+        inp = rec["bound_inputs"]
+        m = rec["lemma_5_2"]
+        assert inp["sigma_rad"] == bounds.lemma_5_2_sigma_rad(
+            inp["beta"], m["sigma_s_rad"], m["sigma_x_min_m"], position_sigma_m=m["position_sigma_m"],
+            common_sigma_rad=m["common_sigma_rad"], min_range_m=m["min_range_m"])
+        assert inp["sigma_rad"] > p.sigma_rad  # GPS and compass error cost information
+        b = bounds.beta_cautious_bounds(**inp)
+        assert rec["bound_s"] == pytest.approx(
+            b.T_upper_s + (rec["bearings_failed"] + rec["bearings_outside"]) * inp["t_m_s"], rel=1e-12)
+        assert rec["within_bound"] == (rec["time_s"] <= rec["bound_s"] * (1 + 1e-12))
+        if not rec["within_bound"]:
+            assert rec["why_over"], rec
+        if res.status == "localized":
+            assert res.final_sigma_m <= ctx.precision_m + 1e-9
+    assert sum(r["status"] == "localized" for r in recs) >= 10
+    assert sum(bool(r["within_bound"]) for r in recs) >= 10

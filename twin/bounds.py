@@ -104,6 +104,31 @@ def variance_factor_per_measurement(beta: float, sigma_rad: float) -> float:
     return (sigma_rad / sb) ** 2
 
 
+def lemma_5_2_sigma_rad(beta: float, sigma_rad: float, sigma_x_m: float, *, position_sigma_m: float = 0.0,
+                        common_sigma_rad: float = 0.0, min_range_m: float = 0.0) -> float:
+    """The bearing sigma whose Lemma 5.2 factor is that of one bearing as the estimator
+    weighs it, at the smallest major standard deviation ``sigma_x_m`` planned from, rad.
+
+    The controller plans at r = max(sqrt(sigma_x^2 + sigma_pos^2) / sqrt(sigma_beta^2 -
+    sigma_s^2), ``min_range_m``) (Eq 5.7 on the covariance plus the sensor position
+    error, or the stand-off), and its estimator gives that bearing the variance
+    sigma_s^2 + sigma_c^2 + sigma_pos^2 / r^2 (compass error sigma_c, GPS error at the
+    range).  Linearized, the bearing multiplies the variance of the axis it observes by
+    f = q / (sigma_x^2 + q), q = r^2 (sigma_s^2 + sigma_c^2) + sigma_pos^2 (Eq 3.6-3.7);
+    the returned sigma is sigma_beta sqrt(f), so ``variance_factor_per_measurement`` of
+    it is f.  f falls as sigma_x grows, so at the smallest sigma_x of a run (its target:
+    the controller plans only while above it) every bearing of the run gains at least
+    this factor, and Lemma 5.3's N and Theorem 5.1's C_dist at this sigma hold for it.
+    Without position or compass error and stand-off it is ``sigma_rad`` (f = sigma_s^2 /
+    sigma_beta^2, Lemma 5.2)."""
+    sb = _check_beta_sigma(beta, sigma_rad)
+    if sigma_x_m <= 0.0 or position_sigma_m < 0.0 or common_sigma_rad < 0.0 or min_range_m < 0.0:
+        raise ValueError("sigma_x_m must be > 0; position_sigma_m, common_sigma_rad, min_range_m >= 0")
+    r = max(math.hypot(sigma_x_m, position_sigma_m) / math.sqrt(sb * sb - sigma_rad * sigma_rad), min_range_m)
+    q = r * r * (sigma_rad * sigma_rad + common_sigma_rad * common_sigma_rad) + position_sigma_m**2
+    return sb * math.sqrt(q / (sigma_x_m * sigma_x_m + q))
+
+
 def hypothesis_shift_max_m(sigma_major_m: float, beta: float, sigma_rad: float, innovation_max_rad: float = math.pi) -> float:
     """Largest shift of the EKF mean from one beta-cautious measurement (Lemma 5.5), m:
     |innovation| * sigma_x sqrt(sigma_beta^2 - sigma_s^2) / sigma_beta^2, with the

@@ -120,29 +120,27 @@ def _sigma_major(cov) -> float:
     return math.sqrt(max(float(np.linalg.eigvalsh(0.5 * (c + c.T))[-1]), 0.0))
 
 
-def _sigma_eff(params: BetaCautiousParams, sensor_xy, mean) -> float:
-    """Bearing noise with the sensor position error folded in: sqrt(sigma_s^2 +
-    sigma_pos^2 / r^2), r the range from the sensor to ``mean`` (m), rad."""
-    r2 = max(math.dist(sensor_xy, (float(mean[0]), float(mean[1]))) ** 2, 1e-12)
-    return math.sqrt(params.sigma_rad**2 + params.position_sigma_m**2 / r2)
-
-
 def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, sigma_rad: float, d_s0_s1_m: float,
                        t_m_s: float | None, speed_mps: float, n_bearings: int, n_failed: int, time_s: float,
+                       n_outside: int = 0,
                        travel_m: float, drive_s: float, status: str, facts: dict) -> dict:
     """The summary's ``localization`` record of one beta-cautious run.
 
     ``bound_s`` is Theorem 5.1 (``twin.bounds.beta_cautious_bounds(**bound_inputs).T_upper_s``,
     i.e. ``twin bounds beta-cautious`` at ``bound_inputs``) plus ``t_m_s`` for every failed
-    bearing.  In ``bound_inputs``: ``gamma`` = target / sigma_0, ``sigma_rad`` the bearing
-    sigma the fix used (the largest over its bearings, sensor position error included),
+    bearing and for every bearing outside the theorem's algorithm (``n_outside``: taken
+    while both halves were open, so planned from a mixture rather than one EKF hypothesis,
+    or left out of the fix as inconsistent; the theorem's EKF does neither).  In ``bound_inputs``: ``gamma`` = target / sigma_0, ``sigma_rad`` the bearing
+    sigma of Lemma 5.2 for the least informative bearing the run's estimator could take
+    (``twin.bounds.lemma_5_2_sigma_rad``: GPS and compass error, stand-off),
     ``r0_m`` the distance driven to the first measurement location (the D(s_0, s_1) that
     ``twin bounds`` takes hat r_0 for), ``t_m_s`` the mean time of every bearing taken.
     ``speed_mps`` the speed the robot drove at (distance / driving time).  ``facts``
     (counts: rejected, unresolved, capped, off_water, standoff, retries; and
     ``sigma_after_m``, the fix's 1-sigma after each bearing taken) explain a run over
     its bound in ``why_over``."""
-    rec = {"bearings": int(n_bearings), "bearings_failed": int(n_failed), "time_s": float(time_s), "status": status,
+    rec = {"bearings": int(n_bearings), "bearings_failed": int(n_failed), "bearings_outside": int(n_outside),
+           "time_s": float(time_s), "status": status,
            "bound_s": None, "within_bound": None, "why_over": None, "bound_inputs": None}
     if t_m_s is None:
         rec["why_over"] = "no bearing was taken: no bound"
@@ -159,7 +157,7 @@ def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, s
                            f"({math.degrees(B.sigma_beta_rad(beta)):.1f} deg): Theorem 5.1 does not apply")
         return rec
     b = B.beta_cautious_bounds(**inputs)
-    bound = b.T_upper_s + n_failed * t_m_s
+    bound = b.T_upper_s + (n_failed + n_outside) * t_m_s
     rec["bound_s"] = float(bound)
     rec["bound_n"] = int(b.N)
     within = time_s <= bound * (1.0 + 1e-12)
@@ -168,7 +166,7 @@ def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, s
         return rec
     why = []
     n_taken = n_bearings + facts.get("rejected", 0)
-    if n_taken > b.N:
+    if n_taken > b.N + n_outside:
         extra = [f"{facts[k]} {txt}" for k, txt in (("rejected", "left out as inconsistent with the fix"),
                                                      ("unresolved", "taken while both halves were open"))
                  if facts.get(k)]
@@ -177,7 +175,9 @@ def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, s
             extra.append(f"after {b.N} the fix's 1-sigma was {hist[b.N - 1]:.1f} m against the {target_sigma_m:.1f} m "
                          f"target: its bearings gained less than Lemma 5.2's factor at "
                          f"{math.degrees(sigma_rad):.1f} deg (the posterior, not the EKF's linearization)")
-        why.append(f"{n_taken} bearings against Lemma 5.3's N = {b.N}" + (f" ({'; '.join(extra)})" if extra else ""))
+        why.append(f"{n_taken} bearings against Lemma 5.3's N = {b.N}"
+                   + (f" + {n_outside} outside the theorem" if n_outside else "")
+                   + (f" ({'; '.join(extra)})" if extra else ""))
     allowed = b.D_upper_m
     if travel_m > allowed:
         extra = [f"{facts[k]} {txt}" for k, txt in (("off_water", "location(s) moved onto the water"),
@@ -194,7 +194,8 @@ def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, s
     if status != "localized":
         why.append(f"stopped: {status}")
     rec["why_over"] = "; ".join(why) or (f"{time_s:.0f} s against {bound:.0f} s: bearings took longer than "
-                                         f"{n_taken + n_failed} x t_m")
+                                         f"{n_taken + n_failed} x t_m, or the slack of a bound met by the "
+                                         f"count was spent on driving")
     return rec
 
 
@@ -259,7 +260,8 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     travel = drive_s = 0.0
     d01 = None
     durations: list[float] = []
-    sig_used: list[float] = []
+    open_idx: set[int] = set()  # bearings taken while both halves were open (indices into zs)
+    sigma_x_min = target  # the smallest major sd planned from (below the target only while untrusted)
     moved: list[dict] = []
     shrink = 1.0
     status = "localized"
@@ -272,6 +274,7 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
         here = (pose.x_m, pose.y_m)
         mean = np.asarray(plan_mean, dtype=float)
         xy, info = next_measurement_location(mean, np.asarray(plan_cov) + pos_var, here, params.beta, params.sigma_rad)
+        sigma_x_min = min(sigma_x_min, _sigma_major(plan_cov))
         why = f"beta-cautious {tag.name}: r = {info.range_m:.0f} m (Eq 5.7), closer candidate"
         if not resolved:
             why += f"; planned from the posterior of {len(cf.modes)} hypotheses"
@@ -327,13 +330,12 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
             used = upd.z_used_rad
             if consistent or upd.accepted:
                 accepted = True
-                # the sigma this bearing got: at the range of the filter's updated estimate
-                sig = _sigma_eff(params, sxy, est.estimate())
                 zs.append(result.z_rad)
                 sensors.append(sxy)
                 times.append(float(getattr(result.sensor_pose, "t_s", env.now)))
-                sig_used.append(sig)
                 facts["unresolved"] += int(was_open)
+                if was_open:
+                    open_idx.add(len(zs) - 1)
             else:
                 n_gated += 1
                 ctx.log(f"{name}: {tag.name}: bearing gated ({upd.reason})", level="warn", robot=name)
@@ -387,24 +389,31 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     elapsed = env.now - t0
     final = _sigma_major(fix_cov)
     tm = float(np.mean(durations)) if durations else None
-    # the largest bearing sigma the fix used (position error at the fix's range): every
-    # bearing's Lemma 5.2 variance factor is at most sigma^2 / sigma_beta^2 of it, so N and
-    # C_dist at this sigma bound the run
-    if cf is not None:
-        sig_fix = cf.result.sigma_used_rad
-        sigma_used = float(np.max(sig_fix)) if sig_fix.size else params.sigma_rad
-    else:
-        sigma_used = float(np.max(sig_used)) if sig_used else params.sigma_rad
+    # the bearing sigma of Lemma 5.2 for the least information one of this run's bearings
+    # adds (planned at Eq 5.7 on the covariance plus the GPS error, or the stand-off, from
+    # the smallest 1-sigma it planned from; weighed with the GPS error at that range and the
+    # compass error): every bearing gains at least its factor, so N and C_dist at it hold.
+    # (The largest sigma the batch fix gave a bearing is not it: a bearing 2 m from the
+    # fix has a sigma of 50 deg and still fixes the position to sigma_pos.)
+    model = {"sigma_s_rad": params.sigma_rad, "position_sigma_m": params.position_sigma_m,
+             "common_sigma_rad": params.common_sigma_rad if consistent else 0.0,
+             "min_range_m": params.min_range_m, "sigma_x_min_m": sigma_x_min}
+    sigma_used = B.lemma_5_2_sigma_rad(params.beta, params.sigma_rad, sigma_x_min,
+                                       **{k: model[k] for k in ("position_sigma_m", "common_sigma_rad", "min_range_m")})
     facts["rejected"] = n_gated
+    # bearings outside the theorem's algorithm: planned from a mixture of both halves, or
+    # left out of the fix as inconsistent (its EKF keeps one half and never tests either)
+    n_outside = len(open_idx | set(cf.rejected if cf is not None else ()))
     # Theorem 5.1 bounds the distance; its time is that distance at the speed the robot
     # really drove (distance / driving time: turns and acceleration included), as t_m is
     # the time its bearings really took
     v_run = travel / drive_s if travel > 0.0 and drive_s > 0.0 else speed_mps
     rec = theorem_5_1_record(beta=params.beta, sigma0_m=sigma0, target_sigma_m=target, sigma_rad=sigma_used,
                              d_s0_s1_m=d01 or 0.0, t_m_s=tm, speed_mps=v_run, n_bearings=n_ok,
-                             n_failed=n_failed, time_s=float(elapsed),
+                             n_failed=n_failed, n_outside=n_outside, time_s=float(elapsed),
                              travel_m=travel, drive_s=drive_s, status=status, facts=facts)
     rec["tag"] = tag.name
+    rec["lemma_5_2"] = model  # what bound_inputs.sigma_rad is (twin.bounds.lemma_5_2_sigma_rad of these)
     return LocalizeResult(tag.name, status, n_ok, n_failed, n_gated, float(elapsed), travel, d01 or 0.0, sigma0,
                           target, final, rec["bound_s"], rec.get("bound_n"), tm,
                           (float(fix_mean[0]), float(fix_mean[1])), np.asarray(fix_cov).tolist(), moved, rec)
