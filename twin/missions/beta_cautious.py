@@ -130,8 +130,9 @@ def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, s
     i.e. ``twin bounds beta-cautious`` at ``bound_inputs``) plus ``t_m_s`` for every failed
     bearing and for every bearing outside the theorem's algorithm (``n_outside``: taken
     while both halves were open, so planned from a mixture rather than one EKF hypothesis,
-    or left out of the fix as inconsistent; the theorem's EKF does neither).  In ``bound_inputs``: ``gamma`` = target / sigma_0, ``sigma_rad`` the bearing
-    sigma of Lemma 5.2 for the least informative bearing the run's estimator could take
+    or left out of the fix as inconsistent; the theorem's EKF does neither).  In
+    ``bound_inputs``: ``gamma`` = target / sigma_0, ``sigma_rad`` the bearing sigma of
+    Lemma 5.2 for the least informative bearing the run's estimator could take
     (``twin.bounds.lemma_5_2_sigma_rad``: GPS and compass error, stand-off),
     ``r0_m`` the distance driven to the first measurement location (the D(s_0, s_1) that
     ``twin bounds`` takes hat r_0 for), ``t_m_s`` the mean time of every bearing taken.

@@ -255,9 +255,14 @@ class _Executive:
     def learn(self) -> None:
         self.budget.observe_since_mark(self.soc(), self.odo.odometer_m, self.env.now)
 
-    def check(self, end_xy=None, d_m: float = 0.0, dt_s: float = 0.0) -> str | None:
+    def check(self, end_xy=None, d_m: float = 0.0, dt_s: float = 0.0, slack: bool = True) -> str | None:
+        """Why the robot cannot afford an action of ``d_m`` metres and ``dt_s`` seconds
+        ending at ``end_xy`` (None: it can).  ``slack=False`` when the next check comes
+        right after that action (a beta-cautious step: drive, one bearing), so ``slack_s``
+        (kept for the driving between two checks) is not charged on top of the costed step."""
         self.learn()
-        return self.budget.check(self.soc(), self.env.now, end_xy or self.here(), d_m, dt_s, self.p.slack_s)
+        return self.budget.check(self.soc(), self.env.now, end_xy or self.here(), d_m, dt_s,
+                                 self.p.slack_s if slack else 0.0)
 
     def mine(self, name: str) -> bool:
         """False for a tag another robot has taken on, as far as this one has heard (one
@@ -486,7 +491,7 @@ class _Executive:
         t_m = 120.0
 
         def can_continue(next_xy):
-            return self.check(next_xy, d_m=self.budget.route_m(self.here(), next_xy), dt_s=t_m)
+            return self.check(next_xy, d_m=self.budget.route_m(self.here(), next_xy), dt_s=t_m, slack=False)
 
         res = yield env.process(localize(env, self.robot, ctx, tag, ti.prior_mean, ti.prior_cov, self.p.localization,
                                          self.plan_water, ti.sensing_radius_m, can_continue, speed_mps=self.speed))
