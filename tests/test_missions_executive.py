@@ -142,7 +142,8 @@ def test_share_lanes_splits_the_sweep_lines_into_strips():
 
 def test_the_summary_bound_is_twin_bounds_at_the_recorded_inputs(tmp_path):
     """Every beta-cautious run's ``bound_s`` is `twin bounds beta-cautious` at its
-    ``bound_inputs`` plus t_m per failed bearing; a run over its bound says why."""
+    ``bound_inputs`` plus t_m per failed bearing and per bearing outside the theorem's
+    algorithm; a run over its bound says why."""
     import json
 
     from twin.cli import main
@@ -164,7 +165,7 @@ def test_the_summary_bound_is_twin_bounds_at_the_recorded_inputs(tmp_path):
             main(args)
         assert ex.value.code == 0
         T = json.loads(out.read_text())["T_upper_s"]
-        assert r["bound_s"] == pytest.approx(T + r["bearings_failed"] * b["t_m_s"], rel=1e-12)
+        assert r["bound_s"] == pytest.approx(T + (r["bearings_failed"] + r["bearings_outside"]) * b["t_m_s"], rel=1e-12)
         assert r["within_bound"] == (r["time_s"] <= r["bound_s"])
         assert r["within_bound"] or r["why_over"]
         checked += 1

@@ -97,7 +97,7 @@ class LocalizeResult:
     sigma0_m: float
     target_sigma_m: float
     final_sigma_m: float
-    bound_s: float | None  # Theorem 5.1 at ``localization["bound_inputs"]`` + t_m per failed bearing
+    bound_s: float | None  # Theorem 5.1 at ``localization["bound_inputs"]`` + t_m per failed or outside bearing
     bound_n: int | None
     t_m_s: float | None  # mean bearing time used in the bound
     mean_xy_m: tuple[float, float] | None = None
