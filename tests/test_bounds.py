@@ -235,3 +235,28 @@ def test_cli_local_search_and_errors(tmp_path, capsys):
     assert "sigma_beta" in capsys.readouterr().err
     args = _parser().parse_args(["bounds"])
     assert args.func(args) == 2
+
+
+def test_lemma_5_2_sigma_is_the_factor_of_one_bearing_as_the_estimator_weighs_it():
+    """Without GPS, compass error and stand-off it is sigma_s (Lemma 5.2's factor); with
+    them its factor is the linearized variance reduction of a bearing from the planned
+    spot (Eq 3.6-3.7 with the variance sigma_s^2 + sigma_c^2 + sigma_pos^2 / r^2), and it
+    grows as the 1-sigma planned from shrinks."""
+    beta, sig, sp, sc = 0.1, math.pi / 12, 2.5, math.radians(2.0)
+    assert B.lemma_5_2_sigma_rad(beta, sig, 30.0) == pytest.approx(sig, rel=1e-12)
+    sb = B.sigma_beta_rad(beta)
+    for sx, stand in ((30.0, 7.0), (5.0, 7.0), (5.0, 0.0)):
+        r = max(math.hypot(sx, sp) / math.sqrt(sb**2 - sig**2), stand)
+        P = sx**2 * np.eye(2)
+        H = np.array([[1.0 / r, 0.0]])  # spot on the y axis at range r: the bearing observes x
+        R = sig**2 + sc**2 + sp**2 / r**2
+        post = P - P @ H.T @ H @ P / float((H @ P @ H.T)[0, 0] + R)
+        f = post[0, 0] / P[0, 0]
+        s_eff = B.lemma_5_2_sigma_rad(beta, sig, sx, position_sigma_m=sp, common_sigma_rad=sc, min_range_m=stand)
+        assert B.variance_factor_per_measurement(beta, s_eff) == pytest.approx(f, rel=1e-12)
+    kw = dict(position_sigma_m=sp, common_sigma_rad=sc, min_range_m=7.0)
+    assert (sig < B.lemma_5_2_sigma_rad(beta, sig, 30.0, **kw) < B.lemma_5_2_sigma_rad(beta, sig, 10.0, **kw)
+            < B.lemma_5_2_sigma_rad(beta, sig, 5.0, **kw) < sb)
+    assert B.n_measurements(beta, 5.0 / 25.0, B.lemma_5_2_sigma_rad(beta, sig, 5.0, **kw)) == 6
+    with pytest.raises(ValueError):
+        B.lemma_5_2_sigma_rad(beta, sig, 0.0)
