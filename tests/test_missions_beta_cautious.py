@@ -210,3 +210,21 @@ def test_the_default_controllers_bound_is_the_bound_of_its_run_and_holds_or_says
             assert res.final_sigma_m <= ctx.precision_m + 1e-9
     assert sum(r["status"] == "localized" for r in recs) >= 10
     assert sum(bool(r["within_bound"]) for r in recs) >= 10
+
+
+def test_a_later_untrusted_or_wider_estimate_clears_the_localized_flag():
+    """The summary's ``localized`` describes the estimate it reports: a fix that later
+    turns out inconsistent with new bearings, or wider than the target, is no longer
+    localized, and a new fix within the target localizes it again at its own time."""
+    env, robot, ctx, water = _setup((0.0, 0.0))
+    tag = TagInfo("a", 48.5)
+    out = ctx.record_estimate(tag, (1.0, 2.0), 4.0 * np.eye(2), 4, "fix")
+    assert out.localized and out.time_to_localize_s == 0.0 and out.reason == "localized"
+    out = ctx.record_estimate(tag, (9.0, 2.0), 4.0 * np.eye(2), 5, "fix", untrusted="residual p = 0.001")
+    assert not out.localized and out.time_to_localize_s is None and out.estimate_xy_m == [9.0, 2.0]
+    assert out.reason == "not localized: residual p = 0.001"
+    env.run(until=10.0)
+    out = ctx.record_estimate(tag, (2.0, 2.0), 4.0 * np.eye(2), 6, "fix")
+    assert out.localized and out.time_to_localize_s == 10.0
+    out = ctx.record_estimate(tag, (2.0, 2.0), (2 * ctx.precision_m) ** 2 * np.eye(2), 6, "fix")
+    assert not out.localized and out.reason.startswith("uncertainty")
