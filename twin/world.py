@@ -272,7 +272,6 @@ class World:
                 "method": out.method,
                 "reason": out.reason,
             }
-        counts = self.network.counts
         from twin.missions.registry import controller_module
 
         extra = getattr(controller_module(s.mission.controller), "summary_sections", None)
@@ -291,8 +290,7 @@ class World:
             "tags": tags,
             "localization": [dict(r) for r in ctx.localizations],
             **ctx.sections,
-            "messages": {"sent": counts["sent"], "delivered": counts["delivered"], "dropped": counts["dropped"],
-                         "by_reason": {k[9:]: v for k, v in sorted(counts.items()) if k.startswith("dropped: ")}},
+            "messages": self.network.totals(),
             "log": ctx.events[-50:],
             **({} if extra is None else extra(ctx, truth_xy=self._tag_xy)),
         }

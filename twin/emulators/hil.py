@@ -30,6 +30,7 @@ from twin.record.telemetry import Telemetry
 from .dynamixel import DynamixelEmulator
 from .mavlink_vehicle import MavlinkVehicleEmulator, free_udp_port
 from .nmea import Gpsd, NmeaEmulator
+from .radio import RadioRelay
 from .rssi import RssiEmulator
 from .world import EmuWorld
 
@@ -108,7 +109,8 @@ class HilSession:
         self.gpsd: Gpsd | None = None
         self.gps_fallback = False
         self.base = BaseStation()
-        self._closers = [self.base.close]
+        self.radio = RadioRelay(self.world)
+        self._closers = [self.base.close, self.radio.close]
         wants_gpsd = any(r.gps.source == "gpsd" for r in self.rig.robots)
         if use_gpsd is None:
             use_gpsd = shutil.which("gpsd") is not None
@@ -172,8 +174,12 @@ class HilSession:
             linked = {lc.b if lc.a == rr.name else lc.a for lc in self.scenario.comms.links if rr.name in (lc.a, lc.b)}
             wire = dict.fromkeys(sorted(linked & set(radio_addr)), EMULATOR)  # the robots it has a link with
             for name, addr in {**wire, **rr.radio.peers}.items():
-                peers[name] = (self.base.address if name == "base" else radio_addr.get(name, addr)) \
-                    if addr == EMULATOR else addr
+                if addr != EMULATOR:
+                    peers[name] = addr
+                    continue
+                to = self.base.address if name == "base" else radio_addr.get(name, addr)
+                # over the emulated air: the scenario's link between the two decides what arrives
+                peers[name] = self.radio.channel(rr.name, name, to) if self.radio.knows(name) else to
             endpoints[rr.name] = {
                 **vehicle_ep,
                 "servo.port": s.device,
@@ -188,6 +194,7 @@ class HilSession:
             self.gpsd.wait_fix([g.device for g in self.gps.values()])
             for ep in endpoints.values():
                 ep["gps.gpsd"] = self.gpsd.endpoint
+        self.radio.start()
         rig = with_endpoints(self.rig, endpoints)
         if self.vehicle_kind == "sitl":  # SITL's EKF needs ~50 s of its time, and it lags on a busy machine
             rig = dataclasses.replace(rig, robots=[dataclasses.replace(r, vehicle=dataclasses.replace(
@@ -267,6 +274,9 @@ def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=
                                    on_start=session.start)
         finally:
             stop.set()
+        for name, r in summary["robots"].items():  # what the emulated air delivered (the drivers cannot know)
+            r["messages"] = session.radio.counts(name)
+        summary["messages"] = session.radio.totals()
         summary["hil"] = {"time_factor": factor, "gpsd": session.gpsd is not None,
                           "gps_fallback_nmea": session.gps_fallback,
                           "vehicle_messages_in": {n: dict(v.received) for n, v in session.vehicles.items()},

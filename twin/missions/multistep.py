@@ -270,6 +270,10 @@ def _robot(env, robot, ctx, params, index, know, shared, names, tag, water, r_c,
         ctx.phase(robot.name, "return home")
         res = yield robot.vehicle.goto(*robot.home_xy_m)
         ctx.returned_home[robot.name] = res.reached
+        if res.reached:
+            ctx.dock(robot.name)
+        else:
+            ctx.log(f"{robot.name}: did not get home: {res.reason}", level="error", robot=robot.name)
 
 
 def run(env, robots, ctx):

@@ -31,14 +31,15 @@ class Network:
         pa, pb = self.positions[a](), self.positions[b]()
         return math.hypot(pa[0] - pb[0], pa[1] - pb[1])
 
-    def send(self, src: str, dst: str, payload: Any, size_bytes: int = 200, topic: str = "") -> bool:
-        now = self.env.now
+    def fate(self, src: str, dst: str, size_bytes: int = 200) -> tuple[bool, float, str, float]:
+        """Draw a message's fate now and count it: (delivered, latency_s, reason, distance_m)
+        (the hardware-in-the-loop radio emulator relays real datagrams by it too)."""
         model = self.link(src, dst)
         d = self.distance(src, dst)
         if model is None:
             delivered, latency, reason = False, 0.0, "no link"
         else:
-            delivered, latency, reason = model.transmit(now, d, size_bytes)
+            delivered, latency, reason = model.transmit(self.env.now, d, size_bytes)
         self.counts["sent"] += 1
         self.counts["delivered" if delivered else "dropped"] += 1
         mine = self.by_sender[src]
@@ -46,6 +47,17 @@ class Network:
         mine["delivered" if delivered else "dropped"] += 1
         if not delivered:
             self.counts[f"dropped: {reason}"] += 1
+        return delivered, latency, reason, d
+
+    def totals(self) -> dict:
+        """The summary's ``messages``: sent, delivered, dropped, and dropped by reason."""
+        c = self.counts
+        return {"sent": c["sent"], "delivered": c["delivered"], "dropped": c["dropped"],
+                "by_reason": {k[9:]: v for k, v in sorted(c.items()) if k.startswith("dropped: ")}}
+
+    def send(self, src: str, dst: str, payload: Any, size_bytes: int = 200, topic: str = "") -> bool:
+        now = self.env.now
+        delivered, latency, reason, d = self.fate(src, dst, size_bytes)
         self.telemetry.emit("message", now, src=src, dst=dst, delivered=delivered, reason=reason,
                             latency_s=latency if delivered else None, distance_m=d, topic=topic)
         if delivered:
