@@ -13,6 +13,10 @@ try:  # noqa: SIM105
 
     import twin.bearing  # noqa: F401
     import twin.estimation  # noqa: F401
+    import twin.missions.multistep  # noqa: F401
+    import twin.multirobot.multistep  # noqa: F401
+    import twin.multirobot.offline  # noqa: F401
+    import twin.multirobot.sync  # noqa: F401
     import twin.world  # noqa: F401
 except Exception:  # noqa: BLE001
     pass
