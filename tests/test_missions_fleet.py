@@ -112,6 +112,26 @@ def test_a_docked_robot_draws_nothing_unless_the_scenario_says_so():
     assert drop_wh == pytest.approx(20.0 * dt / 3600.0, rel=0.05)
 
 
+def test_a_docked_robot_comes_back_out_for_work_released_later():
+    """boat2 docks next to boat1, which went home at its reserve with lanes left while boat2
+    was out of contact: at the dock boat2 hears the release, leaves and searches them."""
+    s = load_scenario("tests/data/two_boats_undock.yaml")
+    sink = ListSink()
+    summary = world.run(s, telemetry=Telemetry([sink]))
+    records = sink.records
+    log = [(r["t_s"], r["text"]) for r in records if r["kind"] == "log"]
+    t_release = next(t for t, x in log if x.startswith("boat1: releases"))
+    homes = [(r["t_s"], r["text"]) for r in records if r["kind"] == "log" and r["text"].startswith("boat2: home with")]
+    t_out = next(t for t, x in log if x.startswith("boat2: shared work (leaves the dock"))
+    assert t_release < homes[0][0] <= t_out  # released before boat2 docked; it heard of it at the dock
+    assert len(homes) == 2  # docked, out again, docked again
+    later = [r for r in records if r["kind"] == "lane" and r["robot"] == "boat2" and r["t_s"] > t_out]
+    strip = _strips(s)
+    assert later and all(strip[r["lane"]] == "boat1" for r in later)  # boat1's released lanes
+    assert summary["tags_localized"] == 3
+    assert summary["robots"]["boat2"]["docked_s"] == pytest.approx(homes[1][0])
+
+
 # ------------------------------------------------------------------ the ledger and its protocol
 def _team(name, lanes, owners):
     return Teammate(name, ["a", "b"], lanes, owners, [q for q in ("a", "b") if q != name])

@@ -60,7 +60,7 @@ class MissionContext:
 
     def __init__(self, env: simpy.Environment, scenario: Scenario, robots: list[Robot], telemetry: Telemetry,
                  resumed=None, truth: Callable[[], dict] | None = None,
-                 on_dock: Callable[[str], None] | None = None) -> None:
+                 on_dock: Callable[[str, bool], None] | None = None) -> None:
         self.env = env
         self.scenario = scenario
         self.robots = robots
@@ -86,8 +86,8 @@ class MissionContext:
         self._sweep_id = 0
         self.resumed = resumed  # ResumePoint of the interrupted run, or None
         self.truth = truth  # the world's state for checkpoints (simulation, HIL), or None on hardware
-        self.on_dock = on_dock  # told when a robot is docked for good (the simulation switches its loads)
-        self.docked_s: dict[str, float | None] = {r.name: None for r in robots}
+        self.on_dock = on_dock  # on_dock(name, docked): the simulation switches its loads and status reports
+        self.docked_s: dict[str, float | None] = {r.name: None for r in robots}  # when docked; None: out
         if resumed is not None:
             self._restore(resumed)
 
@@ -104,11 +104,17 @@ class MissionContext:
         self.log(f"{robot}: {phase}" + (f" ({detail})" if detail else ""), robot=robot)
 
     def dock(self, robot: str) -> None:
-        """``robot`` is home and done: docked (its hotel load off, unless the scenario's
-        ``power.docked_w`` says what it draws there)."""
+        """``robot`` is home and idle: docked (its hotel load off, unless the scenario's
+        ``power.docked_w`` says what it draws there; it sends no status reports)."""
         self.docked_s[robot] = float(self.env.now)
         if self.on_dock is not None:
-            self.on_dock(robot)
+            self.on_dock(robot, True)
+
+    def undock(self, robot: str) -> None:
+        """``robot`` leaves its dock again (for work released later): hotel load back on."""
+        self.docked_s[robot] = None
+        if self.on_dock is not None:
+            self.on_dock(robot, False)
 
     def next_sweep_id(self) -> int:
         self._sweep_id += 1
@@ -253,10 +259,10 @@ def resume_refusal(scenario: Scenario) -> str | None:
 
 def execute(env: simpy.Environment, robots: list[Robot], scenario: Scenario, telemetry: Telemetry | None = None,
             until_s: float | None = None, resumed=None, truth: Callable[[], dict] | None = None,
-            on_dock: Callable[[str], None] | None = None) -> MissionContext:
+            on_dock: Callable[[str, bool], None] | None = None) -> MissionContext:
     """Run the mission controller until it ends, or the duration limit, or ``until_s``
     (``resumed``: continue the journaled mission; ``truth``: the world state for checkpoints;
-    ``on_dock(name)``: a robot docked)."""
+    ``on_dock(name, docked)``: a robot docked, or left its dock)."""
     telemetry = telemetry or Telemetry()
     controller = controller_module(scenario.mission.controller)
     why = None if resumed is None else resume_refusal(scenario)

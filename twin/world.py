@@ -56,7 +56,7 @@ class World:
         self.telemetry = telemetry or Telemetry()
         self.env = env = CountingEnvironment() if env is None else env
         self.recorder_events = 0  # events of the recording's own pose process (not the world's)
-        self.docked: set[str] = set()  # robots docked for good (no status reports, ``power.docked_w``)
+        self._reporters: dict[str, simpy.Process] = {}  # status reports to the base (none while docked)
         self.water_polygon = lake_polygon(s)
         self.water = WaterMap(self.water_polygon)
         seed = s.seed
@@ -121,10 +121,12 @@ class World:
 
     def _reporter(self, robot: Robot, period_s: float):
         """Each robot reports its pose and battery to the base, as the field system does
-        (until it is docked: switched off)."""
+        (while docked it does not: ``_dock`` interrupts this process, and starts it again
+        when the robot leaves the dock)."""
         while True:
-            yield self.env.timeout(period_s)
-            if robot.name in self.docked:
+            try:
+                yield self.env.timeout(period_s)
+            except simpy.Interrupt:
                 return
             pose = robot.vehicle.pose()
             robot.radio.send("base", {"pose": (pose.x_m, pose.y_m), "soc": robot.battery.state().soc}, topic="status")
@@ -182,7 +184,7 @@ class World:
             env.process(self._recorder(5.0))
         for robot in self.robots:
             if self.network.link(robot.name, "base") is not None:
-                env.process(self._reporter(robot, s.comms.report_period_s))
+                self._reporters[robot.name] = env.process(self._reporter(robot, s.comms.report_period_s))
         for _, _, fish in self.tags:
             if fish.model == "evader":
                 env.process(self._evader(fish))
@@ -194,11 +196,20 @@ class World:
             tel.emit("run_end", env.now, summary=summary)
         return summary
 
-    def _dock(self, name: str) -> None:
-        """A robot docked for good: its hotel load becomes the scenario's ``power.docked_w``."""
+    def _dock(self, name: str, docked: bool) -> None:
+        """A robot docked: its hotel load becomes the scenario's ``power.docked_w`` and its
+        status reports stop; out again (``docked`` False): both come back."""
         rc = self.scenario.robot(name)
-        self.bodies[name].set_load("hotel", float(rc.power.docked_w))
-        self.docked.add(name)
+        body = self.bodies[name]
+        body.set_load("hotel", float(rc.power.docked_w) if docked else body.power.hotel_w())
+        proc = self._reporters.get(name)
+        if proc is None:
+            return
+        if docked and proc.is_alive:
+            proc.interrupt()
+        elif not docked and not proc.is_alive:
+            robot = next(r for r in self.robots if r.name == name)
+            self._reporters[name] = self.env.process(self._reporter(robot, self.scenario.comms.report_period_s))
 
     def truth(self) -> dict:
         """The world's state now, for a journal checkpoint (``twin.sim.snapshot``)."""

@@ -768,6 +768,36 @@ class _Executive:
         self.finish_reasons(complete and not self.stop_reason)
         if self.p.return_home:
             yield from self.go_home()
+            while self.team is not None and self.ctx.docked_s[self.name] is not None and not self.stop_reason:
+                if not (yield from self.stand_by_docked()):
+                    break
+                complete = yield from self.shared_work()
+                self.finish_reasons(complete and not self.stop_reason)
+                yield from self.go_home()
+
+    def stand_by_docked(self):
+        """Docked while the fleet works on: listen (the radio stays on, within
+        ``power.docked_w``) for lanes or tags another robot releases later. Value: True
+        when it leaves the dock for them; False when nothing can come (no tag left to
+        search, every peer docked as last heard) or its battery or the day will not allow
+        an outing (``EnergyBudget.check`` for an hour of work from the dock)."""
+        team, env, ctx = self.team, self.env, self.ctx
+        L = team.ledger
+        outing_s = 3600.0
+        while self.searchable():
+            if self.budget.check(self.soc(), env.now, self.here(), 0.0, outing_s, self.p.slack_s):
+                return False
+            if team.released_work():
+                ctx.undock(self.name)
+                self.budget.mark(self.soc(), self.odo.odometer_m, env.now)  # (the dock's rates are not the lake's)
+                self.stop_reason = None
+                L.set_status(mode="work")
+                ctx.phase(self.name, "shared work", "leaves the dock for work released by another robot")
+                return True
+            if all(L.robots[q].get("mode") == "docked" for q in team.peers):
+                return False
+            yield env.timeout(600.0) | L.wait_news(env)
+        return False
 
 
 def _teammates(execs: list[_Executive], ctx) -> None:
@@ -799,7 +829,7 @@ def _teammates(execs: list[_Executive], ctx) -> None:
             team.ledger.robots[o.name].update(t=0.0, xy=list(o.robot.home_xy_m), speed=o.speed, mode="work",
                                               plan=[team.lane_id(s) for s in o.tour0[0]], launch=o is not e)
         if peers:
-            stopped = (lambda L=team.ledger: L.mine["mode"] == "docked")
+            stopped = (lambda: False)  # docked, its radio still listens and answers (the mission's end ends them)
             e.env.process(fleet.gossip(e.env, e.robot, team.ledger, peers, team.p, stopped))
             e.env.process(fleet.listen(e.env, e.robot, team.ledger, stopped,
                                        on_news=lambda t=team, ex=e: ex.answer(t)))

@@ -19,8 +19,9 @@ the same. Who may write what keeps the work unique:
 ``gossip`` is the SimPy process that sends the ledger over the robot's ``Radio`` (device
 interface only) to each robot it has a link with: at once when something changed, then
 retried (10 s, doubling to ``period_s``) until the peer's record acknowledges it, and every
-``period_s`` (60 s) anyway, so robots that meet again catch up. ``listen`` merges what
-arrives. A robot acts only on its own ledger: what it has received.
+``period_s`` (60 s) anyway, so robots that meet again catch up; a docked robot keeps
+listening and sends only its own changes and answers. ``listen`` merges what arrives. A
+robot acts only on its own ledger: what it has received.
 """
 
 from __future__ import annotations
@@ -207,11 +208,14 @@ def gossip(env, robot, ledger: Ledger, peers: list[str], p: FleetParams, stopped
         ledger.set_status(t=float(env.now), xy=[float(pose.x_m), float(pose.y_m)], soc=float(b.soc))
         seq = ledger.mine["seq"]
         period = p.period_s if ledger.beacon_s is None else min(p.period_s, ledger.beacon_s)
+        docked = ledger.mine["mode"] == "docked"  # listening at the dock: it sends changes and answers only
         next_at = math.inf
         for q in peers:
             acked = ledger.acked_by(q)
             if not acked and sent_seq[q] < seq:  # a change q has not been sent
                 due, backoff[q] = env.now, p.retry_s
+            elif docked:
+                due = math.inf
             else:
                 due = last_sent[q] + (period if acked else min(backoff[q], period))
             if q in ledger.owed or due <= env.now:
@@ -221,9 +225,10 @@ def gossip(env, robot, ledger: Ledger, peers: list[str], p: FleetParams, stopped
                     backoff[q] = min(2.0 * backoff[q], p.period_s)
                 last_sent[q], sent_seq[q] = env.now, seq
                 ledger.owed.discard(q)
-                due = env.now + (period if acked else min(backoff[q], period))
+                due = math.inf if docked else env.now + (period if acked else min(backoff[q], period))
             next_at = min(next_at, due)
-        yield env.timeout(max(next_at - env.now, 0.5)) | ledger.wait_news(env) | ledger.wait_change(env)
+        wake = ledger.wait_news(env) | ledger.wait_change(env)
+        yield wake if math.isinf(next_at) else env.timeout(max(next_at - env.now, 0.5)) | wake
 
 
 def listen(env, robot, ledger: Ledger, stopped, on_news=None):
