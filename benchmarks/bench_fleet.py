@@ -42,7 +42,7 @@ def run_seed(path: str, seed: int, sets: list[str]) -> dict:
     return {"seed": seed, "localized": r["tags_localized"], "detected": r["tags_detected"], "tags": len(r["tags"]),
             "lanes": total,
             "lanes_done": len({x["lane"] for x in lanes}), "sim_time_s": r["sim_time_s"], "docked": docked,
-            "robots": {k: {"path_m": v["path_m"], "messages": v["messages"], "soc_end": v["battery_soc_end"],
+            "robots": {k: {"distance_m": v["distance_m"], "messages": v["messages"], "soc_end": v["battery_soc_end"],
                            "home": v["returned_home"]} for k, v in r["robots"].items()},
             "wall_s": time.perf_counter() - t0}
 
@@ -59,7 +59,7 @@ def main() -> None:
     for seed in range(a.first, a.first + a.seeds):
         row = run_seed(a.scenario, seed, a.sets)
         rows.append(row)
-        robots = "  ".join(f"{k} {v['path_m'] / 1000:.1f} km msgs {v['messages']['sent']}/"
+        robots = "  ".join(f"{k} {v['distance_m'] / 1000:.1f} km msgs {v['messages']['sent']}/"
                            f"{v['messages']['delivered']}/{v['messages']['dropped']} soc {100 * v['soc_end']:.0f}%"
                            for k, v in row["robots"].items())
         idle = [f"{k} ({v['unsearched']} unsearched: {v['why']})" for k, v in row["docked"].items() if v["unsearched"]]

@@ -311,7 +311,6 @@ class HardwareRun:
                 "failed_bearing_reasons": dict(ctx.failures[robot.name]) if ctx else {},
                 "returned_home": ctx.returned_home[robot.name] if ctx else None,
                 "docked_s": ctx.docked_s[robot.name] if ctx else None,
-                "path_m": truth.robot_distance_m(robot.name) if truth else None,
                 # UDP has no acknowledgements: what reached the peers is not known here
                 "messages": {"sent": robot.radio.sent, "delivered": None, "dropped": None},
                 "final_xy_m": truth.robot_xy(robot.name) if truth else [p.x_m, p.y_m],

@@ -63,7 +63,7 @@ def test_the_early_finisher_takes_over_the_others_unsearched_lane():
     for name, r in summary["robots"].items():
         m = r["messages"]
         assert m["sent"] == m["delivered"] + m["dropped"] and m["delivered"] > 10, (name, m)
-        assert r["path_m"] == r["distance_m"] > 1000 and r["returned_home"] is True
+        assert r["distance_m"] > 1000 and r["returned_home"] is True
     # nobody docked while a lane was left for it: a lane finished after a robot docked was
     # another robot's, from its strip or granted to it before then
     granted = {}  # lane -> (time, robot it was granted to)

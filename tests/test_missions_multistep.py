@@ -60,7 +60,7 @@ def test_lake_staring_two_boats_localize_together(normal):
     for name, r in s["robots"].items():
         m = r["messages"]
         assert m["sent"] == m["delivered"] + m["dropped"] and m["sent"] > 0
-        assert r["path_m"] > 100 and r["bearings"] >= 2
+        assert r["distance_m"] > 100 and r["bearings"] >= 2
         for k in total:
             total[k] += m[k]
     assert total == {k: s["messages"][k] for k in total}

@@ -251,7 +251,6 @@ class World:
                 "failed_bearing_reasons": dict(ctx.failures[robot.name]),
                 "returned_home": ctx.returned_home[robot.name],
                 "docked_s": ctx.docked_s[robot.name],
-                "path_m": body.distance_m(),
                 "messages": {k: self.network.by_sender[robot.name][k] for k in ("sent", "delivered", "dropped")},
                 "final_xy_m": body.position_at(env.now).tolist(),
             }

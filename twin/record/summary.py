@@ -16,16 +16,16 @@ def format_summary(s: dict[str, Any]) -> str:
         "",
         f"{'robot':<10}{'distance':>10}{'energy':>10}{'battery':>9}{'bearings':>10}{'failed':>8}  home",
     ]
-    for name, r in s["robots"].items():
+    for name, r in s["robots"].items():  # distance: the path driven (on hardware without a world's truth: -)
         home = {True: "yes", False: "NO", None: "-"}[r.get("returned_home")]
-        lines.append(f"{name:<10}{r['distance_m']:>9.0f}m{r['energy_wh']:>8.1f}Wh{100 * r['battery_soc_end']:>8.0f}%"
+        dist = "-" if r.get("distance_m") is None else f"{r['distance_m']:.0f}m"
+        lines.append(f"{name:<10}{dist:>10}{r['energy_wh']:>8.1f}Wh{100 * r['battery_soc_end']:>8.0f}%"
                      f"{r['bearings']:>10}{r.get('failed_bearings', 0):>8}  {home}")
     if any("messages" in r for r in s["robots"].values()):
-        lines += ["", f"{'robot':<10}{'path':>10}{'bearings':>10}{'msgs sent':>11}{'delivered':>11}{'dropped':>9}"]
+        lines += ["", f"{'robot':<10}{'msgs sent':>11}{'delivered':>11}{'dropped':>9}"]
         for name, r in s["robots"].items():
             m = r.get("messages") or {}
-            path = "-" if r.get("path_m") is None else f"{r['path_m']:.0f}m"
-            lines.append(f"{name:<10}{path:>10}{r['bearings']:>10}" + "".join(
+            lines.append(f"{name:<10}" + "".join(
                 f"{'-' if m.get(k) is None else m[k]:>{w}}" for k, w in (("sent", 11), ("delivered", 11), ("dropped", 9))))
     for name, r in s["robots"].items():  # why bearings failed (the most frequent reasons)
         why = sorted((r.get("failed_bearing_reasons") or {}).items(), key=lambda kv: -kv[1])
