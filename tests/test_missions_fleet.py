@@ -231,8 +231,8 @@ def test_the_protocol_runs_over_the_hardware_udp_radio():
             robot = SimpleNamespace(radio=radio, vehicle=SimpleNamespace(pose=lambda: Pose(1.0, 2.0, 0.0, 0.0)),
                                     battery=SimpleNamespace(state=lambda: BatteryState(0.8, 15.0, 40.0, 10.0)))
             L = teams[name].ledger
-            env.process(gossip(env, robot, L, [q for q in teams if q != name], FleetParams(), lambda: False))
-            env.process(listen(env, robot, L, lambda: False))
+            env.process(gossip(env, robot, L, [q for q in teams if q != name], FleetParams()))
+            env.process(listen(env, robot, L))
         teams["a"].claim_tag("carp", (3.0, 4.0))
         env.run(until=30.0)  # 0.3 s of wall time
     finally:

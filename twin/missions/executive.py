@@ -829,10 +829,9 @@ def _teammates(execs: list[_Executive], ctx) -> None:
             team.ledger.robots[o.name].update(t=0.0, xy=list(o.robot.home_xy_m), speed=o.speed, mode="work",
                                               plan=[team.lane_id(s) for s in o.tour0[0]], launch=o is not e)
         if peers:
-            stopped = (lambda: False)  # docked, its radio still listens and answers (the mission's end ends them)
-            e.env.process(fleet.gossip(e.env, e.robot, team.ledger, peers, team.p, stopped))
-            e.env.process(fleet.listen(e.env, e.robot, team.ledger, stopped,
-                                       on_news=lambda t=team, ex=e: ex.answer(t)))
+            # (docked, a robot's radio still listens and answers: these run until the mission ends)
+            e.env.process(fleet.gossip(e.env, e.robot, team.ledger, peers, team.p))
+            e.env.process(fleet.listen(e.env, e.robot, team.ledger, on_news=lambda t=team, ex=e: ex.answer(t)))
 
 
 def run(env, robots, ctx):

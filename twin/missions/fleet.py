@@ -195,15 +195,16 @@ class Ledger:
         return self.changed
 
 
-def gossip(env, robot, ledger: Ledger, peers: list[str], p: FleetParams, stopped):
+def gossip(env, robot, ledger: Ledger, peers: list[str], p: FleetParams):
     """SimPy process: send ``ledger`` to each of ``peers`` (robots this one has a link
     with) over ``robot.radio``: at once after a change or when a peer is owed an answer,
     retried from ``p.retry_s`` (doubling to ``p.period_s``) until the peer acknowledges
-    it, and every ``p.period_s`` anyway; ends once ``stopped()``."""
+    it, and every ``p.period_s`` anyway (docked: changes and answers only); runs until the
+    mission ends."""
     last_sent = {q: -math.inf for q in peers}
     sent_seq = {q: -1 for q in peers}
     backoff = {q: p.retry_s for q in peers}
-    while not stopped():
+    while True:
         pose, b = robot.vehicle.pose(), robot.battery.state()
         ledger.set_status(t=float(env.now), xy=[float(pose.x_m), float(pose.y_m)], soc=float(b.soc))
         seq = ledger.mine["seq"]
@@ -231,11 +232,11 @@ def gossip(env, robot, ledger: Ledger, peers: list[str], p: FleetParams, stopped
         yield wake if math.isinf(next_at) else env.timeout(max(next_at - env.now, 0.5)) | wake
 
 
-def listen(env, robot, ledger: Ledger, stopped, on_news=None):
+def listen(env, robot, ledger: Ledger, on_news=None):
     """SimPy process: merge every fleet message ``robot.radio`` receives (others are
     ignored); a peer that brought something new is owed an answer (the acknowledgement),
     and ``on_news()`` is called (the executive answers requests for work there)."""
-    while not stopped():
+    while True:
         msg = yield robot.radio.receive()
         payload = msg.payload
         if isinstance(payload, dict) and payload.get("topic") == TOPIC and ledger.merge(payload):
