@@ -112,11 +112,11 @@ def test_hil_mission_matches_the_simulation(sim_and_hil):
     assert all(b["ok"] for b in sim_b) and sum(b["ok"] for b in hil_b) >= 2  # a HIL fit may fail (1 in 15 seen)
     t0 = hil_sink.of("run_start")[0]["t_s"]
     start_h, start_s = hil_b[0]["t_s"] - hil_b[0]["duration_s"] - t0, sim_b[0]["t_s"] - sim_b[0]["duration_s"]
-    # the same timeline up to the first sweep, but for the wire: the few round trips of the
-    # leg to waypoint 1 cost what a sweep step's do (~0.5 env s idle, more on a busy machine),
-    # measured on this run's first sweep
+    # the same timeline up to the first sweep, but for the wire: the round trips before it
+    # (GUIDED, arming, the scan's dwell waiting for the stream) cost what a sweep step's do
+    # (~0.5 env s idle, several s at load 12), measured on this run's first sweep
     lag_per_step = (hil_b[0]["duration_s"] - sim_b[0]["duration_s"]) / hil_b[0]["n_samples"]
-    assert abs(start_h - start_s) < 1.0 + 2.0 * max(lag_per_step, 0.0), (start_h, start_s, lag_per_step)
+    assert abs(start_h - start_s) < 1.0 + 3.0 * max(lag_per_step, 0.0), (start_h, start_s, lag_per_step)
     assert math.dist(hil_b[0]["sensor_xy_m"], sim_b[0]["sensor_xy_m"]) < 1.0  # and the same place
     diffs = []
     for i, (s, h) in enumerate(zip(sim_b, hil_b)):
