@@ -89,6 +89,8 @@ def main() -> int:
         modes.insert(0, "plain")
     best: dict[str, tuple[float, float, int]] = {}
     summaries = {}
+    if args.dir is not None:
+        Path(args.dir).mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=args.dir or ROOT) as folder:
         for _ in range(args.repeat):
             for mode in modes:
