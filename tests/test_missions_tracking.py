@@ -124,6 +124,18 @@ def test_a_tracking_run_is_the_same_bit_for_bit(carp_runs):
         assert again[k] == first[k], k
 
 
+def test_twin_run_prints_how_far_the_tracker_lagged(carp_runs):
+    from twin.record.summary import format_summary
+
+    s = carp_runs["track", SEEDS[0]]
+    lag = s["tracking"]["lag"]["tracker"]
+    text = format_summary(s)
+    assert f"tracking carp1 (track): {s['tracking']['status']}" in text
+    assert (f"  tracker: {lag['estimates']} estimates, error median {lag['median_error_m']:.1f} m, "
+            f"max {lag['max_error_m']:.1f} m") in text
+    assert "handed over at" in text and "  beta-cautious:" in text
+
+
 BASE = CARP.read_text()
 
 

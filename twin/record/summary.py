@@ -49,7 +49,28 @@ def format_summary(s: dict[str, Any]) -> str:
         lines += [f"  {name}: area {t['area_m2']:.1f} m^2 = {t['area_over_u_star']:.2f} U*"
                   + ("" if t["within_5_5U"] else " (above 5.5 U*)") + ("" if t["in_regions"] else ", outside the regions")
                   for name, t in sorted((g.get("tags") or {}).items())]
+    lines += _tracking_lines(s.get("tracking"))
     return "\n".join(lines)
+
+
+def _tracking_lines(t: dict[str, Any] | None) -> list[str]:
+    """The tracking controller's lag against the truth: per estimator, how far behind."""
+    if not t:
+        return []
+    lines = ["", f"tracking {t['tag']} ({t['mode']}): {t['status']}"]
+    h = t.get("handover")
+    if h:
+        lines.append(f"  handed over at {h['t_s'] / 60:.0f} min after {h['bearings']} bearings "
+                     f"(drift {h['speed_mps']:.2f} m/s for {h['slow_for_s']:.0f} s)")
+    for src, g in (t.get("lag") or {}).items():
+        if g.get("median_error_m") is None:
+            continue
+        age = "" if g.get("median_age_s") is None else f", estimate age median {g['median_age_s']:.0f} s"
+        nees = "" if g.get("mean_nees") is None else (f", NEES mean {g['mean_nees']:.2f} "
+                                                      f"({100 * g['share_nees_above_5_99']:.0f} % above 5.99)")
+        lines.append(f"  {src}: {g['estimates']} estimates, error median {g['median_error_m']:.1f} m, "
+                     f"max {g['max_error_m']:.1f} m, last {g['final_error_m']:.1f} m{age}{nees}")
+    return lines
 
 
 def _multirobot_lines(s: dict[str, Any]) -> list[str]:
