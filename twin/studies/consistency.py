@@ -259,6 +259,7 @@ def _plot(results_by: dict, summary: dict, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
     names = list(results_by)
     fig, axes = plt.subplots(len(names), 3, figsize=(14, 3.6 * len(names)), squeeze=False)
@@ -296,6 +297,10 @@ def _plot(results_by: dict, summary: dict, path: Path) -> None:
             for k, ls in ((1, "-"), (3, "--")):
                 a.loglog(lim, [k * lim[0], k * lim[1]], "k", ls=ls, lw=1, label=f"error = {k} sigma")
             a.legend(fontsize=7)
+            # ticks at 1, 2, 5 x 10^k as plain numbers (matplotlib's minor labels of a decade overlap)
+            a.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            a.xaxis.set_major_formatter(ScalarFormatter())
+            a.xaxis.set_minor_formatter(NullFormatter())
         b = s["bearings"]
         a.set_title(f"{name}: wrong half {_pct(b['wrong_half_rate'])} of {b['used']} bearings\n"
                     f"Theorem 5.1 bound held in {_pct(s['bounds']['within_fraction'])} of runs", fontsize=9)
