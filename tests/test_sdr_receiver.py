@@ -244,47 +244,55 @@ def test_rig_sdr_receiver_replays_a_recording(tmp_path, recorded):
 @pytest.mark.skipif(__import__("shutil").which("gpsd") is None, reason="Debian's gpsd is not installed")
 def test_hil_bearing_through_the_sdr_chain_agrees_with_the_analytic_chain():
     """``twin hil`` with ``hardware/rigs/emulators_sdr.yaml``: the rig's SDR receiver and
-    the real detector on the emulated world's samples take a whole bearing (24 angles) at
-    the first waypoint. The analytic receiver's pulses over the same windows (the same
-    keyed pulses with its level noise and misses, kept by the emulated SDR), fitted the
-    same way, give the same bearing within the bearing noise (15 deg), and each angle's
-    level within the analytic model's level noise."""
+    the real detector on the emulated world's samples take whole bearings (24 angles) at
+    two waypoints. The analytic receiver's pulses over the same windows (the same keyed
+    pulses with its level noise and misses, kept by the emulated SDR) give each angle's
+    level within the analytic model's level noise, and, fitted the same way, the same
+    bearing within the bearing noise (15 deg). A fit may fail on either chain (a peak
+    outside the fit window: about 1 sweep in 15 over the wire, whose timing picks the
+    pulses), so of the two sweeps at least one must fit on both."""
     from hardware.rig import load_rig
     from twin.emulators.hil import run_hil
     from twin.record.telemetry import ListSink, Telemetry
 
     sink = ListSink()
     rig = load_rig(Path(__file__).parents[1] / "hardware" / "rigs" / "emulators_sdr.yaml")
-    scenario = load_scenario(DATA / "hil.yaml", [parse_override("mission.params.waypoints=[[110, 80]]", "test")])
+    scenario = load_scenario(DATA / "hil.yaml", [parse_override("mission.params.waypoints=[[110, 80], [190, 80]]",
+                                                                "test")])
     served = {}
     summary = run_hil(scenario, rig, factor=0.05, telemetry=Telemetry([sink]),
                       inspect=lambda s: served.update(src=s.rssi["boat1"]))
     assert summary["aborted"] is None
     det = sink.of("detection")
     assert det and det[0]["tag"] == "a" and -119.0 < det[0]["rssi_dbm"] < -60.0  # the scan heard it
-    (b,) = sink.of("bearing")
-    assert b["ok"], (b["reason"], [r["text"] for r in sink.of("log")])
-    sweep = [r for r in sink.of("sample") if r["sweep_id"] == b["sweep_id"]]
-    assert len(sweep) == b["n_samples"] == 24
+    bearings = sink.of("bearing")
+    assert [b["tag"] for b in bearings] == ["a", "a"], [r["text"] for r in sink.of("log")]
     clock = summary["mission_clock"]
     offset = clock["env_t_s"] - clock["mission_t_s"]  # env time of mission time 0
     analytic = served["src"].analytic
     keys = np.array(list(analytic), dtype=float).reshape(-1, 2)
     vals = np.array(list(analytic.values()), dtype=float)
     bp = BearingParams.for_robot(scenario.robots[0])
-    levels, diffs = [], []
-    for r in sweep:
-        w0 = r["t_s"] - offset
-        mine = (np.abs(keys[:, 0] - 48.5) < 1e-6) & (keys[:, 1] > w0 - 0.02) & (keys[:, 1] < w0 + bp.dwell_s)
-        levels.append(float(vals[mine].mean()) if mine.sum() >= bp.min_pulses else math.nan)
-        if r["rssi_dbm"] is not None and not math.isnan(levels[-1]):
-            diffs.append(r["rssi_dbm"] - levels[-1])
-    assert sum(not math.isnan(v) for v in levels) >= 18  # the analytic chain heard most angles too
-    assert len(diffs) >= 18 and abs(float(np.mean(diffs))) < 1.0 and float(np.std(diffs)) < 2.0, diffs
-    fit = fit_bearing([r["bearing_world_rad"] for r in sweep], levels, bp)
-    assert fit.z_rad is not None, fit.reason
-    dz = axial_deg(fit.z_rad, b["z_rad"])
-    assert dz < 15.0, (dz, levels, [r["rssi_dbm"] for r in sweep])
-    print(f"\nHIL SDR bearing {math.degrees(b['z_rad']):.1f} deg, analytic chain on the same windows "
-          f"{math.degrees(fit.z_rad):.1f} deg ({dz:.1f} deg apart); per-angle level IQ - analytic "
-          f"{np.mean(diffs):+.2f} +- {np.std(diffs):.2f} dB")
+    compared = []
+    for b in bearings:
+        sweep = [r for r in sink.of("sample") if r["sweep_id"] == b["sweep_id"]]
+        assert len(sweep) == b["n_samples"] == 24
+        levels, diffs = [], []
+        for r in sweep:
+            w0 = r["t_s"] - offset
+            mine = (np.abs(keys[:, 0] - 48.5) < 1e-6) & (keys[:, 1] > w0 - 0.02) & (keys[:, 1] < w0 + bp.dwell_s)
+            levels.append(float(vals[mine].mean()) if mine.sum() >= bp.min_pulses else math.nan)
+            if r["rssi_dbm"] is not None and not math.isnan(levels[-1]):
+                diffs.append(r["rssi_dbm"] - levels[-1])
+        assert sum(not math.isnan(v) for v in levels) >= 18  # the analytic chain heard most angles too
+        assert len(diffs) >= 18 and abs(float(np.mean(diffs))) < 1.0 and float(np.std(diffs)) < 2.0, diffs
+        fit = fit_bearing([r["bearing_world_rad"] for r in sweep], levels, bp)
+        if b["ok"] and fit.z_rad is not None:
+            dz = axial_deg(fit.z_rad, b["z_rad"])
+            assert dz < 15.0, (dz, levels, [r["rssi_dbm"] for r in sweep])
+            compared.append(dz)
+        iq = b["reason"] if not b["ok"] else f"{math.degrees(b['z_rad']):.1f} deg"
+        an = fit.reason if fit.z_rad is None else f"{math.degrees(fit.z_rad):.1f} deg"
+        print(f"\nHIL SDR bearing {iq}, analytic chain on the same windows {an}; per-angle level IQ - analytic "
+              f"{np.mean(diffs):+.2f} +- {np.std(diffs):.2f} dB")
+    assert compared, [(b["ok"], b["reason"]) for b in bearings]

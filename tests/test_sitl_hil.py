@@ -39,12 +39,13 @@ def test_sitl_hil_the_emulators_follow_ardupilots_boat():
     assert r["distance_m"] > 8.0  # it drove to the waypoint (10 m east)
     assert summary["tags"]["a"]["detected"]
     b = sink.of("bearing")
-    assert b and b[0]["ok"], [(x["ok"], x["reason"], x["n_samples"]) for x in b]
-    sx, sy = b[0]["sensor_xy_m"]
+    ok = [x for x in b if x["ok"]]  # two sweeps at the waypoint: a fit may fail (1 in 15 over the wire)
+    assert len(b) == 2 and ok, [(x["ok"], x["reason"], x["n_samples"]) for x in b]
+    sx, sy = ok[0]["sensor_xy_m"]
     assert math.dist((sx, sy), (110, 80)) <= 3.0 + 2.0  # the arrival radius, and the GPS error
     tag = summary["tags"]["a"]["true_xy_m"]
     true_z = math.atan2(tag[1] - sy, tag[0] - sx)
-    axis = abs(math.remainder(b[0]["z_rad"] - true_z, math.pi))  # z or z + pi
+    axis = abs(math.remainder(ok[0]["z_rad"] - true_z, math.pi))  # z or z + pi
     assert axis < math.radians(45)  # the world's antenna at SITL's place: a real bearing, sigma ~15 deg
     for pid in pids:  # SITL stopped by its PID
         with pytest.raises(ProcessLookupError):

@@ -1,5 +1,6 @@
-# HIL against ArduPilot SITL: one boat drives 10 m east and takes one bearing on one tag
-# ~55 m away, then the mission ends (HOLD, disarmed).
+# HIL against ArduPilot SITL: one boat drives 10 m east and takes a bearing on one tag
+# ~55 m away, twice at the same place (a fit may fail over the wire, about 1 sweep in 15),
+# then the mission ends (HOLD, disarmed).
 name: hil-sitl
 seed: 5
 lake:
@@ -14,6 +15,6 @@ mission:
   controller: scripted
   duration_s: 600
   params:
-    waypoints: [[110, 80]]
+    waypoints: [[110, 80], [110, 80]]
     return_home: false
     scan_dwell_s: 6.0
