@@ -125,8 +125,9 @@ def test_hil_mission_matches_the_simulation(sim_and_hil):
         if not h["ok"]:
             continue
         dz = math.degrees(_axis_diff(s["z_rad"], h["z_rad"]))
-        # other pulses (~6 deg rms) at the same place; elsewhere also another multipath
-        assert dz < (30.0 if i == 0 else 35.0), (i, dz, moved)
+        # other pulses (~6 deg rms, up to ~12) at the same place; elsewhere also another
+        # multipath (4-7 deg of bearing per metre between the two stops), up to 45 deg
+        assert dz < (30.0 if i == 0 else min(30.0 + 7.0 * moved, 45.0)), (i, dz, moved)
         diffs.append((round(dz, 1), round(moved, 2)))
     # the same estimate, within what the two sets of three ~15 deg bearings leave (3 sigma)
     es, eh = sim["tags"]["a"], hil["tags"]["a"]

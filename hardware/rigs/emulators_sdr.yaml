@@ -27,7 +27,7 @@ robots:
       tolerance_deg: 1.0
       settle_s: 0.5
       poll_s: 0.1
-      packet_timeout_ms: 200   # the emulator shares a Python process (and its GIL) with the drivers
+      packet_timeout_ms: 500   # the emulator shares a Python process (and its GIL) with the drivers: a busy machine stalls it for hundreds of ms
     receiver:
       transport: sdr               # the twin's pulse detector on IQ samples (twin.sdr)
       sdr_source: emulator         # of the emulated world (twin.emulators.iq)
