@@ -163,16 +163,20 @@ class _Problem:
         r = self.residuals(x0, x1)
         J = float(np.dot(self.w, r * r))
         if self.prior is not None:
-            e0, e1 = x0 - self.m0[0], x1 - self.m0[1]
-            l00, l01, l11 = self.L
-            J += l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1
+            J += self._prior_cost(x0, x1)
         return J
+
+    def _prior_cost(self, x0: float, x1: float) -> float:
+        """The prior's term of the cost, (x - m0)' P0^-1 (x - m0)."""
+        e0, e1 = x0 - self.m0[0], x1 - self.m0[1]
+        l00, l01, l11 = self.L
+        return l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1
 
     def _with_prior(self, x0: float, x1: float, J, F00, F01, F11, g0, g1):
         """The prior's terms added to the cost, information and gradient."""
         e0, e1 = x0 - self.m0[0], x1 - self.m0[1]
         l00, l01, l11 = self.L
-        return (J + (l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1), F00 + l00, F01 + l01, F11 + l11,
+        return (J + self._prior_cost(x0, x1), F00 + l00, F01 + l01, F11 + l11,
                 g0 - (l00 * e0 + l01 * e1), g1 - (l01 * e0 + l11 * e1))
 
     def linearize(self, x0: float, x1: float):
@@ -229,11 +233,6 @@ class _FewProblem(_Problem):
     def residuals(self, x0: float, x1: float) -> np.ndarray:
         res = self._residual
         return np.array([res(z, a, x1 - sy, x0 - sx) for z, sx, sy, _, a in self._rows])
-
-    def _prior_cost(self, x0: float, x1: float) -> float:
-        e0, e1 = x0 - self.m0[0], x1 - self.m0[1]
-        l00, l01, l11 = self.L
-        return l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1
 
     def cost(self, x0: float, x1: float) -> float:
         res = self._residual
