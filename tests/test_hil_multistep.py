@@ -10,6 +10,7 @@ import socket
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from twin.emulators.hil import run_hil
@@ -38,17 +39,29 @@ def test_multistep_runs_under_hil_and_reports_its_sections(hil_run):
     assert s["aborted"] is None and s["controller"] == "multistep"
     steps = s["multistep"]["steps"]
     assert 1 <= len(steps) <= 2
-    # every robot went to its own planned rendezvous of every step, once
-    for st in steps:
-        mine = [rv for rv in s["rendezvous"] if rv["step"] == st["step"]]
-        assert sorted(rv["robot"] for rv in mine) == ["boat1", "boat2"]
-        for rv in mine:
-            assert rv["planned_xy_m"] == st["plan"]["rendezvous_xy_m"][["boat1", "boat2"].index(rv["robot"])]
-    # a robot synced at a rendezvous knows exactly what its peer knows
+    robots = s["multistep"]["robots"]
+    assert robots["boat1"]["plans"] == steps  # the steps are as the first robot planned them
+    # every robot went to its own planned rendezvous of every step it planned, once
+    for i, name in enumerate(["boat1", "boat2"]):
+        plans = robots[name]["plans"]
+        mine = [rv for rv in s["rendezvous"] if rv["robot"] == name]
+        assert [rv["step"] for rv in mine] == [p["step"] for p in plans]
+        for rv, p in zip(mine, plans):
+            assert rv["planned_xy_m"] == p["plan"]["rendezvous_xy_m"][i]
+    # from the same prior both plan the first step alike; a robot synced at a rendezvous
+    # knows exactly what its peer knows, so both plan the next step alike (a robot that
+    # timed out there plans from its own set: under load on the wire that can happen)
+    p1, p2 = robots["boat1"]["plans"], robots["boat2"]["plans"]
+    assert p1[0]["plan"] == p2[0]["plan"]
     for st in steps:
         mine = {rv["robot"]: rv for rv in s["rendezvous"] if rv["step"] == st["step"]}
-        if mine["boat1"]["synced"] and mine["boat2"]["synced"]:
+        if set(mine) == {"boat1", "boat2"} and mine["boat1"]["synced"] and mine["boat2"]["synced"]:
             assert mine["boat1"]["bearings_known"] == mine["boat2"]["bearings_known"]
+            nxt = [(a, b) for a, b in zip(p1, p2) if a["step"] == b["step"] == st["step"] + 1]
+            for a, b in nxt:
+                got, want = (np.array(q["plan"]["rendezvous_xy_m"] + sum(q["plan"]["locations_xy_m"], []))
+                             for q in (a, b))
+                assert got.shape == want.shape and np.abs(got - want).max() < 0.5, (a["plan"], b["plan"])
     f = s["final_estimate"]
     assert f is not None and set(f["bearings_by_robot"]) == {"boat1", "boat2"}
     assert sum(f["bearings_by_robot"].values()) == f["bearings"]

@@ -156,6 +156,20 @@ def _poly_peak(d: np.ndarray, r: np.ndarray, lobe: np.ndarray, degree: int, half
     return float(v), float(np.polyval(c, v)), intercepts, ""
 
 
+def fit_anchor(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) -> float | None:
+    """The angle (world, rad) a "poly" fit first centres its window on, by ``anchor``:
+    "smooth", the heard angle of the strongest mean over +-1.5 steps of the same lobe;
+    "max", the strongest sample; "trig", the peak of the two-harmonic fit (None if flat).
+    Heard samples only (no nan)."""
+    a = np.asarray(angles_rad, dtype=float)
+    r = np.asarray(rssi_dbm, dtype=float)
+    if params.anchor == "trig":
+        return fit_bearing(a, r, replace(params, fit="trig")).z_rad
+    reach = 1.5 * math.radians(params.step_deg) if params.anchor == "smooth" else 1e-9
+    near = np.abs(((a[:, None] - a[None, :]) + math.pi) % TWO_PI - math.pi) <= reach + 1e-9
+    return float(a[int(np.argmax((near * r[None, :]).sum(axis=1) / near.sum(axis=1)))])
+
+
 def fit_bearing(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) -> FitResult:
     """Bearing (world, rad) of maximum signal from heard samples (angles, dB); nan = unheard."""
     a = np.asarray(angles_rad, dtype=float)
@@ -164,7 +178,6 @@ def fit_bearing(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) -
     a, r = a[ok], r[ok]
     if a.size == 0:
         return FitResult(None, None, "nothing heard")
-    step = math.radians(params.step_deg)
     period = math.pi if params.fold else TWO_PI
     if params.fit == "max":
         i = int(np.argmax(r))
@@ -188,14 +201,9 @@ def fit_bearing(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) -
         return FitResult(_wrap(float(grid[i])), float(vals[i]))
     # poly: local polynomial around the strongest (folded) orientation
     half = math.radians(max(params.fit_half_width_deg, 2.5 * params.step_deg))
-    if params.anchor == "trig":
-        anchor = fit_bearing(a, r, replace(params, fit="trig")).z_rad
-        if anchor is None:
-            return FitResult(None, None, "fitted pattern is flat")
-    else:  # "smooth": mean over +-1.5 steps of the same lobe; "max": the strongest sample
-        reach = 1.5 * step if params.anchor == "smooth" else 1e-9
-        near = np.abs(((a[:, None] - a[None, :]) + math.pi) % TWO_PI - math.pi) <= reach + 1e-9
-        anchor = float(a[int(np.argmax((near * r[None, :]).sum(axis=1) / near.sum(axis=1)))])
+    anchor = fit_anchor(a, r, params)
+    if anchor is None:
+        return FitResult(None, None, "fitted pattern is flat")
     rise = intercepts = None
     for _ in range(2):
         d = (a - anchor + period / 2) % period - period / 2

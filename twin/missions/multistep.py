@@ -20,8 +20,9 @@ out at a rendezvous plans from what it has.
 
 Reported in the summary: ``rendezvous`` (one record per robot and step: where, when,
 waited, synced) and ``final_estimate`` (the last merged fix: mean, covariance, bearings
-and who took them), and under ``multistep`` each step's plan and every estimate each
-robot made with the ids of the bearings it used. Units: metres, seconds, radians.
+and who took them), and under ``multistep`` each step's plan (as the first robot by name made
+it), and per robot its own plan of every step and every estimate it made with the ids of
+the bearings it used (robots that timed out at a rendezvous plan from different sets). Units: metres, seconds, radians.
 """
 
 from __future__ import annotations
@@ -111,7 +112,8 @@ def _comm_range(ctx, params: MultiStepParams) -> float:
 class _Shared:
     """Bookkeeping for the summary (not what the robots know: that is ``Knowledge``)."""
 
-    steps: list = field(default_factory=list)
+    steps: list = field(default_factory=list)  # as the first robot (by name) planned them
+    plans: dict = field(default_factory=dict)  # robot -> [its own plan of every step]
     rendezvous: list = field(default_factory=list)
     estimates: dict = field(default_factory=dict)  # robot -> [records]
     final: dict | None = None
@@ -207,9 +209,11 @@ def _robot(env, robot, ctx, params, index, know, shared, names, tag, water, r_c,
         plan = communication_constrained(plan_from, x_d, r_c, sigma_rad=params.sigma_rad,
                                          lambda_d=call_lambda(lam_d, cov, params.step_gain), t_m_s=params.t_m_s,
                                          speed_mps=speed, n=n)
+        planned = {"step": step, "t_s": float(env.now), "start_xy_m": list(start), "x_d_xy_m": list(x_d),
+                   "far": far, "plan": plan.as_dict()}
+        shared.plans.setdefault(robot.name, []).append(planned)
         if index == 0:
-            shared.steps.append({"step": step, "t_s": float(env.now), "start_xy_m": list(start), "x_d_xy_m": list(x_d),
-                                 "far": far, "plan": plan.as_dict()})
+            shared.steps.append(planned)
         loc = np.asarray(plan.locations[index][0])
         if math.dist(loc, mean) < params.min_range_m:  # stand-off from the estimate
             away = loc - mean if math.dist(loc, mean) > 0 else np.array([0.0, 1.0 if index % 2 == 0 else -1.0])
@@ -316,6 +320,7 @@ def summary_sections(ctx, truth_xy=None) -> dict:
     knows = ctx.report["knowledge"]
     return {"rendezvous": list(shared.rendezvous), "final_estimate": shared.final,
             "multistep": {"steps": list(shared.steps),
-                          "robots": {nm: {"estimates": shared.estimates.get(nm, []),
+                          "robots": {nm: {"plans": shared.plans.get(nm, []),
+                                          "estimates": shared.estimates.get(nm, []),
                                           "own_ids": sorted(i for i in k.records if i not in k.received_ids),
                                           "received_ids": sorted(k.received_ids)} for nm, k in knows.items()}}}
