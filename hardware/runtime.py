@@ -342,8 +342,10 @@ class HardwareRun:
             "tags_detected": sum(t["detected"] for t in tags.values()),
             "tags_localized": sum(t["localized"] for t in tags.values()),
             "robots": robots, "tags": tags, **(ctx.sections if ctx else {}),
-            "messages": {"sent": sum(r.radio.sent for r in self.robots),
-                         "delivered": sum(r.radio.received for r in self.robots), "dropped": 0, "by_reason": {}},
+            # UDP gives no acknowledgement: what was delivered or dropped is not known here (as
+            # per robot); what the robots' radios took in is
+            "messages": {"sent": sum(r.radio.sent for r in self.robots), "delivered": None, "dropped": None,
+                         "received": sum(r.radio.received for r in self.robots), "by_reason": {}},
             "log": (ctx.events[-50:] if ctx else []),
             **(self._controller_sections(ctx) if ctx else {}),
         }

@@ -98,6 +98,11 @@ def test_the_emulated_air_counts_what_it_delivered(hil_run):
     received = [m for m in sink.of("message") if m["delivered"]]
     assert total["delivered"] - 4 <= len(received) <= total["delivered"]
     assert s["hil"]["base_messages"] == 0  # no link to the base in this scenario: nothing reaches it
+    # the drivers' own count (what a hardware run reports): every datagram they sent, what
+    # their radios took in, and no fates, which only the air knows
+    drv = s["hil"]["driver_messages"]
+    assert drv["sent"] == total["sent"] and drv["delivered"] is None and drv["dropped"] is None
+    assert total["delivered"] - 4 <= drv["received"] <= total["delivered"]
 
 
 def _relay_between(scenario, n: int = 40) -> tuple[int, dict, dict]:

@@ -274,10 +274,11 @@ def run_hil(scenario, rig: Rig | None = None, *, factor: float = 1.0, telemetry=
                                    on_start=session.start)
         finally:
             stop.set()
+        drivers_counted = summary["messages"]  # what the drivers know: sent and received, no fates
         for name, r in summary["robots"].items():  # what the emulated air delivered (the drivers cannot know)
             r["messages"] = session.radio.counts(name)
         summary["messages"] = session.radio.totals()
-        summary["hil"] = {"time_factor": factor, "gpsd": session.gpsd is not None,
+        summary["hil"] = {"time_factor": factor, "gpsd": session.gpsd is not None, "driver_messages": drivers_counted,
                           "gps_fallback_nmea": session.gps_fallback,
                           "vehicle_messages_in": {n: dict(v.received) for n, v in session.vehicles.items()},
                           "vehicle": vehicle,
