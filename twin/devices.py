@@ -127,9 +127,10 @@ class Receiver(Protocol):
     def scan(self, frequency_mhz: float, dwell_s: float) -> "DwellScan":
         """A sweep's listening on one frequency (a bearing: one dwell per servo step), whose
         pulses a receiver may compute together once the sweep is over (see ``DwellScan``).
-        A receiver may also take ``expect(frequencies_mhz, dwell_s, repeat=False)``, a hint
-        of the listens to come (``drive_and_scan`` gives it; receivers without it are not
-        asked): the simulated one computes the foreseen windows of a drive together."""
+        A receiver may also take ``expect(frequencies_mhz, dwell_s, repeat=False,
+        servo_angles_rad=())``, a hint of the listens to come and of the servo angle of
+        each pass (``drive_and_scan`` gives it; receivers without it are not asked): the
+        simulated one computes the foreseen windows of a drive together."""
 
 
 class DwellScan:

@@ -74,8 +74,9 @@ def drive_and_scan(env, robot: Robot, goal_xy, frequencies: Callable[[], Sequenc
         k += 1
         if abs(servo.angle() - want) > 1e-3:
             yield servo.rotate_to(want)
-        if expect is not None:  # the same list again next pass unless the servo turns between passes
-            expect(freqs, dwell_s, repeat=len(servo_angles_rad) == 1)
+        if expect is not None:  # the same list again pass after pass, the servo turning between them
+            n = len(servo_angles_rad)
+            expect(freqs, dwell_s, repeat=True, servo_angles_rad=[servo_angles_rad[(k - 1 + i) % n] for i in range(n)])
         for f in freqs:
             if move.triggered:
                 break

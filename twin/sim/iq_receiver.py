@@ -49,7 +49,7 @@ class IQSimReceiver(SimReceiver):
         """Dwell by dwell (every window through the samples), not the analytic batch."""
         return DwellScan(self, frequency_mhz, dwell_s)
 
-    def expect(self, frequencies_mhz, dwell_s: float, repeat: bool = False) -> None:
+    def expect(self, frequencies_mhz, dwell_s: float, repeat: bool = False, servo_angles_rad=()) -> None:
         """No windows computed ahead: each is synthesized and searched as it ends."""
 
     def center_mhz(self, f: float) -> float:

@@ -228,15 +228,17 @@ class KeyedListener:
             out.append(radio.merge_pulses([h[k][0] for k in sorted(h)], [h[k][1] for k in sorted(h)], fa_t, fa_r))
         return out
 
-    def listen_moving(self, windows, plan, servo_rad: float, antenna, propagation):
+    def listen_moving(self, windows, plan, servo_rad, antenna, propagation):
         """``listen`` of several windows, each ``(f_mhz, t0, t1, sources)``, of one robot
         driving one motion plan (``MotionPlan.poses_at``) with the loop at heading +
-        ``servo_rad``: every tag's pulses in one vectorized evaluation
-        (``radio.hear_tags_moving``), the same as one ``listen`` per window, bit for bit
-        (tested). None when the tags' fields differ in shape (then listen to each)."""
+        ``servo_rad`` (rad: one angle, or one per window): every tag's pulses in one
+        vectorized evaluation (``radio.hear_tags_moving``), the same as one ``listen`` per
+        window, bit for bit (tested). None when the tags' fields differ in shape (then
+        listen to each)."""
         model = self.model
         fading_max = NORMAL_MAX * propagation.fading_sigma_db if propagation.fading_sigma_db > 0 else 0.0
-        hits, where = [], []  # (tag, pulse starts, tag_xy, depth), (window index, source index)
+        per_window = not isinstance(servo_rad, (int, float))
+        hits, where, servos = [], [], []  # (tag, pulse starts, tag_xy, depth), (window, source), servo angle
         for i, (f, t0, t1, sources) in enumerate(windows):
             for k, (tag, tag_xy, depth) in enumerate(sources):
                 if model.hears(f, tag.frequency_mhz):
@@ -244,10 +246,12 @@ class KeyedListener:
                     if ids.size:
                         hits.append((tag, ids, tag_xy, depth))
                         where.append((i, k))
+                        servos.append(servo_rad[i] if per_window else servo_rad)
         heard: list[dict] = [{} for _ in windows]
         if hits:
             keys = np.array([self._tag_key(h[0].frequency_mhz) for h in hits], dtype=np.uint64)
-            got = radio.hear_tags_moving(hits, plan.poses_at, servo_rad, antenna, propagation, self._quiet,
+            got = radio.hear_tags_moving(hits, plan.poses_at, np.array(servos, dtype=float), antenna, propagation,
+                                         self._quiet,
                                          lambda t, rows: PulseNoise(keys[rows], t), self._audible, fading_max,
                                          self._fields)
             if got is None:

@@ -15,31 +15,46 @@ from twin.sim.pulses import KeyedListener, stream_key
 
 
 class _Foreseen:
-    """The windows ``(f, t0, t1)`` of listens on ``freqs`` in turn from ``t_s`` (over and
-    over with ``repeat``), each ``dwell_s`` after tuning when the frequency changes, at
-    the times their timeouts will fire."""
+    """The windows ``(f, t0, t1, servo_rad)`` of listens on ``freqs`` in turn from ``t_s``
+    (over and over with ``repeat``), each ``dwell_s`` after tuning when the frequency
+    changes, at the times their timeouts will fire. ``servo``: the ``SimServo``, whose
+    present angle the first pass listens at; ``angles``: the servo angles (rad) of the
+    passes in turn, the first the present pass's: between passes the servo turns to the
+    next one as ``SimServo.rotate_to`` would (when more than 1e-3 rad away, as
+    ``drive_and_scan`` does), its move time spent first. Empty: the servo stays."""
 
-    def __init__(self, freqs, dwell_s: float, repeat: bool, t_s: float, tuned, tune_s: float) -> None:
+    def __init__(self, freqs, dwell_s: float, repeat: bool, t_s: float, tuned, tune_s: float,
+                 servo=None, angles=()) -> None:
         self.freqs, self.dwell_s, self.repeat = freqs, dwell_s, repeat
         self._now, self._tuned, self._tune_s, self._i = t_s, tuned, tune_s, 0
+        self._servo = servo.model if servo is not None else None
+        self._angle = servo.angle() if servo is not None else 0.0
+        self._angles = tuple(angles) if servo is not None else ()
 
     def __iter__(self):
         return self
 
-    def __next__(self) -> tuple[float, float, float]:
+    def __next__(self) -> tuple[float, float, float, float]:
         n = len(self.freqs)
         if n == 0 or (self._i >= n and not self.repeat):
             raise StopIteration
-        f = self.freqs[self._i % n]
+        i = self._i
+        if i and i % n == 0 and len(self._angles) > 1:  # a new pass: the servo turns first
+            want = self._angles[(i // n) % len(self._angles)]
+            if abs(self._angle - want) > 1e-3:
+                target = self._servo.clamp(float(want))
+                self._now = self._now + self._servo.move_time(self._angle, target)
+                self._angle = target
+        f = self.freqs[i % n]
         self._i += 1
         tune = self._tune_s if self._tuned != f else 0.0
         self._tuned = f
         t0, self._now = self._now + tune, self._now + (tune + self.dwell_s)
-        return f, t0, self._now
+        return f, t0, self._now, self._angle
 
 
 class SimReceiver:
-    AHEAD = 32  # windows computed together at most (a pass of 15 tags, or a drive on one frequency)
+    AHEAD = 32  # windows computed together at most (two passes of 15 tags, or a drive on one frequency)
 
     def __init__(self, env, body, servo, sources, antenna, propagation, model, rng, frequencies_mhz) -> None:
         self.env, self.body, self.servo = env, body, servo
@@ -51,7 +66,8 @@ class SimReceiver:
         self._in_passband: dict[float, list] = {}
         self.keyed = KeyedListener(stream_key(rng), model)
         self._ahead: dict = {}  # (f, t0, t1) -> (plan, servo angle, dwell, t, rssi): see ``expect``
-        self._foreseen = None  # the listens ``expect`` foresees: an iterator of (f, t0, t1)
+        self._foreseen = None  # the listens ``expect`` foresees: an iterator of (f, t0, t1, servo)
+        self._used = (None, 0)  # (plan, windows heard from ``_ahead`` on it): the next batch's size
 
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
         """One timeout event (tuning, if the frequency changes, then the dwell) whose value
@@ -65,24 +81,29 @@ class SimReceiver:
         when the sweep asks for its results (``KeyedListener.listen_at_rest``)."""
         return _SimScan(self, float(frequency_mhz), float(dwell_s))
 
-    def expect(self, frequencies_mhz, dwell_s: float, repeat: bool = False) -> None:
+    def expect(self, frequencies_mhz, dwell_s: float, repeat: bool = False, servo_angles_rad=()) -> None:
         """A hint (``drive_and_scan``): the next listens are one per frequency, in order,
-        from now (``repeat``: the list over and over). A listen while the robot drives
+        from now (``repeat``: the list over and over; ``servo_angles_rad``: the servo turns
+        to these angles pass by pass, the first the present one's, see ``_Foreseen``).
+        A listen while the robot drives
         that finds its window foreseen but not yet computed computes it together with the
-        foreseen windows after it (up to ``AHEAD`` of them, before the motion plan ends),
-        on the present plan and servo angle, in one vectorized call
+        foreseen windows after it (a pass, at least two, on a plan's first batch; then as
+        many as the plan has used, up to ``AHEAD``: a search that stops early computes
+        little in vain; never past the plan's end),
+        on the present plan and the foreseen servo angles, in one vectorized call
         (``KeyedListener.listen_moving``); a later listen takes its window's pulses only
         if it comes as foreseen (frequency, window, plan, servo angle), else it hears its
         own. The same Listenings either way (tested)."""
         freqs = tuple(float(f) for f in frequencies_mhz)
-        self._foreseen = _Foreseen(freqs, float(dwell_s), repeat, float(self.env.now), self._tuned, self.model.tune_s)
+        self._foreseen = _Foreseen(freqs, float(dwell_s), repeat, float(self.env.now), self._tuned, self.model.tune_s,
+                                   self.servo, servo_angles_rad)
         if len(self._ahead) > 4 * self.AHEAD:
             now = float(self.env.now)
             self._ahead = {k: v for k, v in self._ahead.items() if k[1] >= now}
 
     def _compute_ahead(self, f: float, t0: float, t1: float, dwell_s: float, plan, servo: float):
-        """The foreseen windows from ``(f, t0, t1)`` on, computed together (see ``expect``);
-        the entry of this one, or None when it was not foreseen."""
+        """The foreseen windows from ``(f, t0, t1)`` at servo angle ``servo`` on, computed
+        together (see ``expect``); the entry of this one, or None when it was not foreseen."""
         foreseen = self._foreseen
         if foreseen is None:
             return None
@@ -91,22 +112,25 @@ class SimReceiver:
                 break
         else:
             w = None
-        if w != (f, t0, t1) or dwell_s != foreseen.dwell_s:
+        if w != (f, t0, t1, servo) or dwell_s != foreseen.dwell_s:
             self._foreseen = None
             return None
-        windows = [(f, t0, t1, self._sources(f, t0, t1))]
+        windows = [(f, t0, t1, self._sources(f, t0, t1), servo)]
+        used = self._used[1] if self._used[0] is plan else 0
+        size = min(self.AHEAD, max(2, len(foreseen.freqs), used))
         for w in foreseen:
-            if len(windows) >= self.AHEAD or w[1] >= plan.t_end:
+            if len(windows) >= size or w[1] >= plan.t_end:
                 break
-            windows.append((w[0], w[1], w[2], self._sources(*w)))
+            windows.append((w[0], w[1], w[2], self._sources(*w[:3]), w[3]))
         if len(windows) < 2:  # a drive about to end: one window costs less alone
             return None
-        got = self.keyed.listen_moving(windows, plan, servo, self.antenna, self.propagation)
+        got = self.keyed.listen_moving([w[:4] for w in windows], plan, [w[4] for w in windows],
+                                       self.antenna, self.propagation)
         if got is None:
             self._foreseen = None
             return None
-        for (fw, a, b, _), (t, rssi) in zip(windows, got):
-            self._ahead[(fw, a, b)] = (plan, servo, dwell_s, t, rssi)
+        for (fw, a, b, _, sv), (t, rssi) in zip(windows, got):
+            self._ahead[(fw, a, b)] = (plan, sv, dwell_s, t, rssi)
         return self._ahead.pop((f, t0, t1))
 
     def _dwell(self, frequency_mhz: float, dwell_s: float):
@@ -137,6 +161,7 @@ class SimReceiver:
             if got is None or got[0] is not body.plan or got[1] != servo_angle or got[2] != dwell_s:
                 got = self._compute_ahead(f, t0, t1, dwell_s, body.plan, servo_angle)
             if got is not None:
+                self._used = (body.plan, self._used[1] + 1 if self._used[0] is body.plan else 1)
                 return self._listening(f, t0, dwell_s, got[3], got[4])
         if body.plan is None:  # at rest: one position and heading for the whole window
             rx = body.position_at(t0)
