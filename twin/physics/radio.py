@@ -277,8 +277,12 @@ def hear_tags_moving(hits, poses, servo_rad, antenna: LoopAntenna, propagation: 
     index). Each tag's shadowing and scattering fields are evaluated on its own pulses
     (weights from ``fields``) with the same elementwise operations as
     ``GaussianFieldBank.at_many``, so every window gets what ``hear_tag`` gives it
-    alone, bit for bit (tested). Returns the per-hit results, or None when the tags'
-    fields differ in shape (then hear each)."""
+    alone, bit for bit (tested). The measurement's draws are taken before the loop's gain
+    (the same numbers: keyed per pulse), so that the gain, the costly part (a 1,152-term
+    random field per pulse), is evaluated only for pulses that are not missed and that
+    the largest gain could lift to the threshold (``ReceiverModel.may_detect``): any
+    other is not kept whatever its gain. Returns the per-hit results, or None when the
+    tags' fields differ in shape (then hear each)."""
     tags = [h[0] for h in hits]
     if not _alike(tags, antenna):
         return None
@@ -313,6 +317,9 @@ def hear_tags_moving(hits, poses, servo_rad, antenna: LoopAntenna, propagation: 
     heard = np.maximum.reduceat(base + fading, starts) + top_gain[rows_live] >= audible_dbm
     level = np.full(t_all.size, -math.inf)  # a dropped hit is measured only to keep the draws aligned
     on = heard[np.repeat(np.arange(rows_live.size), sizes)]
+    e, u = receiver.draws(rng, t_all.size)  # the measurement's draws, taken now: the same numbers
+    if on.any():  # only the pulses the largest gain could lift past the threshold need theirs
+        on &= receiver.may_detect(base + top_gain[row] + fading, e, u)
     if on.any():
         xy_on, ti_on = xy[on], ti[on]
         arg = xy_on[:, :1] * fields.mw0[ti_on] + xy_on[:, 1:] * fields.mw1[ti_on] + fields.mphi[ti_on]
@@ -325,7 +332,7 @@ def hear_tags_moving(hits, poses, servo_rad, antenna: LoopAntenna, propagation: 
         servo = servo_rad[row[on]] if np.ndim(servo_rad) else servo_rad
         gain = antenna.gain_multipath_db(heading[on] + servo, np.arctan2(dy[on], dx[on]), amps * scale, thetas)
         level[on] = base[on] + gain
-    r, kept = receiver.measure(level + fading, rng)
+    r, kept = receiver.measure_drawn(level + fading, e, u)
     i = 0
     for j, s0, m in zip(rows_live.tolist(), starts.tolist(), sizes.tolist()):
         kk = kept[s0:s0 + m]

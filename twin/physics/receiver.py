@@ -55,12 +55,30 @@ def receive(rssi_true_dbm, rng: np.random.Generator, noise_floor_dbm: float = NO
     n = s.size
     if n == 0:
         return np.empty(0), np.zeros(0, dtype=bool)
-    if rssi_noise_db > 0:
-        s = s + rng.normal(0.0, rssi_noise_db, n)
+    e, u = receiver_draws(rng, n, rssi_noise_db, miss_prob)
+    return receive_drawn(s, e, u, noise_floor_dbm, threshold_db, miss_prob, quantization_db)
+
+
+def receiver_draws(rng: np.random.Generator, n: int, rssi_noise_db: float = RSSI_NOISE_DB,
+                   miss_prob: float = MISS_PROB):
+    """The draws ``receive`` takes for ``n`` pulses, in its order: the level errors (dB,
+    N(0, ``rssi_noise_db``)) and the uniforms of the misses, each None when its
+    parameter is 0 (no draw)."""
+    e = rng.normal(0.0, rssi_noise_db, n) if rssi_noise_db > 0 else None
+    u = rng.random(n) if miss_prob > 0 else None
+    return e, u
+
+
+def receive_drawn(s: np.ndarray, e, u, noise_floor_dbm: float = NOISE_FLOOR_DBM, threshold_db: float = THRESHOLD_DB,
+                  miss_prob: float = MISS_PROB, quantization_db: float = QUANTIZATION_DB):
+    """``receive`` of true powers ``s`` (dBm, array) with its draws ``(e, u)`` already
+    taken (``receiver_draws``): the same ``(rssi_dbm of detected, kept mask)``."""
+    if e is not None:
+        s = s + e
     meas = 10.0 * np.log10(10.0 ** (s * 0.1) + 10.0 ** (noise_floor_dbm * 0.1))
     kept = meas >= noise_floor_dbm + threshold_db
-    if miss_prob > 0:
-        kept &= rng.random(n) >= miss_prob
+    if u is not None:
+        kept &= u >= miss_prob
     out = meas[kept]
     if quantization_db > 0:
         out = np.round(out / quantization_db) * quantization_db
@@ -84,6 +102,29 @@ class ReceiverModel:
         """``receive`` with these parameters: ``(rssi_dbm of detected, kept mask)``."""
         return receive(rssi_true_dbm, rng, self.noise_floor_dbm, self.threshold_db, self.miss_prob,
                        self.rssi_noise_db, self.quantization_db)
+
+    def draws(self, rng: np.random.Generator, n: int):
+        """``receiver_draws`` with these parameters: ``(level errors dB or None, miss
+        uniforms or None)``, the draws ``measure`` would take for ``n`` pulses."""
+        return receiver_draws(rng, n, self.rssi_noise_db, self.miss_prob)
+
+    def measure_drawn(self, rssi_true_dbm: np.ndarray, e, u):
+        """``measure`` with its draws already taken (``draws``), bit for bit."""
+        return receive_drawn(rssi_true_dbm, e, u, self.noise_floor_dbm, self.threshold_db, self.miss_prob,
+                             self.quantization_db)
+
+    def may_detect(self, bound_dbm: np.ndarray, e, u) -> np.ndarray:
+        """Which pulses ``measure_drawn`` might keep, given an upper bound of each one's
+        true power (dBm, array) and the draws ``(e, u)``: not missed, and the bound plus
+        the level error at least the detectable power ``audible_above_dbm(0)`` less
+        1e-6 dB (round-off of the measured level is about 1e-14 dB). A pulse left out is
+        never kept, whatever its true power below the bound."""
+        level = bound_dbm if e is None else bound_dbm + e
+        need = self.audible_above_dbm(0.0)
+        out = level >= need - 1e-6 if math.isfinite(need) else np.ones(level.shape, dtype=bool)
+        if u is not None:
+            out &= u >= self.miss_prob
+        return out
 
     def hears(self, tuned_mhz: float, tag_mhz: float) -> bool:
         """Is a tag on ``tag_mhz`` inside the passband when tuned to ``tuned_mhz``?"""
