@@ -110,3 +110,21 @@ def test_normals_drawn_in_blocks_are_the_single_draws(monkeypatch):
         runs.append([(m.sample(t), m.heading_error(t)) for t in times])
     assert runs[0] == runs[1] == runs[2]
     assert not all(fix for (_, _, fix), _ in runs[0]) and any(fix for (_, _, fix), _ in runs[0])  # outages happened
+
+
+def test_knots_in_one_loop_are_the_calls_one_by_one():
+    """``sample_headings`` (the simulated GPS's grid of knots) gives what ``sample`` then
+    ``heading_error`` give at each time, through many dropouts and uneven steps."""
+    times = np.concatenate([np.arange(0.0, 4000.0, 2.0), 4000.0 + np.cumsum(np.random.default_rng(5).uniform(0, 9, 300))])
+    times = np.concatenate([times[:50], times[49:50], times[50:]])  # a repeated time too
+    one, many = _model(8, dropout_rate_per_h=40.0, dropout_mean_s=30.0), _model(8, dropout_rate_per_h=40.0,
+                                                                                  dropout_mean_s=30.0)
+    expect = []
+    for t in times:
+        ex, ey, fix = one.sample(t)
+        expect.append((float(ex), float(ey), bool(fix), float(one.heading_error(t))))
+    got = many.sample_headings(times[:700].tolist()) + many.sample_headings(times[700:].tolist())
+    assert got == expect
+    assert 0 < sum(not g[2] for g in got) < len(got)  # some knots without a fix
+    with pytest.raises(ValueError):
+        many.sample_headings([1.0])

@@ -167,6 +167,46 @@ class GpsErrorModel:
             self._th = t
         return self._bias + self.heading_sigma_rad * n()
 
+    def sample_headings(self, times_s) -> list[tuple[float, float, bool, float]]:
+        """``(*sample(t), heading_error(t))`` at each of the non-decreasing ``times_s``, in
+        that order (a grid of knots, ``twin.sim.gps``): the same draws and floats as the
+        calls one by one, in one loop (the exponentials of a repeated step are reused)."""
+        out = []
+        n = self._normal
+        tau, sig = self.tau_s, self.sigma_m
+        htau, hsig, wsig = self.heading_bias_tau_s, self.heading_bias_sigma_rad, self.heading_sigma_rad
+        dt_p = dt_h = None
+        phi = q = hphi = hq = 0.0
+        for t in times_s:
+            t = float(t)
+            if t < self._t or t < self._th or self._next_switch <= t:
+                ex, ey, fix = self.sample(t)  # a fix lost or regained (or a bad time): the general path
+            else:
+                dt = t - self._t
+                if dt > 0.0:
+                    if dt != dt_p:
+                        dt_p, phi = dt, math.exp(-dt / tau)
+                        q = sig * math.sqrt(-math.expm1(-2.0 * dt / tau))
+                    self._ex = phi * self._ex + q * n()
+                    self._ey = phi * self._ey + q * n()
+                    self._t = t
+                if self._fix:
+                    ex, ey, fix = self._ex, self._ey, True
+                else:
+                    el = t - self._loss_t
+                    ex, ey, fix = self._loss_ex + self._vx * el, self._loss_ey + self._vy * el, False
+            if t < self._th:
+                raise ValueError(f"heading query times must not decrease: {t} < {self._th}")
+            dt = t - self._th
+            if dt > 0.0:
+                if dt != dt_h:
+                    dt_h, hphi = dt, math.exp(-dt / htau)
+                    hq = hsig * math.sqrt(-math.expm1(-2.0 * dt / htau))
+                self._bias = hphi * self._bias + hq * n()
+                self._th = t
+            out.append((float(ex), float(ey), bool(fix), float(self._bias + wsig * n())))
+        return out
+
     @property
     def no_fix_fraction(self) -> float:
         """Long-run fraction of time without a fix, ``r m / (1 + r m)``."""

@@ -18,18 +18,23 @@ class GridGps:
         self.env, self.body, self.model, self.grid_s = env, body, model, float(grid_s)
         self._knots: list[tuple[float, float, bool, float]] = []
 
+    BLOCK = 64  # knots drawn at once (128 s): the model draws in sequence, so the same values
+
     def _knot(self, k: int) -> tuple[float, float, bool, float]:
-        while len(self._knots) <= k:
-            t = len(self._knots) * self.grid_s
-            ex, ey, fix = self.model.sample(t)
-            self._knots.append((float(ex), float(ey), bool(fix), float(self.model.heading_error(t))))
-        return self._knots[k]
+        knots = self._knots
+        if len(knots) <= k:
+            n = len(knots)
+            knots.extend(self.model.sample_headings([i * self.grid_s for i in range(n, max(k + 1, n + self.BLOCK))]))
+        return knots[k]
 
     def error_at(self, t_s: float) -> tuple[float, float, bool, float]:
         """(east error m, north error m, fix, heading error rad) at ``t_s``."""
         u = max(t_s, 0.0) / self.grid_s
         k = int(math.floor(u))
-        a, b = self._knot(k), self._knot(k + 1)
+        if k + 1 < len(self._knots):
+            a, b = self._knots[k], self._knots[k + 1]
+        else:
+            a, b = self._knot(k), self._knot(k + 1)
         f = u - k
         return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2], a[3] + f * (b[3] - a[3]))
 
