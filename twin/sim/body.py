@@ -44,6 +44,15 @@ class Body:
             return float(self.plan.heading_at(t_s))
         return self._rest_heading
 
+    def pose_at(self, t_s: float) -> tuple[float, float, float]:
+        """``(x_m, y_m, heading_rad)`` at ``t_s`` in plain floats: ``position_at`` and
+        ``heading_at`` from one evaluation of the plan."""
+        plan = self.plan
+        if plan is not None and t_s >= plan.t0:
+            x, y, h, _ = plan.state_at(t_s)
+            return x, y, h
+        return float(self._rest_xy[0]), float(self._rest_xy[1]), self._rest_heading
+
     def start_plan(self, plan: MotionPlan) -> None:
         self.settle()
         self.plan = plan

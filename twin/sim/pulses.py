@@ -144,30 +144,42 @@ class KeyedListener:
         self._quiet = replace(model, false_alarm_rate_hz=0.0)
         self._fa: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self._tag_keys: dict[float, int] = {}
+        self._f_hz: dict[float, int] = {}  # tuned frequency (MHz) -> Hz, for the false alarms' slots
         self._audible = model.audible_above_dbm()
         self._fields = radio.TagFields()  # the tags' field weights, stacked for listen_moving
 
     def false_alarms(self, f_mhz: float, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
-        m = self.model
-        if m.false_alarm_rate_hz <= 0 or t1 <= t0:
+        """The false alarms in ``[t0, t1)`` on ``f_mhz``: ``(t_s, rssi_dbm)`` sorted by time,
+        from the ``FA_SLOT_S`` slots the window touches (each drawn once, see the module)."""
+        if self.model.false_alarm_rate_hz <= 0 or t1 <= t0:
             return _EMPTY
-        f_hz = int(round(f_mhz * 1e6))
+        f_hz = self._f_hz.get(f_mhz)
+        if f_hz is None:
+            f_hz = self._f_hz[f_mhz] = int(round(f_mhz * 1e6))
+        s0, s1 = int(t0 // FA_SLOT_S), int(t1 // FA_SLOT_S)
         out = []
-        for slot in range(int(t0 // FA_SLOT_S), int(t1 // FA_SLOT_S) + 1):
+        for slot in range(s0, s1 + 1):
             got = self._fa.get((f_hz, slot), _MISSING)
             if got is _MISSING:
-                if len(self._fa) > 256:
-                    self._fa.clear()
-                rng = np.random.default_rng([self.key & 0xFFFFFFFF, self.key >> 32, f_hz, slot & 0xFFFFFFFF, 7])
-                got = m.false_alarms(slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S, rng)
-                got = self._fa[(f_hz, slot)] = got if got[0].size else None  # None: a slot without alarms
+                got = self._draw_slot(f_hz, slot)
             if got is not None:
                 keep = (got[0] >= t0) & (got[0] < t1)
                 if keep.any():
                     out.append((got[0][keep], got[1][keep]))
         if not out:
             return _EMPTY
+        if len(out) == 1:
+            return out[0]
         return np.concatenate([a for a, _ in out]), np.concatenate([b for _, b in out])
+
+    def _draw_slot(self, f_hz: int, slot: int):
+        """The false alarms of one slot, ``(t_s, rssi_dbm)``, or None when it has none (cached)."""
+        if len(self._fa) > 256:
+            self._fa.clear()
+        rng = np.random.default_rng([self.key & 0xFFFFFFFF, self.key >> 32, f_hz, slot & 0xFFFFFFFF, 7])
+        got = self.model.false_alarms(slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S, rng)
+        got = self._fa[(f_hz, slot)] = got if got[0].size else None
+        return got
 
     def listen(self, f_mhz: float, t0: float, t1: float, sources, rx_xy, antenna_world_rad, antenna, propagation):
         """As ``radio.listen``: ``(t_s, rssi_dbm)`` sorted by time, false alarms included.

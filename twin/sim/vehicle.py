@@ -28,9 +28,9 @@ class SimVehicle:
 
     def pose(self) -> Pose:
         now = self.env.now
-        xy = self.body.position_at(now)
+        x, y, h = self.body.pose_at(now)
         ex, ey, fix, eh = self.gps.error_at(now)
-        return Pose(float(xy[0] + ex), float(xy[1] + ey), self.body.heading_at(now) + eh, float(now), fix)
+        return Pose(x + ex, y + ey, h + eh, float(now), fix)
 
     def goto(self, x_m: float, y_m: float) -> simpy.Event:
         self._drive_proc = self.env.process(self._drive(float(x_m), float(y_m)))
