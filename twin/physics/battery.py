@@ -123,6 +123,7 @@ class Battery:
         self.r_ohm = float(internal_resistance_ohm)
         self._e_j = soc0 * self.capacity_wh * 3600.0  # remaining, joules
         self._e0_j = self._e_j
+        self._cutoff: dict[float, float] = {}  # draw (W) -> cut-off SOC
         self.empty = self.soc <= self.cutoff_soc
 
     # ------------------------------------------------------------------ state
@@ -162,7 +163,16 @@ class Battery:
         return max(power_w, 0.0) / self.voltage(power_w)
 
     def cutoff_soc_at(self, power_w: float) -> float:
-        """SOC at which the pack reaches cut-off while delivering ``power_w``."""
+        """SOC at which the pack reaches cut-off while delivering ``power_w`` (a function
+        of the draw alone: the last few draws' values are kept)."""
+        got = self._cutoff.get(power_w)
+        if got is None:
+            if len(self._cutoff) > 64:
+                self._cutoff.clear()
+            got = self._cutoff[power_w] = self._cutoff_soc_at(power_w)
+        return got
+
+    def _cutoff_soc_at(self, power_w: float) -> float:
         vc = self.cutoff_v
         need = (vc + self.r_ohm * max(power_w, 0.0) / vc) / self.cells_series  # OCV per cell
         if need >= OCV_CELL_V[-1]:

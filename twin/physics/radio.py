@@ -228,41 +228,66 @@ def hear_tag_at_rest(tag: TagRadio, windows, antenna: LoopAntenna, propagation: 
     return out
 
 
-def _alike(tags: list[TagRadio], antenna: LoopAntenna) -> bool:
-    """Tags whose fields can be evaluated in one stacked call: all with shadowing and
-    scattered waves of the same shapes (every tag of a scenario)."""
-    t0 = tags[0]
-    if t0.shadowing is None or not _scattered(t0, antenna):
-        return False
-    shape = (t0.shadowing.sigma_db, t0.shadowing._field.n_fields, t0.shadowing._field.n_features,
-             t0.multipath.n_paths, t0.multipath._both._shape)
-    return all(t.shadowing is not None and _scattered(t, antenna)
-               and (t.shadowing.sigma_db, t.shadowing._field.n_fields, t.shadowing._field.n_features,
-                    t.multipath.n_paths, t.multipath._both._shape) == shape for t in tags)
+def _shape_key(tag: TagRadio, antenna: LoopAntenna):
+    """What must agree for tags' fields to be evaluated in one stacked call (shadowing and
+    scattered waves of the same shapes: every tag of a scenario); None when the tag has
+    no shadowing or no scattered waves."""
+    if tag.shadowing is None or not _scattered(tag, antenna):
+        return None
+    sh = tag.shadowing
+    return (sh.sigma_db, sh._field.n_fields, sh._field.n_features, tag.multipath.n_paths,
+            tuple(tag.multipath._both._shape))
 
 
 class TagFields:
     """The shadowing and scattering field weights of many tags stacked (row ``i``: the
     ``i``-th tag seen), so that ``hear_tags_moving`` evaluates each pulse's fields with
-    its own tag's weights in one call. Rebuilt when a new tag is seen."""
+    its own tag's weights in one call; with each row's EIRP ``tx`` (dBm), and for the
+    antenna last asked its gain bound ``top`` (dB, ``_max_gain_db``) and scattering
+    scale (``_scale``). Rebuilt when a new tag (or another antenna) is seen."""
 
     def __init__(self) -> None:
         self._index: dict[int, int] = {}
         self._tags: list[TagRadio] = []  # kept: their ids stay theirs
+        self._antenna = None
+        self._keys: list = []  # each row's ``_shape_key``
+        self._ref = None  # the stacked shape
         self.sw0 = self.sw1 = self.sphi = self.mw0 = self.mw1 = self.mphi = self.rho = None
+        self.tx = self.top = self.scale = None
 
-    def rows(self, tags: list[TagRadio]) -> np.ndarray:
-        if any(id(t) not in self._index for t in tags):
+    def rows(self, tags: list[TagRadio], antenna: LoopAntenna) -> np.ndarray | None:
+        """Each tag's row, or None when a tag's fields are not of the stacked shape (that of
+        the first tag seen with shadowing and scattered waves) or it has none."""
+        index = self._index
+        if antenna is not self._antenna or any(id(t) not in index for t in tags):
             for t in tags:
-                if id(t) not in self._index:
-                    self._index[id(t)] = len(self._tags)
+                if id(t) not in index:
+                    index[id(t)] = len(self._tags)
                     self._tags.append(t)
-            sh = [t.shadowing._field for t in self._tags]
-            mp = [t.multipath._both for t in self._tags]
-            self.sw0, self.sw1, self.sphi = (np.stack([getattr(b, k) for b in sh]) for k in ("_w0", "_w1", "_phi"))
-            self.mw0, self.mw1, self.mphi = (np.stack([getattr(b, k) for b in mp]) for k in ("_w0", "_w1", "_phi"))
-            self.rho = np.array([t.multipath._rho for t in self._tags])
-        return np.array([self._index[id(t)] for t in tags])
+            self._antenna = antenna
+            self._stack()
+        rows = [index[id(t)] for t in tags]
+        keys = self._keys
+        if self._ref is None or any(keys[r] != self._ref for r in set(rows)):
+            return None
+        return np.array(rows)
+
+    def _stack(self) -> None:
+        antenna, tags = self._antenna, self._tags
+        self._keys = keys = [_shape_key(t, antenna) for t in tags]
+        self._ref = ref = next((k for k in keys if k is not None), None)
+        self.tx = np.array([t.tx_power_dbm for t in tags])
+        self.top = np.array([_max_gain_db(t, antenna) for t in tags])
+        if ref is None:
+            return
+        first = tags[keys.index(ref)]
+        like = [t if k == ref else first for t, k in zip(tags, keys)]  # other rows are never used
+        self.scale = np.array([_scale(t, antenna) for t in like])
+        sh = [t.shadowing._field for t in like]
+        mp = [t.multipath._both for t in like]
+        self.sw0, self.sw1, self.sphi = (np.stack([getattr(b, k) for b in sh]) for k in ("_w0", "_w1", "_phi"))
+        self.mw0, self.mw1, self.mphi = (np.stack([getattr(b, k) for b in mp]) for k in ("_w0", "_w1", "_phi"))
+        self.rho = np.array([t.multipath._rho for t in like])
 
 
 def hear_tags_moving(hits, poses, servo_rad, antenna: LoopAntenna, propagation: Propagation,
@@ -284,25 +309,26 @@ def hear_tags_moving(hits, poses, servo_rad, antenna: LoopAntenna, propagation: 
     other is not kept whatever its gain. Returns the per-hit results, or None when the
     tags' fields differ in shape (then hear each)."""
     tags = [h[0] for h in hits]
-    if not _alike(tags, antenna):
+    rows = fields.rows(tags, antenna)  # each hit's row in the stacked fields
+    if rows is None:
         return None
     sizes = np.array([h[1].size for h in hits])
     row = np.repeat(np.arange(len(hits)), sizes)  # hit index of each pulse
     starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
     t_all = np.concatenate([h[1] for h in hits])
     xy, heading = poses(t_all)
-    ti = fields.rows(tags)[row]  # each pulse's row in the stacked fields
+    ti = rows[row]  # each pulse's row in the stacked fields
     txy = np.array([(float(h[2][0]), float(h[2][1])) for h in hits])[row]
     dx, dy = txy[:, 0] - xy[:, 0], txy[:, 1] - xy[:, 1]
     cover = np.array([propagation.cover_db(h[3]) for h in hits])[row]
-    tx = np.array([t.tx_power_dbm for t in tags])[row]
+    tx = fields.tx[ti]
     base = tx - (path_loss_db(np.hypot(dx, dy), propagation.frequency_mhz, propagation.exponent,
                               propagation.breakpoint_m) + cover)
     b0 = tags[0].shadowing._field
     arg = xy[:, :1] * fields.sw0[ti] + xy[:, 1:] * fields.sw1[ti] + fields.sphi[ti]
     base = base + (np.cos(arg).reshape(len(xy), b0.n_fields, b0.n_features).sum(axis=2) * b0._scale)[:, 0] \
         * tags[0].shadowing.sigma_db
-    top_gain = np.array([_max_gain_db(t, antenna) for t in tags])
+    top_gain = fields.top[rows]  # per hit
     live = np.maximum.reduceat(base, starts) + fading_max_db + top_gain >= audible_dbm
     out: list = [None] * len(hits)
     if not live.any():
@@ -328,7 +354,7 @@ def hear_tags_moving(hits, poses, servo_rad, antenna: LoopAntenna, propagation: 
         k = mp0.n_paths
         amps = fields.rho[ti_on][:, None] * np.exp(1j * np.arctan2(g[:, k:], g[:, :k]))
         thetas = np.arctan2(d[:, k:], d[:, :k])
-        scale = np.array([_scale(t, antenna) for t in tags])[row[on]][:, None]
+        scale = fields.scale[ti_on][:, None]
         servo = servo_rad[row[on]] if np.ndim(servo_rad) else servo_rad
         gain = antenna.gain_multipath_db(heading[on] + servo, np.arctan2(dy[on], dx[on]), amps * scale, thetas)
         level[on] = base[on] + gain
