@@ -199,3 +199,25 @@ def test_servo_timing_and_clamp():
     # no wrap: from +165 to -180 deg the long way round, 345 deg
     assert s.travel_time(s.max_angle_rad, s.min_angle_rad) == pytest.approx(345 / 60)
     assert s.angle_at(0.125, 0.0, 0.0, math.radians(15)) == pytest.approx(math.radians(7.5))
+
+
+@pytest.mark.parametrize("model", [ReceiverModel(), ReceiverModel(threshold_db=0.0), ReceiverModel(rssi_noise_db=0.0),
+                                   ReceiverModel(miss_prob=0.0)])
+def test_measuring_with_the_draws_taken_first_and_what_may_be_detected(model):
+    """``measure_drawn`` with ``draws`` is ``measure`` bit for bit, and ``may_detect`` never
+    leaves out a pulse ``measure`` keeps: powers packed around the detectable level, each
+    bound at or a little above its power (the largest gain of the loop's pattern)."""
+    rng = np.random.default_rng(4)
+    need = model.audible_above_dbm(0.0)
+    s = (need if math.isfinite(need) else model.noise_floor_dbm) + rng.uniform(-8.0, 8.0, 20_000)
+    s[:50] = need - 1e-12 if math.isfinite(need) else s[:50]  # right at the edge
+    r1, k1 = model.measure(s, np.random.default_rng(9))
+    e, u = model.draws(np.random.default_rng(9), s.size)
+    r2, k2 = model.measure_drawn(s, e, u)
+    assert np.array_equal(r1, r2) and np.array_equal(k1, k2)
+    for slack in (0.0, rng.uniform(0.0, 6.0, s.size)):
+        may = model.may_detect(s + slack, e, u)
+        assert not np.any(k1 & ~may)  # every kept pulse may be detected
+        if model.threshold_db > 0:
+            assert np.count_nonzero(may) < s.size  # and it leaves some out
+    assert 0 < np.count_nonzero(k1) < s.size
