@@ -52,27 +52,80 @@ def _on_cell(v: float, axis: np.ndarray) -> int:
     return k if k < len(axis) and axis[k] == v else -1
 
 
-def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None) -> np.ndarray:
+class _Prefixes:
+    """The log posterior of the first grid after its prior and after each bearing, as the
+    last evaluation on that grid left it, for a few grids (least recently used dropped).
+
+    A controller asks for the posterior again after every bearing, with the same prior
+    (so the same first grid) and the bearings so far: the sum of the prior and the
+    bearings it had already evaluated there, in the same order, is the same array, so
+    only the new bearings are evaluated (bit for bit the same result)."""
+
+    GRIDS = 4  # grids kept
+    DEPTH = 64  # bearings kept per grid
+
+    def __init__(self) -> None:
+        self._grids: dict[bytes, list[tuple[bytes, np.ndarray]]] = {}
+
+    def start(self, grid: bytes, keys: list[bytes]) -> tuple[int, np.ndarray | None]:
+        """(k, lp): the log posterior after the prior and the first k of these bearings (a
+        copy), or (0, None) when this grid is not held."""
+        chain = self._grids.pop(grid, None)
+        if chain is None:
+            return 0, None
+        self._grids[grid] = chain  # most recently used last
+        k = 0
+        while k < len(keys) and k + 1 < len(chain) and chain[k + 1][0] == keys[k]:
+            k += 1
+        del chain[k + 1:]
+        return k, chain[k][1].copy()
+
+    def keep(self, grid: bytes, k: int, key: bytes, lp: np.ndarray) -> None:
+        """Hold ``lp``: the prior's (k = 0, ``key`` unused) or after the k-th bearing."""
+        if k == 0:
+            self._grids.pop(grid, None)
+            self._grids[grid] = [(key, lp.copy())]
+            while len(self._grids) > self.GRIDS:
+                del self._grids[next(iter(self._grids))]
+            return
+        chain = self._grids.get(grid)
+        if chain is not None and len(chain) == k and k <= self.DEPTH:
+            chain.append((key, lp.copy()))
+
+
+_PREFIXES = _Prefixes()
+
+
+def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key=None) -> np.ndarray:
     """log prior + log likelihood (Eq 5.1) at every cell, up to a constant, bearing by
     bearing (arrays of one grid stay in cache).  The residual z_i - atan2(ey, ex),
     wrapped to (-pi, pi], is atan2 of the cross and dot products of the bearing's
     direction with the cell's offset; an ambiguous bearing's nearer half is
     atan(|cross| / |dot|) in [0, pi/2], its far half's residual pi - near.  On a cell
-    that is the sensor itself the bearing's angle is atan2(0, 0) = 0 (the residual z)."""
-    if L0 is None:  # a uniform prior on the support
-        lp = np.zeros_like(X)
-    else:
-        dx, dy = X - m0[0], Y - m0[1]
-        lp = -0.5 * (L0[0, 0] * dx * dx + 2.0 * L0[0, 1] * dx * dy + L0[1, 1] * dy * dy)
-    if support is not None:
-        lp = np.where(support(X, Y), lp, -np.inf)
+    that is the sensor itself the bearing's angle is atan2(0, 0) = 0 (the residual z).
+    A bearing's offsets are a row (x) and a column (y) of the grid, combined once per
+    cell.  With ``grid_key`` (the grid and prior, no support) the prior and the bearings
+    evaluated on that grid before, the same in the same order, are taken from
+    ``_PREFIXES`` and what is evaluated here is kept there."""
+    n = len(z)
+    keys = [np.array([z[i], S[i, 0], S[i, 1], var0[i], sp2[i], amb[i]], dtype=float).tobytes() for i in range(n)] \
+        if grid_key is not None else []
+    start, lp = _PREFIXES.start(grid_key, keys) if grid_key is not None else (0, None)
+    if lp is None:
+        if L0 is None:  # a uniform prior on the support
+            lp = np.zeros_like(X)
+        else:
+            dx, dy = X - m0[0], Y - m0[1]
+            lp = -0.5 * (L0[0, 0] * dx * dx + 2.0 * L0[0, 1] * dx * dy + L0[1, 1] * dy * dy)
+        if support is not None:
+            lp = np.where(support(X, Y), lp, -np.inf)
+        if grid_key is not None:
+            _PREFIXES.keep(grid_key, 0, b"", lp)
     cz, sz = np.cos(z), np.sin(z)
-    for i in range(len(z)):
-        ex, ey = X - S[i, 0], Y - S[i, 1]
-        cross = sz[i] * ex
-        cross -= cz[i] * ey  # r sin(z - theta)
-        dot = cz[i] * ex
-        dot += sz[i] * ey  # r cos(z - theta)
+    for i in range(start, n):
+        ex, ey = xs - S[i, 0], ys - S[i, 1]  # a row and a column of the cells' offsets
+        cross = np.subtract.outer(cz[i] * ey, sz[i] * ex)  # -(r sin(z - theta))
+        dot = np.add.outer(sz[i] * ey, cz[i] * ex)  # r cos(z - theta)
         if amb[i]:
             np.abs(cross, out=cross)
             np.abs(dot, out=dot)
@@ -80,6 +133,7 @@ def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None) -> np.nd
             with np.errstate(over="ignore"):  # |dot| ~ 0 off the sensor: atan(inf) = pi / 2
                 d = np.arctan(np.divide(cross, dot, out=cross), out=cross)
         else:
+            np.negative(cross, out=cross)
             d = np.arctan2(cross, dot, out=cross)
         j, k = _on_cell(S[i, 1], ys), _on_cell(S[i, 0], xs)
         if j >= 0 and k >= 0:
@@ -88,9 +142,9 @@ def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None) -> np.nd
         if sp2[i] > 0.0:
             ex *= ex
             ey *= ey
-            ex += ey
-            np.maximum(ex, 1e-12, out=ex)
-            var = np.divide(sp2[i], ex, out=ex)
+            r2 = np.add.outer(ey, ex)
+            np.maximum(r2, 1e-12, out=r2)
+            var = np.divide(sp2[i], r2, out=r2)
             var += var0[i]
             lp -= 0.5 * np.log(var)
             iv = np.divide(1.0, var, out=var)
@@ -109,6 +163,8 @@ def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None) -> np.nd
         d *= iv
         d *= 0.5
         lp -= d
+        if grid_key is not None:
+            _PREFIXES.keep(grid_key, i + 1, keys[i], lp)
     return lp
 
 
@@ -160,7 +216,10 @@ def grid_posterior(z_rad, sensors_xy_m, sigma_rad, *, prior_mean=None, prior_cov
     for k in range(passes):
         xs, ys = np.linspace(lo[0], hi[0], cells), np.linspace(lo[1], hi[1], cells)
         X, Y = np.meshgrid(xs, ys)
-        lp = _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support)
+        key = None
+        if k == 0 and support is None and L0 is not None:  # the prior's grid: the same for the same prior
+            key = np.concatenate([lo, hi, m0, L0.reshape(-1), [cells]]).tobytes()
+        lp = _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support, key)
         if not np.isfinite(lp.max()):
             raise ValueError("no grid cell lies inside the support")
         w, mean, cov = _moments(X, Y, lp)
