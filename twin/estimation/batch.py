@@ -147,6 +147,13 @@ class _Problem:
             self.m0 = (float(m0[0]), float(m0[1]))
             self.L = (P0[1, 1] / det, -P0[0, 1] / det, P0[0, 0] / det)
 
+    def with_weights(self, w) -> "_Problem":
+        """This problem under the weights ``w`` (N,)."""
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        new.w = w
+        return new
+
     def residuals(self, x0: float, x1: float) -> np.ndarray:
         d = self.z - np.arctan2(x1 - self.sy, x0 - self.sx)
         if self.all_amb:
@@ -219,7 +226,14 @@ class _FewProblem(_Problem):
 
     def __init__(self, z, sx, sy, w, amb, prior):
         super().__init__(z, sx, sy, w, amb, prior)
-        self._rows = list(zip(z.tolist(), sx.tolist(), sy.tolist(), w.tolist(), amb.tolist()))
+        self._lists = (z.tolist(), sx.tolist(), sy.tolist(), amb.tolist())
+        self._rows = list(zip(*self._lists[:3], w.tolist(), self._lists[3]))
+
+    def with_weights(self, w) -> "_FewProblem":
+        new = super().with_weights(w)
+        z, sx, sy, a = self._lists
+        new._rows = list(zip(z, sx, sy, w.tolist(), a))
+        return new
 
     def _residual(self, z: float, a: bool, dy: float, dx: float) -> float:
         d = z - math.atan2(dy, dx)
@@ -235,10 +249,16 @@ class _FewProblem(_Problem):
         return np.array([res(z, a, x1 - sy, x0 - sx) for z, sx, sy, _, a in self._rows])
 
     def cost(self, x0: float, x1: float) -> float:
-        res = self._residual
         J = 0.0
+        wrap_all = not self.all_amb
+        pi, floor, atan2 = math.pi, math.floor, math.atan2
         for z, sx, sy, w, a in self._rows:
-            r = res(z, a, x1 - sy, x0 - sx)
+            r = z - atan2(x1 - sy, x0 - sx)  # the residual, as _residual
+            if wrap_all:
+                r = r - TWO_PI * floor((r + pi) / TWO_PI)
+            if a:
+                r = 2.0 * r
+                r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
             J += w * (r * r)
         if self.prior is not None:
             J += self._prior_cost(x0, x1)
@@ -341,6 +361,179 @@ def _degenerate_start(z, sx, sy, amb) -> tuple[float, float]:
     return cx + (far + spread) * dx, cy + (far + spread) * dy
 
 
+class BatchProblem:
+    """The bearings and prior of ``solve_batch``, checked once, to solve from several
+    starts (``solve``): ``consistent_fix`` follows each mode of an ambiguous set from
+    its own start.  Arguments and errors as in ``solve_batch``."""
+
+    def __init__(self, z_rad, sensors_xy_m, sigma_rad=DEFAULT_SIGMA_RAD, *, ambiguous=False, prior_mean=None,
+                 prior_cov=None, position_sigma_m=0.0):
+        z = np.asarray(z_rad, dtype=float).reshape(-1)
+        S = np.asarray(sensors_xy_m, dtype=float)
+        if z.size == 0 and S.size == 0:
+            S = S.reshape(0, 2)
+        if S.ndim != 2 or S.shape[1] != 2 or S.shape[0] != z.size:
+            raise ValueError("sensors_xy_m must have shape (N, 2) matching z_rad (N,)")
+        n = z.size
+        sig = np.broadcast_to(np.asarray(sigma_rad, dtype=float), (n,))
+        amb = np.broadcast_to(np.asarray(ambiguous, dtype=bool), (n,))
+        if not (np.all(np.isfinite(z)) and np.all(np.isfinite(S))):
+            raise ValueError("bearings and sensor positions must be finite")
+        if n and not (np.all(sig > 0.0) and np.all(np.isfinite(sig))):
+            raise ValueError("sigma_rad must be positive and finite")
+        self.prior = check_prior(prior_mean, prior_cov)
+        self.n, self.z, self.amb = n, z, amb
+        if n == 0:
+            return
+        self.sx = np.ascontiguousarray(S[:, 0])
+        self.sy = np.ascontiguousarray(S[:, 1])
+        sp = np.broadcast_to(np.asarray(position_sigma_m, dtype=float), (n,))
+        if not (np.all(sp >= 0.0) and np.all(np.isfinite(sp))):
+            raise ValueError("position_sigma_m must be >= 0 and finite")
+        self.var0 = sig * sig
+        self.with_pos = bool(np.any(sp > 0.0))
+        self.sp2 = sp * sp
+        self.w0 = 1.0 / self.var0
+        self.cx, self.cy = float(np.mean(self.sx)), float(np.mean(self.sy))
+        self.spread = max(float(np.max(np.hypot(self.sx - self.cx, self.sy - self.cy))), 1.0)
+        self._problem = (_FewProblem if n <= FEW_BEARINGS else _Problem)(z, self.sx, self.sy, self.w0, amb,
+                                                                          self.prior)
+        self._cands: list[tuple[float, float]] | None = None
+        if self.with_pos and n <= FEW_BEARINGS:
+            self._rows = list(zip(self.sx.tolist(), self.sy.tolist(), self.var0.tolist(), self.sp2.tolist()))
+
+    def weights_at(self, xa: float, xb: float) -> np.ndarray:
+        """1 / (sigma_i^2 + sigma_pos_i^2 / r_i^2), r_i the range from sensor i to (xa, xb)."""
+        if not self.with_pos:
+            return self.w0
+        if self.n <= FEW_BEARINGS:  # the same arithmetic in Python floats
+            out = []
+            for sx, sy, v0, s2 in self._rows:
+                dx, dy = xa - sx, xb - sy
+                r2 = dx * dx + dy * dy
+                out.append(1.0 / (v0 + s2 / (r2 if r2 >= MIN_RANGE2_M2 else MIN_RANGE2_M2)))
+            return np.array(out)
+        r2 = np.maximum((xa - self.sx) ** 2 + (xb - self.sy) ** 2, MIN_RANGE2_M2)
+        return 1.0 / (self.var0 + self.sp2 / r2)
+
+    def problem(self, w) -> _Problem:
+        """Residuals, cost and linearization under the weights ``w``."""
+        return self._problem.with_weights(w)
+
+    def solve(self, x0=None, *, start_at_x0: bool = False, max_iter: int = 50, tol_sigma: float = 1e-6,
+              rank_rtol: float = 1e-9, max_range_factor: float = 1e4, position_corr=None,
+              common_sigma_rad: float = 0.0) -> BatchResult:
+        """``solve_batch`` of these bearings from ``x0`` (see there)."""
+        n, prior = self.n, self.prior
+        if n == 0:
+            if prior is not None:
+                m0, P0 = prior
+                info = np.linalg.inv(P0)
+                return BatchResult(m0, P0, info, STATUS_CONVERGED, 2, 0, 0.0, 0,
+                                   "no bearings: the prior is the estimate")
+            return BatchResult(np.zeros(2), UNOBSERVED_VAR_M2 * np.eye(2), np.zeros((2, 2)),
+                               STATUS_NO_MEASUREMENTS, 0, 0, 0.0, 0, "no bearings")
+        z, amb, sx, sy = self.z, self.amb, self.sx, self.sy
+        cx, cy, spread = self.cx, self.cy, self.spread
+        max_range = max_range_factor * spread
+        if prior is not None:
+            max_range += math.hypot(prior[0][0] - cx, prior[0][1] - cy)
+        weights_at = self.weights_at
+
+        cands: list[tuple[float, float]] = []
+        if x0 is not None:
+            p = np.asarray(x0, dtype=float).reshape(-1)
+            if p.shape != (2,) or not np.all(np.isfinite(p)):
+                raise ValueError("x0 must be a finite point (x_m, y_m)")
+            cands.append((float(p[0]), float(p[1])))
+        elif start_at_x0:
+            raise ValueError("start_at_x0 needs x0")
+        if not start_at_x0:
+            if prior is not None:
+                cands.append((float(prior[0][0]), float(prior[0][1])))
+            if self._cands is None:
+                self._cands = _start_candidates(z, sx, sy, self.w0, amb)
+            cands.extend(self._cands)
+        # keep starts within range and off the sensors (a bearing is undefined on its
+        # own sensor: all rays from one spot "intersect" there)
+        off = 1e-6 * spread
+        cands = [c for c in cands if math.hypot(c[0] - cx, c[1] - cy) <= max_range
+                 and float(np.min(np.hypot(c[0] - sx, c[1] - sy))) > off]
+        if not cands:
+            cands.append(_degenerate_start(z, sx, sy, amb))
+        best = None
+        if len(cands) == 1:  # nothing to choose from
+            best = (None, cands[0])
+        for c in cands if best is None else ():
+            J = self.problem(weights_at(*c)).cost(*c)
+            if best is None or J < best[0]:
+                best = (J, c)
+        xa, xb = best[1]
+
+        it = 0
+        w_new = None  # the weights at (xa, xb), once known
+        for _ in range(_REWEIGHT_PASSES if self.with_pos else 1):
+            w = weights_at(xa, xb) if w_new is None else w_new
+            prob = self.problem(w)
+            xa0, xb0 = xa, xb
+            xa, xb, J, F00, F01, F11, status, k = _gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range)
+            it += k
+            w_new = None
+            if status != STATUS_CONVERGED or not self.with_pos:
+                break
+            w_new = weights_at(xa, xb)
+            if float(np.max(np.abs(w_new - w) / w)) < _REWEIGHT_RTOL and math.hypot(xa - xa0, xb - xb0) < 1e-2:
+                break
+        # information and cost with the weights at the solution
+        w = weights_at(xa, xb) if w_new is None else w_new
+        prob = self.problem(w)
+        J, F00, F01, F11 = prob.linearize(xa, xb)[:4]
+
+        info = np.array([[F00, F01], [F01, F11]])
+        rank = information_rank(info, rank_rtol)
+        cov = covariance_from_information(info, rank_rtol)
+        if rank == 2 and (position_corr is not None or common_sigma_rad > 0.0):
+            cov = _sandwich(cov, prob, xa, xb, self.var0, self.sp2, position_corr, float(common_sigma_rad))
+        ranges = np.hypot(xa - sx, xb - sy)
+        near = int(np.argmin(ranges))
+        # (the median only when the nearest is that close to the farthest)
+        if n > 1 and ranges[near] < AT_SENSOR_RTOL * ranges.max() and \
+                ranges[near] < AT_SENSOR_RTOL * float(np.median(ranges)):
+            status = STATUS_AT_SENSOR
+        elif rank < 2 and status != STATUS_DIVERGED:
+            status = STATUS_DEGENERATE
+        return BatchResult(
+            estimate_xy_m=np.array([xa, xb]),
+            cov_m2=cov,
+            information=info,
+            status=status,
+            rank=rank,
+            iterations=it,
+            cost=J,
+            n=n,
+            message=_message(status, it, max_iter, rank, near),
+            residuals_rad=prob.residuals(xa, xb),
+            sigma_used_rad=np.sqrt(1.0 / w),
+            min_range_m=float(ranges[near]),
+        )
+
+
+def _message(status: str, it: int, max_iter: int, rank: int, near: int) -> str:
+    """The one-line explanation of a ``BatchResult``'s status."""
+    if status == STATUS_CONVERGED:
+        return f"converged after {it} iterations"
+    if status == STATUS_MAX_ITER:
+        return f"not converged after {max_iter} iterations"
+    if status == STATUS_DEGENERATE:
+        return ("degenerate geometry: the bearings do not fix a point (rank-"
+                f"{rank} information; one bearing, parallel bearings or sensors collinear "
+                "with the target); the position along the bearing line is arbitrary")
+    if status == STATUS_AT_SENSOR:
+        return (f"the likelihood peaks on the sensor position of bearing {near} "
+                "where its own bearing is undefined; the fix is not usable")
+    return "diverged: the likelihood keeps increasing away from the sensors (nearly parallel bearings)"
+
+
 def solve_batch(
     z_rad,
     sensors_xy_m,
@@ -383,137 +576,10 @@ def solve_batch(
     solution under the full residual covariance R (the errors do not average away).
     ``start_at_x0``: start only at ``x0`` (to follow one mode of an ambiguous set).
     """
-    z = np.asarray(z_rad, dtype=float).reshape(-1)
-    S = np.asarray(sensors_xy_m, dtype=float)
-    if z.size == 0 and S.size == 0:
-        S = S.reshape(0, 2)
-    if S.ndim != 2 or S.shape[1] != 2 or S.shape[0] != z.size:
-        raise ValueError("sensors_xy_m must have shape (N, 2) matching z_rad (N,)")
-    n = z.size
-    sig = np.broadcast_to(np.asarray(sigma_rad, dtype=float), (n,))
-    amb = np.broadcast_to(np.asarray(ambiguous, dtype=bool), (n,))
-    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(S))):
-        raise ValueError("bearings and sensor positions must be finite")
-    if n and not (np.all(sig > 0.0) and np.all(np.isfinite(sig))):
-        raise ValueError("sigma_rad must be positive and finite")
-    prior = check_prior(prior_mean, prior_cov)
-
-    if n == 0:
-        if prior is not None:
-            m0, P0 = prior
-            info = np.linalg.inv(P0)
-            return BatchResult(m0, P0, info, STATUS_CONVERGED, 2, 0, 0.0, 0,
-                               "no bearings: the prior is the estimate")
-        return BatchResult(np.zeros(2), UNOBSERVED_VAR_M2 * np.eye(2), np.zeros((2, 2)),
-                           STATUS_NO_MEASUREMENTS, 0, 0, 0.0, 0, "no bearings")
-
-    sx = np.ascontiguousarray(S[:, 0])
-    sy = np.ascontiguousarray(S[:, 1])
-    sp = np.broadcast_to(np.asarray(position_sigma_m, dtype=float), (n,))
-    if not (np.all(sp >= 0.0) and np.all(np.isfinite(sp))):
-        raise ValueError("position_sigma_m must be >= 0 and finite")
-    var0 = sig * sig
-    with_pos = bool(np.any(sp > 0.0))
-    sp2 = sp * sp
-
-    Problem = _FewProblem if n <= FEW_BEARINGS else _Problem
-    cx, cy = float(np.mean(sx)), float(np.mean(sy))
-    spread = max(float(np.max(np.hypot(sx - cx, sy - cy))), 1.0)
-    max_range = max_range_factor * spread
-    if prior is not None:
-        max_range += math.hypot(prior[0][0] - cx, prior[0][1] - cy)
-
-    def weights_at(xa: float, xb: float) -> np.ndarray:
-        if not with_pos:
-            return 1.0 / var0
-        r2 = np.maximum((xa - sx) ** 2 + (xb - sy) ** 2, MIN_RANGE2_M2)
-        return 1.0 / (var0 + sp2 / r2)
-
-    cands: list[tuple[float, float]] = []
-    if x0 is not None:
-        p = np.asarray(x0, dtype=float).reshape(-1)
-        if p.shape != (2,) or not np.all(np.isfinite(p)):
-            raise ValueError("x0 must be a finite point (x_m, y_m)")
-        cands.append((float(p[0]), float(p[1])))
-    elif start_at_x0:
-        raise ValueError("start_at_x0 needs x0")
-    if not start_at_x0:
-        if prior is not None:
-            cands.append((float(prior[0][0]), float(prior[0][1])))
-        cands.extend(_start_candidates(z, sx, sy, 1.0 / var0, amb))
-    # keep starts within range and off the sensors (a bearing is undefined on its
-    # own sensor: all rays from one spot "intersect" there)
-    off = 1e-6 * spread
-    cands = [c for c in cands if math.hypot(c[0] - cx, c[1] - cy) <= max_range
-             and float(np.min(np.hypot(c[0] - sx, c[1] - sy))) > off]
-    if not cands:
-        cands.append(_degenerate_start(z, sx, sy, amb))
-    best = None
-    for c in cands:
-        J = Problem(z, sx, sy, weights_at(*c), amb, prior).cost(*c)
-        if best is None or J < best[0]:
-            best = (J, c)
-    xa, xb = best[1]
-
-    it = 0
-    for _ in range(_REWEIGHT_PASSES if with_pos else 1):
-        w = weights_at(xa, xb)
-        prob = Problem(z, sx, sy, w, amb, prior)
-        xa0, xb0 = xa, xb
-        xa, xb, J, F00, F01, F11, status, k = _gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range)
-        it += k
-        if status != STATUS_CONVERGED or not with_pos:
-            break
-        w_new = weights_at(xa, xb)
-        if float(np.max(np.abs(w_new - w) / w)) < _REWEIGHT_RTOL and math.hypot(xa - xa0, xb - xb0) < 1e-2:
-            break
-    # information and cost with the weights at the solution
-    w = weights_at(xa, xb)
-    prob = Problem(z, sx, sy, w, amb, prior)
-    J, F00, F01, F11 = prob.linearize(xa, xb)[:4]
-
-    info = np.array([[F00, F01], [F01, F11]])
-    rank = information_rank(info, rank_rtol)
-    cov = covariance_from_information(info, rank_rtol)
-    if rank == 2 and (position_corr is not None or common_sigma_rad > 0.0):
-        cov = _sandwich(cov, prob, xa, xb, var0, sp2, position_corr, float(common_sigma_rad))
-    ranges = np.hypot(xa - sx, xb - sy)
-    near = int(np.argmin(ranges))
-    if n > 1 and ranges[near] < AT_SENSOR_RTOL * float(np.median(ranges)):
-        status = STATUS_AT_SENSOR
-    elif rank < 2 and status != STATUS_DIVERGED:
-        status = STATUS_DEGENERATE
-    messages = {
-        STATUS_CONVERGED: f"converged after {it} iterations",
-        STATUS_MAX_ITER: f"not converged after {max_iter} iterations",
-        STATUS_DEGENERATE: (
-            "degenerate geometry: the bearings do not fix a point (rank-"
-            f"{rank} information; one bearing, parallel bearings or sensors collinear "
-            "with the target); the position along the bearing line is arbitrary"
-        ),
-        STATUS_AT_SENSOR: (
-            f"the likelihood peaks on the sensor position of bearing {near} "
-            "where its own bearing is undefined; the fix is not usable"
-        ),
-        STATUS_DIVERGED: (
-            "diverged: the likelihood keeps increasing away from the sensors "
-            "(nearly parallel bearings)"
-        ),
-    }
-    return BatchResult(
-        estimate_xy_m=np.array([xa, xb]),
-        cov_m2=cov,
-        information=info,
-        status=status,
-        rank=rank,
-        iterations=it,
-        cost=J,
-        n=n,
-        message=messages[status],
-        residuals_rad=prob.residuals(xa, xb),
-        sigma_used_rad=np.sqrt(1.0 / w),
-        min_range_m=float(ranges[near]),
-    )
+    return BatchProblem(z_rad, sensors_xy_m, sigma_rad, ambiguous=ambiguous, prior_mean=prior_mean,
+                        prior_cov=prior_cov, position_sigma_m=position_sigma_m).solve(
+        x0, start_at_x0=start_at_x0, max_iter=max_iter, tol_sigma=tol_sigma, rank_rtol=rank_rtol,
+        max_range_factor=max_range_factor, position_corr=position_corr, common_sigma_rad=common_sigma_rad)
 
 
 #: Iteratively reweighted passes of ``solve_batch`` with a sensor position error.

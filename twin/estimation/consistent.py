@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import chdtrc, erfc
 
-from .batch import BatchResult, solve_batch
+from .batch import BatchProblem, BatchResult, solve_batch
 
 #: Starts evaluated per solve at most (the lowest-cost distinct crossings).
 MAX_STARTS = 6
@@ -113,9 +113,9 @@ def _starts(z, S, sig, prior_mean, prior_cov, x0s, sep_m: float) -> list[np.ndar
 
 def _modes(z, S, sig, amb, prior_mean, prior_cov, x0s, sp, corr, common, sep_m) -> list[Mode]:
     sols: list[BatchResult] = []
+    problem = BatchProblem(z, S, sig, ambiguous=amb, prior_mean=prior_mean, prior_cov=prior_cov, position_sigma_m=sp)
     for x0 in _starts(z, S, sig, prior_mean, prior_cov, x0s, sep_m):
-        r = solve_batch(z, S, sig, ambiguous=amb, x0=x0, start_at_x0=True, prior_mean=prior_mean,
-                        prior_cov=prior_cov, position_sigma_m=sp, position_corr=corr, common_sigma_rad=common)
+        r = problem.solve(x0, start_at_x0=True, position_corr=corr, common_sigma_rad=common)
         if r.rank < 2 or r.status not in ("converged", "max_iterations"):
             continue
         dup = False
@@ -128,8 +128,7 @@ def _modes(z, S, sig, amb, prior_mean, prior_cov, x0s, sp, corr, common, sep_m) 
         if not dup:
             sols.append(r)
     if not sols:  # nothing converged: the plain multi-start solve, whatever its status
-        sols = [solve_batch(z, S, sig, ambiguous=amb, prior_mean=prior_mean, prior_cov=prior_cov,
-                            position_sigma_m=sp, position_corr=corr, common_sigma_rad=common)]
+        sols = [problem.solve(position_corr=corr, common_sigma_rad=common)]
     logw = np.array([-0.5 * r.cost + 0.5 * math.log(max(np.linalg.det(r.cov_m2), 1e-300)) for r in sols])
     w = np.exp(logw - logw.max())
     w /= w.sum()
