@@ -173,7 +173,9 @@ def _moments(X, Y, lp):
     w /= w.sum()
     mx, my = float(np.sum(w * X)), float(np.sum(w * Y))
     dx, dy = X - mx, Y - my
-    cov = np.array([[np.sum(w * dx * dx), np.sum(w * dx * dy)], [np.sum(w * dx * dy), np.sum(w * dy * dy)]])
+    wx = w * dx
+    cxy = np.sum(wx * dy)
+    cov = np.array([[np.sum(wx * dx), cxy], [cxy, np.sum(w * dy * dy)]])
     return w, np.array([mx, my]), cov
 
 
@@ -225,8 +227,9 @@ def grid_posterior(z_rad, sensors_xy_m, sigma_rad, *, prior_mean=None, prior_cov
         w, mean, cov = _moments(X, Y, lp)
         cell = max(xs[1] - xs[0], ys[1] - ys[0])
         held = w > 1e-9 * w.max()
-        nlo = np.array([X[held].min(), Y[held].min()]) - cell
-        nhi = np.array([X[held].max(), Y[held].max()]) + cell
+        cols, rows = xs[held.any(axis=0)], ys[held.any(axis=1)]  # the held cells' x and y values
+        nlo = np.array([cols.min(), rows.min()]) - cell
+        nhi = np.array([cols.max(), rows.max()]) + cell
         if k + 1 == passes or np.max(nhi - nlo) > 0.5 * np.max(hi - lo):
             break
         lo, hi = nlo, nhi
