@@ -76,3 +76,38 @@ def test_posterior_fix_is_the_posterior_of_the_bearings_the_consistent_fix_kept(
     assert fix.consistent.rejected == cf.rejected == [3]
     g = grid_posterior(np.delete(z, 3), np.delete(S, 3, axis=0), SIG, **kw)
     assert np.array_equal(fix.mean_xy_m, g.mean_xy_m) and np.array_equal(fix.cov_m2, g.cov_m2)
+
+
+def _cold(fn):
+    """``fn()`` in a thread of its own: a grid posterior with nothing evaluated before it."""
+    import threading
+
+    out = []
+    t = threading.Thread(target=lambda: out.append(fn()))
+    t.start()
+    t.join()
+    return out[0]
+
+
+def test_a_grid_posterior_is_the_same_whatever_was_evaluated_before_it():
+    """The first grid keeps its prior and bearings between calls (a controller's next fix
+    evaluates only its new bearings): growing sets, a bearing dropped from the middle and
+    put back, another prior in between, each equal bit for bit to the same call alone."""
+    truth = np.array([30.0, 20.0])
+    rng = np.random.default_rng(5)
+    S = rng.uniform(-60.0, 60.0, (6, 2))
+    z = _bearings(truth, S, rng)
+    kw = dict(prior_mean=[0.0, 0.0], prior_cov=50.0**2 * np.eye(2), position_sigma_m=2.5)
+    other = dict(kw, prior_mean=[5.0, -5.0])
+    subsets = [[0], [0, 1], [0, 1, 2], [0, 2], [0, 2, 3], [0, 1, 2, 3], [0, 1, 2, 3, 4, 5]]
+    for idx in subsets:
+        for prior in (kw, other):
+            warm = grid_posterior(z[idx], S[idx], SIG, **prior)
+            cold = _cold(lambda: grid_posterior(z[idx], S[idx], SIG, **prior))
+            assert np.array_equal(warm.mean_xy_m, cold.mean_xy_m) and np.array_equal(warm.cov_m2, cold.cov_m2)
+    moved = S.copy()
+    moved[1, 0] += 1e-9  # a bearing from another spot is evaluated anew
+    warm = grid_posterior(z[:3], moved[:3], SIG, **kw)
+    cold = _cold(lambda: grid_posterior(z[:3], moved[:3], SIG, **kw))
+    assert np.array_equal(warm.mean_xy_m, cold.mean_xy_m) and np.array_equal(warm.cov_m2, cold.cov_m2)
+    assert not np.array_equal(warm.mean_xy_m, grid_posterior(z[:3], S[:3], SIG, **kw).mean_xy_m)

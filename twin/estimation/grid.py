@@ -27,6 +27,7 @@ three transcendental calls a cell (atan2 or atan, the log of the variance, an ex
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -93,7 +94,14 @@ class _Prefixes:
             chain.append((key, lp.copy()))
 
 
-_PREFIXES = _Prefixes()
+_LOCAL = threading.local()  # a thread's own prefixes: a chain is read and extended by one caller at a time
+
+
+def _prefixes() -> _Prefixes:
+    held = getattr(_LOCAL, "prefixes", None)
+    if held is None:
+        held = _LOCAL.prefixes = _Prefixes()
+    return held
 
 
 def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key=None) -> np.ndarray:
@@ -106,11 +114,12 @@ def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key
     A bearing's offsets are a row (x) and a column (y) of the grid, combined once per
     cell.  With ``grid_key`` (the grid and prior, no support) the prior and the bearings
     evaluated on that grid before, the same in the same order, are taken from
-    ``_PREFIXES`` and what is evaluated here is kept there."""
+    the thread's ``_Prefixes`` and what is evaluated here is kept there."""
     n = len(z)
     keys = [np.array([z[i], S[i, 0], S[i, 1], var0[i], sp2[i], amb[i]], dtype=float).tobytes() for i in range(n)] \
         if grid_key is not None else []
-    start, lp = _PREFIXES.start(grid_key, keys) if grid_key is not None else (0, None)
+    pre = _prefixes() if grid_key is not None else None
+    start, lp = pre.start(grid_key, keys) if pre is not None else (0, None)
     if lp is None:
         if L0 is None:  # a uniform prior on the support
             lp = np.zeros_like(X)
@@ -119,8 +128,8 @@ def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key
             lp = -0.5 * (L0[0, 0] * dx * dx + 2.0 * L0[0, 1] * dx * dy + L0[1, 1] * dy * dy)
         if support is not None:
             lp = np.where(support(X, Y), lp, -np.inf)
-        if grid_key is not None:
-            _PREFIXES.keep(grid_key, 0, b"", lp)
+        if pre is not None:
+            pre.keep(grid_key, 0, b"", lp)
     cz, sz = np.cos(z), np.sin(z)
     for i in range(start, n):
         ex, ey = xs - S[i, 0], ys - S[i, 1]  # a row and a column of the cells' offsets
@@ -163,8 +172,8 @@ def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key
         d *= iv
         d *= 0.5
         lp -= d
-        if grid_key is not None:
-            _PREFIXES.keep(grid_key, i + 1, keys[i], lp)
+        if pre is not None:
+            pre.keep(grid_key, i + 1, keys[i], lp)
     return lp
 
 
