@@ -218,3 +218,32 @@ def test_the_few_bearing_solve_is_the_numpy_one_to_rounding():
             assert math.isclose(b.cost(*x), a.cost(*x), rel_tol=1e-12)
             la, lb = np.array(a.linearize(*x)), np.array(b.linearize(*x))
             assert np.allclose(lb, la, rtol=1e-11, atol=1e-12 * np.max(np.abs(la))), (trial, la, lb)
+
+
+def test_a_problem_solved_from_several_starts_is_each_solve_batch():
+    """``BatchProblem`` checks the bearings once; each of its solves, one after the other
+    on the same problem, is ``solve_batch`` from that start, bit for bit (few and many
+    bearings, with the sensor position error, correlated positions and a prior)."""
+    from twin.estimation.batch import FEW_BEARINGS, BatchProblem
+
+    rng = np.random.default_rng(8)
+    truth = np.array([20.0, 35.0])
+    for n in (3, FEW_BEARINGS + 4):
+        S = rng.uniform(-80.0, 80.0, (n, 2))
+        z = bearing(S, truth) + rng.normal(0.0, SIG, n)
+        corr = np.exp(-np.abs(np.subtract.outer(np.arange(n), np.arange(n))) / 3.0)
+        kw = dict(ambiguous=True, prior_mean=[0.0, 0.0], prior_cov=70.0**2 * np.eye(2), position_sigma_m=2.5)
+        problem = BatchProblem(z, S, SIG, **kw)
+        starts = [None, (10.0, 10.0), (-40.0, 60.0), truth, (10.0, 10.0)]
+        for x0 in starts:
+            extra = dict(position_corr=corr, common_sigma_rad=math.radians(2.0)) if x0 is not None else {}
+            a = problem.solve(x0, start_at_x0=x0 is not None, **extra)
+            b = solve_batch(z, S, SIG, x0=x0, start_at_x0=x0 is not None, **kw, **extra)
+            for f in ("estimate_xy_m", "cov_m2", "information", "residuals_rad", "sigma_used_rad"):
+                assert np.array_equal(getattr(a, f), getattr(b, f)), f
+            assert (a.status, a.rank, a.iterations, a.cost, a.message, a.min_range_m) == \
+                (b.status, b.rank, b.iterations, b.cost, b.message, b.min_range_m)
+    with pytest.raises(ValueError, match="x0 must be a finite point"):
+        BatchProblem(z, S, SIG).solve((math.nan, 0.0))
+    with pytest.raises(ValueError, match="start_at_x0 needs x0"):
+        BatchProblem(z, S, SIG).solve(start_at_x0=True)
