@@ -63,7 +63,7 @@ class _Prefixes:
     only the new bearings are evaluated (bit for bit the same result)."""
 
     GRIDS = 4  # grids kept
-    DEPTH = 64  # bearings kept per grid
+    DEPTH = 32  # bearings kept per grid (at most 4 x 33 arrays: 15 MB at the default 121 x 121 cells)
 
     def __init__(self) -> None:
         self._grids: dict[bytes, list[tuple[bytes, np.ndarray]]] = {}
