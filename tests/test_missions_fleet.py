@@ -132,6 +132,21 @@ def test_a_docked_robot_comes_back_out_for_work_released_later():
     assert summary["robots"]["boat2"]["docked_s"] == pytest.approx(homes[1][0])
 
 
+def test_out_of_contact_a_tag_beside_the_others_unsearched_lane_is_left_to_it():
+    """On the 20 m link the boats never hear each other: boat2, on its way to meet boat1
+    after its own lanes, hears tag a beside a lane of boat1's strip (boat1 has searched it
+    by then, but boat2 cannot know) and leaves it to boat1: every tag is localized once
+    (without the rule boat2 localized a a second time)."""
+    s, summary, records = _run("comms.links[0].kind=low_power")
+    assert not [r for r in records if r["kind"] == "message" and r["delivered"]]  # never in contact
+    log = [r["text"] for r in records if r["kind"] == "log"]
+    left = [t for t in log if t.startswith("boat2: a heard at") and t.endswith("left to boat1")]
+    assert left, log
+    localized = [(r["robot"], r["tag"]) for r in summary["localization"] if r["status"] == "localized"]
+    assert sorted(t for _, t in localized) == ["a", "b", "c"], localized  # each tag once
+    assert ("boat1", "a") in localized
+
+
 # ------------------------------------------------------------------ the ledger and its protocol
 def _team(name, lanes, owners):
     return Teammate(name, ["a", "b"], lanes, owners, [q for q in ("a", "b") if q != name])
@@ -206,6 +221,33 @@ def test_a_robot_going_home_early_releases_the_rest_of_its_lane():
     for i in range(6):
         b.ledger.set_lane(i, stage=2)
     assert b.next_job((0.0, 0.0), 100.0, lambda p, q: 1.0, 1.0) == ("tag", "t", (5.0, 5.0))  # then its tag
+
+
+def test_a_tag_is_left_to_the_owner_of_the_nearest_unsearched_lane_only_out_of_contact():
+    owners = ["a"] * 3 + ["b"] * 3  # lanes at y = 0, 20, ..., 100
+    a, b = _team("a", LANES, owners), _team("b", LANES, owners)
+    assert b.left_to("t", (250.0, 22.0), 1000.0) == "a"  # beside a's lane 1; a never heard: its strip
+    assert b.left_to("t", (250.0, 78.0), 1000.0) is None  # beside b's own lane 4
+    assert b.left_to("t", (900.0, 30.0), 1000.0) == "a"  # past the lane's end: nearest is still lane 1
+    a.ledger.set_status(t=990.0, xy=[0.0, 0.0])
+    b.ledger.merge(a.ledger.wire())
+    assert b.left_to("t", (250.0, 22.0), 1000.0) is None  # in contact: b takes it on, its claim tells a
+    assert b.left_to("t", (250.0, 22.0), 990.0 + b.p.fresh_s + 1.0) == "a"  # out of contact again
+    a.ledger.set_lane(1, stage=2)  # a searched lane 1 (and b receives that)
+    b.ledger.merge(a.ledger.wire())
+    assert b.left_to("t", (250.0, 22.0), 2000.0) is None
+    a.release()  # a goes home: its lanes and tags are anyone's
+    b.ledger.merge(a.ledger.wire())
+    assert b.left_to("t", (250.0, 42.0), 2000.0) is None
+    b0 = _team("b", LANES, owners)
+    b0.ledger.robots["a"].update(t=0.0, launch=True)  # the launch plan, as the executive gives it
+    assert b0.left_to("t", (250.0, 22.0), 200.0) is None  # within fresh_s of the launch: presumed in contact
+    assert b0.left_to("t", (250.0, 22.0), 400.0) == "a"
+    c = _team("b", LANES, owners)
+    a2 = _team("a", LANES, owners)
+    a2.claim_tag("t", (250.0, 22.0))
+    c.ledger.merge(a2.ledger.wire())
+    assert c.left_to("t", (250.0, 22.0), 1e4) is None and not c.tag_mine("t")  # a claim decides, not the lanes
 
 
 def test_the_protocol_runs_over_the_hardware_udp_radio():

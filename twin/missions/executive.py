@@ -195,6 +195,7 @@ class _Executive:
         self.team = None  # twin.missions.teamwork.Teammate when the mission has several robots
         self.on_lane = None  # (lane, end) while driving along a coverage lane
         self.tour0 = None  # (tour, lanes left out): ``planned_tour``, once
+        self.left: set[str] = set()  # tags heard and left to the robot whose unsearched lane they are near
 
     # ---------------------------------------------------------------- checkpoints
     def checkpoint(self, step: int, leg: int | None, todo: list | None = None) -> None:
@@ -270,6 +271,19 @@ class _Executive:
         if self.team is not None:
             return self.team.tag_mine(name)
         return self.ctx.claims.get(name, self.name) == self.name
+
+    def left_to(self, name: str, here: Point) -> str | None:
+        """Another robot that tag ``name``, heard at ``here``, is left to: out of contact,
+        the owner of the nearest lane not searched yet, as far as this robot knows
+        (``Teammate.left_to``). Logged once per tag."""
+        if self.team is None:
+            return None
+        peer = self.team.left_to(name, here, self.env.now)
+        if peer is not None and name not in self.left:
+            self.left.add(name)
+            self.ctx.log(f"{self.name}: {name} heard at ({here[0]:.0f}, {here[1]:.0f}), nearest a lane {peer} has "
+                         f"not searched (out of contact): left to {peer}", robot=self.name)
+        return peer
 
     def closed(self, name: str) -> bool:
         """Localized or given up, by this robot or (as far as it has heard) another."""
@@ -353,7 +367,7 @@ class _Executive:
             def on_listen(d):
                 if d.n_pulses > 0:
                     tag = self.ctx.tag_by_frequency(d.frequency_mhz)
-                    if not self.closed(tag.name) and self.mine(tag.name):
+                    if not self.closed(tag.name) and self.mine(tag.name) and not self.left_to(tag.name, d.xy_m):
                         hit["tag"], hit["xy"], hit["rssi"] = tag, d.xy_m, d.rssi_dbm
                         return "detection"
                 w = self.watchdog()

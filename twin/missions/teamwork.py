@@ -43,6 +43,15 @@ def lane_key(lane) -> tuple:
     return (lane.region, lane.lane, ends)
 
 
+def _segment_distance_m(p, lane) -> float:
+    """Distance from point ``p`` to the segment of ``lane``, m."""
+    (ax, ay), (bx, by) = lane.start_xy, lane.end_xy
+    dx, dy = bx - ax, by - ay
+    n = dx * dx + dy * dy
+    u = 0.0 if n == 0 else min(1.0, max(0.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / n))
+    return math.hypot(p[0] - ax - u * dx, p[1] - ay - u * dy)
+
+
 class Teammate:
     """One robot's side of the shared work (see the module docstring)."""
 
@@ -130,6 +139,27 @@ class Teammate:
     def close_tag(self, name: str, xy=None) -> None:
         if not self.ledger.tag_closed(name):
             self.ledger.set_tag(name, owner=self.name, stage=CLOSED, xy=xy)
+
+    def left_to(self, name: str, here, now: float) -> str | None:
+        """The robot a tag heard at ``here`` (this robot's position) is left to, or None
+        when this robot may take it on. A tag nobody has claimed (as far as this robot has
+        heard) belongs to the owner of the lane nearest ``here`` while that owner has not
+        searched it and is out of contact: its record (the launch plan's at t = 0) older
+        than ``fresh_s``. The launch plan's strips, and every grant and release since, are
+        claims made before anyone heard the tag. Out of contact two robots would otherwise
+        both localize a tag, the one on its own lane, the other passing by (on the way to
+        its strip or to meet a robot); in contact, and for ``fresh_s`` after the launch
+        (the first messages of a lossy link may take that long), this robot takes it on
+        and its claim tells the owner (on the zigbee link, taking it on is worth more:
+        the owner with the longer strip is the one that runs out)."""
+        L = self.ledger
+        if name in L.tags:  # claimed (``tag_mine`` decides), released (anyone's) or closed
+            return None
+        i = min(range(len(self.lanes)), key=lambda k: _segment_distance_m(here, self.lanes[k]))
+        owner = L.lane_owner(i)
+        if owner in (None, self.name) or L.lane_done(i) or now - L.robots[owner]["t"] <= self.p.fresh_s:
+            return None
+        return owner
 
     def my_claimed_tags(self) -> list[str]:
         return [n for n, e in self.ledger.tags.items() if e["owner"] == self.name and e["stage"] == CLAIMED]
