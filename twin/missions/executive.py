@@ -306,6 +306,21 @@ class _Executive:
                 and self.attempts[t.name] < self.p.max_attempts_per_tag
                 and self.edge_tries[t.name] < self.p.max_edge_retries]
 
+    def along(self, lane, end=None) -> None:
+        """Driving along ``lane`` toward ``end`` (None: not on a lane); the fleet hears
+        which end with the position (its record's ``to``), so an idle robot can tell how
+        much of the lane is left to split."""
+        self.on_lane = None if lane is None else (lane, tuple(end))
+        if self.team is not None:
+            self.team.ledger.mine["to"] = None if lane is None else [float(end[0]), float(end[1])]
+
+    def cut_pending(self, goal) -> bool:
+        """True while driving along a lane toward ``goal``, its end, after its far piece
+        went to an asker (``Teammate.cut``): the drive stops and goes to the cut instead."""
+        team, on = self.team, self.on_lane
+        return (team is not None and team.cut is not None and on is not None and tuple(goal) == tuple(on[1])
+                and team.cut[0] == team.lane_id(on[0]))
+
     def watchdog(self) -> str | None:
         """Mid-drive check (rates are learnt only between actions: the odometer counts a
         drive when it ends)."""
@@ -365,6 +380,8 @@ class _Executive:
             hit: dict = {}
 
             def on_listen(d):
+                if self.cut_pending(goal):
+                    return "cut"
                 if d.n_pulses > 0:
                     tag = self.ctx.tag_by_frequency(d.frequency_mhz)
                     if not self.closed(tag.name) and self.mine(tag.name) and not self.left_to(tag.name, d.xy_m):
@@ -383,6 +400,9 @@ class _Executive:
             if out.stopped_by == "reserve":
                 self.stop_reason = hit["why"]
                 return False
+            if out.stopped_by == "cut":  # the far piece of this lane went to an asker: drive to the cut
+                goal = self.team.cut[1]
+                continue
             if out.stopped_by == "detection":
                 origin = self.here()
                 n = len(self.searches)
@@ -395,6 +415,12 @@ class _Executive:
                     self.checkpoint(*self.lane)
                 continue  # resume: drive on to the goal from wherever we are
             if out.goto.reached:
+                team = self.team
+                if team is not None and team.cut is not None and self.on_lane is not None and goal == team.cut[1]:
+                    team.cut = None
+                    if team.owns(self.on_lane[0]):  # the asker never acknowledged the piece: it is this robot's
+                        goal = self.on_lane[1]
+                        continue
                 return True
             if out.goto.reason == "battery empty":
                 self.stop_reason = "battery empty"
@@ -566,9 +592,9 @@ class _Executive:
                 ctx.phase(self.name, "shared work", f"lane {i} ({lane.length_m:.0f} m) from ({a[0]:.0f}, {a[1]:.0f})")
                 ok = yield from self.drive(a)
                 if ok and L.lane_owner(i) == self.name:
-                    self.on_lane = (lane, b)
+                    self.along(lane, b)
                     ok = yield from self.drive(b)
-                    self.on_lane = None
+                    self.along(None)
                     if ok and L.lane_owner(i) == self.name:
                         self.lane_searched(i)
                 if not ok:
@@ -626,6 +652,8 @@ class _Executive:
                 if team.answered(peer):
                     got = L.my_open_lanes()
                     ctx.log(f"{self.name}: {peer} granted {len(got)} lane(s)", robot=self.name)
+                    if not got:
+                        team.ask_after[peer] = env.now + team.p.ask_wait_s
                 elif not team.released_work():
                     ctx.log(f"{self.name}: no answer from {peer}", robot=self.name)
                     if kind == "meet":
@@ -635,13 +663,19 @@ class _Executive:
         return True
 
     def lane_searched(self, i: int) -> None:
-        """Lane ``i`` of the whole lake driven to its end: the fleet is told, the record says so."""
-        self.team.finished(i)
-        self.ctx.telemetry.emit("lane", self.env.now, robot=self.name, lane=i, of=len(self.team.lanes), status="done")
+        """Lane ``i`` of the whole lake driven to its end: the fleet is told, the record says
+        so (not when its far piece went to an asker: that one's record will)."""
+        if self.team.finished(i):
+            self.ctx.telemetry.emit("lane", self.env.now, robot=self.name, lane=i, of=len(self.team.lanes),
+                                    status="done")
 
     def answer(self, team) -> None:
         """News from the fleet: grant idle askers lanes from this robot's plan."""
-        for peer, lanes in team.answer_requests():
+        current = None
+        if self.on_lane is not None:  # driving along a lane: its rest may be split (the position projected onto it)
+            lane, end = self.on_lane
+            current = (team.lane_id(lane), _on_segment(self.here(), lane), tuple(end))
+        for peer, lanes in team.answer_requests(current):
             self.ctx.log(f"{self.name}: grants {peer} {len(lanes)} lane(s)" + (f" ({', '.join(map(str, lanes))})"
                          if lanes else " (none to spare)"), robot=self.name)
 
@@ -761,14 +795,14 @@ class _Executive:
             ok = True
             for leg in legs:
                 self.lane = (i, leg)
-                self.on_lane = (lane, lane.end_xy) if leg else None
+                self.along(lane if leg else None, lane.end_xy)
                 ok = yield from self.drive(lane.end_xy if leg else lane.start_xy)
                 if not ok:
                     break
             if not ok:
                 complete = False
                 break
-            self.on_lane = None
+            self.along(None)
             if self.team is not None:
                 self.lane_searched(self.team.lane_id(lane))
         else:
@@ -812,6 +846,15 @@ class _Executive:
                 return False
             yield env.timeout(600.0) | L.wait_news(env)
         return False
+
+
+def _on_segment(p: Point, lane) -> Point:
+    """The point of ``lane``'s segment nearest ``p``."""
+    (ax, ay), (bx, by) = lane.start_xy, lane.end_xy
+    dx, dy = bx - ax, by - ay
+    n = dx * dx + dy * dy
+    u = 0.0 if n == 0 else min(1.0, max(0.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / n))
+    return (ax + u * dx, ay + u * dy)
 
 
 def _teammates(execs: list[_Executive], ctx) -> None:

@@ -48,6 +48,7 @@ class FleetParams:
     fresh_s: float = 300.0  # a record younger than this is contact (five periods: lossy links at range)
     ask_wait_s: float = 180.0  # how long an idle robot waits for an answer to its request
     patience_s: float = 3600.0  # how long it waits at a rendezvous beyond the peer's predicted arrival
+    min_split_m: float = 150.0  # the shortest piece of its current lane an owner hands an asker
 
 
 def _lane_key(e: dict) -> tuple:
@@ -72,7 +73,7 @@ class Ledger:
                                        for i, o in lane_owners.items()}
         self.tags: dict[str, dict] = {}
         self.robots: dict[str, dict] = {n: {"seq": 0, "t": -1.0, "xy": None, "soc": None, "mode": "work",
-                                            "lane": None, "plan": [], "want": 0, "heard": {}, "speed": None}
+                                            "lane": None, "to": None, "plan": [], "want": 0, "heard": {}, "speed": None}
                                         for n in robot_names}
         self.news: simpy.Event | None = None  # fired by ``merge`` when something new arrived
         self.changed: simpy.Event | None = None  # fired by an own change

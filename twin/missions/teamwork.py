@@ -68,7 +68,8 @@ class Teammate:
         self.tried_tags: set[str] = set()  # released tags this robot took on (once each)
         self.met: set[str] = set()  # robots it went to meet (or asked) and did not hear from
         self.granted: dict[int, tuple[str, int]] = {}  # lane -> (asker, own seq of the grant)
-        self.ask_after: dict[str, float] = {}  # robot -> when to ask it again (it did not answer)
+        self.ask_after: dict[str, float] = {}  # robot -> when to ask it again (it did not answer, or had none)
+        self.cut: tuple[int, tuple[float, float]] | None = None  # (lane, point): the current lane split there
 
     # ------------------------------------------------------------- lanes of the tour
     def lane_id(self, lane) -> int:
@@ -101,9 +102,12 @@ class Teammate:
     def started(self, lane, at) -> None:
         self.ledger.set_lane(self.lane_id(lane), stage=STARTED, at=at)
 
-    def finished(self, i: int) -> None:
-        if self.ledger.lane_owner(i) == self.name:
-            self.ledger.set_lane(i, stage=DONE)
+    def finished(self, i: int) -> bool:
+        """Lane ``i`` driven to its end: done, if this robot's (True)."""
+        if self.ledger.lane_owner(i) != self.name:
+            return False
+        self.ledger.set_lane(i, stage=DONE)
+        return True
 
     def release(self, current=None, at=None, to=None, tags=()) -> int:
         """Going home early: give up every own lane not done (``current``: the lane being
@@ -165,9 +169,27 @@ class Teammate:
         return [n for n, e in self.ledger.tags.items() if e["owner"] == self.name and e["stage"] == CLAIMED]
 
     # ------------------------------------------------------------- answering requests
+    def split_point(self, here, end, asker_xy, speed_mps: float = 1.0, asker_speed_mps: float = 1.0):
+        """Where to cut the rest of a lane, driven from ``here`` to ``end`` at
+        ``speed_mps``, for an asker at ``asker_xy`` that drives the far piece from ``end``
+        back at ``asker_speed_mps``: both finish together, u R / v1 = (d + (1 - u) R) / v2
+        (R = |here end|, d = |asker end|, straight lines), so the cut lies u R from
+        ``here`` with u = (R + d) / (R (1 + v2 / v1)). None when the asker's piece,
+        (1 - u) R, would be shorter than ``min_split_m``."""
+        R, d = math.dist(here, end), math.dist(asker_xy, end)
+        if R <= 0:
+            return None
+        u = (R + d) / (R * (1.0 + asker_speed_mps / speed_mps))
+        if (1.0 - u) * R < self.p.min_split_m:
+            return None
+        return (here[0] + u * (end[0] - here[0]), here[1] + u * (end[1] - here[1]))
+
     def answer_requests(self, current=None) -> list[tuple[str, list[int]]]:
         """Grant idle askers the tail of this robot's plan (about half of what is left
-        beyond the current lane and the next). Value: (asker, lane ids granted) per answer."""
+        beyond the current lane and the next); with nothing beyond the current lane
+        ``current`` = (lane id, position, end being driven to), the far piece of its rest
+        (``split_point``: the lane's entry says started, from the cut to the end; this
+        robot drives to the cut, ``self.cut``). Value: (asker, lane ids granted) per answer."""
         L = self.ledger
         me = L.mine
         out = []
@@ -190,6 +212,15 @@ class Teammate:
                     break
             for i in granted:
                 L.set_lane(i, owner=peer, stage=OPEN, new_version=True)
+            if not granted and current is not None and self.cut is None and rec.get("xy") is not None:
+                i, here, end = current
+                m = (self.split_point(here, end, rec["xy"], float(me.get("speed") or 1.0),
+                                      float(rec.get("speed") or 1.0)) if plan[:1] == [i] else None)
+                if m is not None:
+                    L.set_lane(i, owner=peer, stage=STARTED, at=m, new_version=True)
+                    L.lanes[str(i)]["to"] = [float(end[0]), float(end[1])]
+                    self.cut = (i, m)
+                    granted = [i]
             me["answered"] = {**me["answered"], peer: want}
             L.set_status(plan=[i for i in plan if i not in granted])
             L.bump()
@@ -225,6 +256,17 @@ class Teammate:
         plan = [i for i in L.robots[peer].get("plan") or [] if L.lane_owner(i) == peer and not L.lane_done(i)]
         return plan[1:]
 
+    def splittable(self, peer: str, here) -> bool:
+        """``peer``, as last heard, drives along its last lane (toward its record's
+        ``to``) with enough of it left to split for this robot at ``here`` (``split_point``)."""
+        plan, rec = self.planned(peer), self.ledger.robots[peer]
+        if len(plan) != 1 or rec.get("xy") is None:
+            return False
+        if rec.get("to") is None or rec.get("lane") != plan[0]:  # not driving along it
+            return False
+        return self.split_point(tuple(rec["xy"]), tuple(rec["to"]), here, float(rec.get("speed") or 1.0),
+                                float(self.ledger.mine.get("speed") or 1.0)) is not None
+
     def next_job(self, here, now: float, route_m, speed_mps: float):
         """What to do next: ("lane", id, from_xy, to_xy), ("tag", name, xy), ("ask", peer),
         ("meet", peer, xy, until_s) or None (go home). ``route_m(a, b)``: water distance."""
@@ -233,8 +275,10 @@ class Teammate:
         cands = []
         for i in mine + L.released_lanes():
             e, s = L.lanes[str(i)], self.lanes[i]
-            if e["stage"] == STARTED and e.get("at") is not None and e["owner"] is None:
+            if e["stage"] == STARTED and e.get("at") is not None:  # released from, or split at, ``at``
                 a, b = tuple(e["at"]), tuple(e.get("to") or s.end_xy)
+                if e["owner"] is not None and route_m(here, b) < route_m(here, a):
+                    a, b = b, a
             else:
                 a, b = ((s.start_xy, s.end_xy) if math.dist(here, s.start_xy) <= math.dist(here, s.end_xy)
                         else (s.end_xy, s.start_xy))
@@ -251,7 +295,7 @@ class Teammate:
             _, n, xy = min(tags)
             return ("tag", n, tuple(xy))
         working = [q for q in self.peers if L.robots[q].get("mode") == "work" and self.planned(q)]
-        live = [q for q in working if self.fresh(q, now) and self.spare_lanes(q)
+        live = [q for q in working if self.fresh(q, now) and (self.spare_lanes(q) or self.splittable(q, here))
                 and now >= self.ask_after.get(q, 0.0)]
         if live:
             q = max(live, key=lambda q: sum(self.lanes[i].length_m for i in self.spare_lanes(q)))
