@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 
 import pytest
 
@@ -147,6 +148,32 @@ def test_out_of_contact_a_tag_beside_the_others_unsearched_lane_is_left_to_it():
     assert ("boat1", "a") in localized
 
 
+def test_an_owner_on_its_last_lane_splits_the_rest_of_it_for_an_idle_asker():
+    """boat1 (0.35 m/s) is a third of the way along its only lane when boat2 is done with
+    its own at the far end: boat1 cuts the rest where both finish together and stops
+    there; boat2 searches the far piece (with tag a on it) and marks the lane done."""
+    s = load_scenario("tests/data/two_boats_split.yaml")
+    sink = ListSink()
+    summary = world.run(s, telemetry=Telemetry([sink]))
+    records = sink.records
+    grant = next(r for r in records if r["kind"] == "log" and r["text"].startswith("boat1: grants boat2 1 lane(s) (0)"))
+    assert "the rest of the one it is on beyond" in grant["text"]
+    cut_x = float(grant["text"].rsplit("(", 1)[1].split(",")[0])
+    b1 = [r for r in records if r["kind"] == "pose" and r["robot"] == "boat1" and r["t_s"] <= grant["t_s"]][-1]
+    assert b1["true_xy_m"][0] + 100.0 < cut_x < 1100.0  # ahead of boat1, short of the far end
+    # boat1 turned for home near the cut, boat2 kept east of it (the far piece only)
+    home = next(r for r in records if r["kind"] == "phase" and r["robot"] == "boat1" and r["phase"] == "return home")
+    at_home_turn = [r for r in records if r["kind"] == "pose" and r["robot"] == "boat1" and r["t_s"] <= home["t_s"]][-1]
+    assert abs(at_home_turn["true_xy_m"][0] - cut_x) < 15.0
+    b2_home = next(r for r in records if r["kind"] == "phase" and r["robot"] == "boat2" and r["phase"] == "return home")
+    b2 = [r["true_xy_m"][0] for r in records if r["kind"] == "pose" and r["robot"] == "boat2"
+          and grant["t_s"] < r["t_s"] < b2_home["t_s"]]
+    assert b2 and min(b2) > cut_x - 25.0, (min(b2), cut_x)
+    assert _lanes_done(records) == [("boat2", 1), ("boat2", 0)]  # each lane once: the piece's finisher says so
+    assert [r["robot"] for r in summary["localization"] if r["tag"] == "a" and r["status"] == "localized"] == ["boat2"]
+    assert summary["tags_localized"] == 2
+
+
 # ------------------------------------------------------------------ the ledger and its protocol
 def _team(name, lanes, owners):
     return Teammate(name, ["a", "b"], lanes, owners, [q for q in ("a", "b") if q != name])
@@ -204,6 +231,25 @@ def test_lanes_change_hands_only_by_a_grant_that_was_acknowledged():
     b2.ledger.merge(a2.ledger.wire())
     a2.ledger.merge(b2.ledger.wire())  # b's record now says it has a's grant
     assert not a2.owns(LANES[g2[0]])
+
+
+def test_the_rest_of_the_current_lane_is_split_where_both_finish_together():
+    owners = ["a"] * 6
+    a, b = _team("a", LANES, owners), _team("b", LANES, owners)
+    a.plan(LANES[:1])  # a is on its last lane, 0, driving from x = 0 to x = 500
+    a.ledger.set_status(t=100.0, xy=[100.0, 0.0], speed=1.0, to=[500.0, 0.0])
+    b.ledger.set_status(t=100.0, xy=[500.0, 30.0], speed=1.0, mode="idle", want=1)
+    b.ledger.merge(a.ledger.wire())
+    assert b.splittable("a", (500.0, 30.0)) and not b.splittable("a", (100.0, 0.0))  # from behind a: no
+    a.ledger.merge(b.ledger.wire())
+    assert a.answer_requests((0, (100.0, 0.0), (500.0, 0.0))) == [("b", [0])]
+    i, m = a.cut
+    assert i == 0 and m == pytest.approx((100.0 + 0.5 * (400.0 + 30.0), 0.0))  # 315 m along: 215 s each
+    b.ledger.merge(a.ledger.wire())
+    assert b.next_job((500.0, 30.0), 200.0, lambda p, q: math.dist(p, q), 1.0) == ("lane", 0, (500.0, 0.0), m)
+    assert a.owns(LANES[0])  # b's acknowledgement has not come back: a drives on past the cut itself
+    assert a.split_point((100.0, 0.0), (500.0, 0.0), (500.0, 30.0), 1.0, 3.0)[0] == pytest.approx(207.5)  # fast
+    assert a.split_point((100.0, 0.0), (500.0, 0.0), (500.0, 30.0), 1.0, 0.3) is None  # slow: a 69 m piece
 
 
 def test_a_robot_going_home_early_releases_the_rest_of_its_lane():

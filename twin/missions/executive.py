@@ -676,8 +676,11 @@ class _Executive:
             lane, end = self.on_lane
             current = (team.lane_id(lane), _on_segment(self.here(), lane), tuple(end))
         for peer, lanes in team.answer_requests(current):
+            cut = team.cut if current is not None and lanes == [current[0]] else None
             self.ctx.log(f"{self.name}: grants {peer} {len(lanes)} lane(s)" + (f" ({', '.join(map(str, lanes))})"
-                         if lanes else " (none to spare)"), robot=self.name)
+                         if lanes else " (none to spare)") + ("" if cut is None else
+                         f": the rest of the one it is on beyond ({cut[1][0]:.0f}, {cut[1][1]:.0f})"),
+                         robot=self.name)
 
     def release(self) -> None:
         """Going home: the fleet may take over this robot's unfinished lanes (the rest
