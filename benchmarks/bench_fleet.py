@@ -7,14 +7,19 @@ the end, and every robot that docked while a lane was still unsearched, with why
 home ("search complete" there would be a robot idle at home with work left; the battery
 reserve or the time limit is not, nor is every tag localized). A figure, not a pass/fail test::
 
-    nice python benchmarks/bench_fleet.py [SCENARIO] [--seeds 12] [--set PATH=VALUE ...] [--json OUT.json]
+    nice python benchmarks/bench_fleet.py [SCENARIO] [--seeds 12] [--set PATH=VALUE ...] [--json OUT.json] [--no-split]
         (default: scenarios/whatif/two_boats.yaml; e.g. --set 'comms.links[2].kind=low_power')
+
+``--no-split``: owners never split the lane they are on for an asker (the executive
+before that, for comparison: ``Teammate.split_point`` answers None). Each line also says
+when the last lane was done (``searched``) and the last robot docked.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import time
 
@@ -42,8 +47,10 @@ def run_seed(path: str, seed: int, sets: list[str]) -> dict:
     return {"seed": seed, "localized": r["tags_localized"], "detected": r["tags_detected"], "tags": len(r["tags"]),
             "lanes": total,
             "lanes_done": len({x["lane"] for x in lanes}), "sim_time_s": r["sim_time_s"], "docked": docked,
+            "searched_s": max((x["t_s"] for x in lanes), default=None),
             "robots": {k: {"distance_m": v["distance_m"], "messages": v["messages"], "soc_end": v["battery_soc_end"],
                            "home": v["returned_home"]} for k, v in r["robots"].items()},
+            "robots_docked_s": {k: {"docked_s": v["docked_s"]} for k, v in r["robots"].items()},
             "wall_s": time.perf_counter() - t0}
 
 
@@ -54,7 +61,12 @@ def main() -> None:
     ap.add_argument("--first", type=int, default=1)
     ap.add_argument("--set", action="append", default=[], dest="sets")
     ap.add_argument("--json")
+    ap.add_argument("--no-split", action="store_true")
     a = ap.parse_args()
+    if a.no_split:
+        from twin.missions.teamwork import Teammate
+
+        Teammate.split_point = lambda self, *args, **kw: None
     rows = []
     for seed in range(a.first, a.first + a.seeds):
         row = run_seed(a.scenario, seed, a.sets)
@@ -63,13 +75,21 @@ def main() -> None:
                            f"{v['messages']['delivered']}/{v['messages']['dropped']} soc {100 * v['soc_end']:.0f}%"
                            for k, v in row["robots"].items())
         idle = [f"{k} ({v['unsearched']} unsearched: {v['why']})" for k, v in row["docked"].items() if v["unsearched"]]
+        docks = [v["docked_s"] for v in row["robots_docked_s"].values()]
+        last = "" if None in docks or not docks else f", last docked {max(docks) / 3600:.2f} h"
+        searched = "" if row["searched_s"] is None else f" (last at {row['searched_s'] / 3600:.2f} h{last})"
         print(f"seed {seed:3d}: {row['localized']:2d} localized, {row['detected']:2d} detected, lanes "
-              f"{row['lanes_done']}/{row['lanes']}  {robots}" + (f"  docked with work left: {idle}" if idle else ""),
-              flush=True)
+              f"{row['lanes_done']}/{row['lanes']}{searched}  {robots}" +
+              (f"  docked with work left: {idle}" if idle else ""), flush=True)
     loc = [r["localized"] for r in rows]
     idle = [(r["seed"], k) for r in rows for k, v in r["docked"].items()
             if v["unsearched"] and v["why"] == "search complete" and r["localized"] < r["tags"]]
+    srch = [r["searched_s"] for r in rows if r["searched_s"] is not None]
+    docks = [max(v["docked_s"] for v in r["robots_docked_s"].values()) for r in rows
+             if None not in [v["docked_s"] for v in r["robots_docked_s"].values()]]
     print(f"mean localized {statistics.mean(loc):.2f} (min {min(loc)}, max {max(loc)}) over {len(rows)} seeds; "
+          f"last lane done at {statistics.mean(srch) / 3600 if srch else math.nan:.2f} h, "
+          f"last robot docked at {statistics.mean(docks) / 3600 if docks else math.nan:.2f} h (means); "
           f"robots home idle ('search complete') while lanes were unsearched: {idle or 'none'}")
     if a.json:
         with open(a.json, "w") as f:
