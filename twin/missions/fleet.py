@@ -3,9 +3,9 @@
 A ``Ledger`` is one robot's knowledge: every coverage lane (owner, version, stage: open,
 started with the point reached, done), every tag it has heard about (owner, version,
 stage: claimed, released with its last estimate, localized, given up) and every robot's
-record (sequence number, time, position, battery, mode, the lanes it still plans, a
-request for work, and the latest sequence number it has of each peer: the
-acknowledgement). Each entry carries an order key and a merge keeps the larger, so
+record (sequence number, time, position, battery, mode, the lanes it still plans, the
+end of the lane it drives along, a request for work, and the latest sequence number it
+has of each peer: the acknowledgement). Each entry carries an order key and a merge keeps the larger, so
 merging is commutative, associative and idempotent: messages may be lost, repeated,
 delayed or relayed by a third robot and every robot that received the same entries knows
 the same. Who may write what keeps the work unique:

@@ -11,9 +11,11 @@ robot (its own lanes done) looks, in this order, for
 2. a robot in contact (its record younger than ``fresh_s``) that still plans lanes
    beyond its current one: it asks (its record's ``want``) and waits for the answer; the
    owner grants the tail of its plan, about half the remaining length, by writing those
-   lanes to the asker, and always answers (``answered``), so the asker knows when
-   nothing is coming; a grant counts once the asker acknowledged it (else the owner
-   drives the lane itself when it gets there);
+   lanes to the asker, or, with no lane beyond the one it drives along, the far piece of
+   that one's rest (``split_point``: cut where both finish together; the asker asks such
+   a robot too, ``splittable``), and always answers (``answered``), so the asker knows
+   when nothing is coming; a grant counts once the asker acknowledged it (else the owner
+   drives the lane, or past the cut, itself when it gets there);
 3. a robot in contact still working (no lane to spare): it stands by where it is (hotel
    load only) for what that robot releases when it runs low or finishes, as long as its
    own budget allows;
@@ -25,7 +27,9 @@ robot (its own lanes done) looks, in this order, for
 
 and otherwise goes home. It never takes a lane another robot owns unless that robot
 granted it, so out of range nothing is done twice; only released work can be claimed
-by two robots at once (the larger name keeps it when they hear of each other).
+by two robots at once (the larger name keeps it when they hear of each other). A tag
+heard nearest a lane a robot out of contact owns and has not searched is left to that
+robot (``left_to``).
 """
 
 from __future__ import annotations
