@@ -144,6 +144,9 @@ def _drive(ahead: bool, servo_angles, freqs):
 
     world = World(load_scenario_text(SCENARIO))
     robot = world.robots[0]
+    keyed, alone = robot.receiver.keyed, []
+    listen = keyed.listen
+    keyed.listen = lambda *a: alone.append(a[1]) or listen(*a)  # the windows heard one by one
     if not ahead:
         robot = replace(robot, receiver=_NoScan(robot.receiver))
     env, out = world.env, []
@@ -161,16 +164,19 @@ def _drive(ahead: bool, servo_angles, freqs):
 
     env.process(mission())
     env.run()
-    return out
+    return out, len(alone)
 
 
 @pytest.mark.parametrize("servo_angles, freqs", [
     ((math.pi / 2, 0.0), (48.5, 48.6, 48.7, 48.8, 48.501)),  # the servo turns between passes
     ((math.pi / 2,), (48.5, 48.6, 48.7, 48.8, 48.501)),  # passes repeat: computed across them
     ((0.3,), (48.5,)),  # one frequency (a local search): consecutive dwells, no tuning
+    ((0.0, math.pi / 2), (48.6,)),  # a local search's: one frequency, the servo turning between dwells
 ])
 def test_driving_with_the_passes_computed_ahead_hears_what_each_listen_would(servo_angles, freqs):
-    ahead, alone = _drive(True, servo_angles, freqs), _drive(False, servo_angles, freqs)
+    (ahead, n_alone), (alone, n_dwells) = _drive(True, servo_angles, freqs), _drive(False, servo_angles, freqs)
     assert [a.dwells for a in ahead] == [a.dwells for a in alone]
+    assert n_dwells == sum(len(a.dwells) for a in alone) > 40
+    assert n_alone <= 2 * len(ahead)  # batched across passes and turns: at most the ends of the drives alone
     assert [a.stopped_by for a in ahead] == [None, None, None, "heard"]
     assert sum(d.n_pulses for a in ahead for d in a.dwells) > 30
