@@ -179,7 +179,7 @@ def gps_bearings(target, rng, gps_sigma_m=2.5, compass_sigma_rad=math.radians(2.
 
 
 def test_the_default_controllers_bound_is_the_bound_of_its_run_and_holds_or_says_why():
-    """The default controller (exact posterior, GPS and compass error, 7 m stand-off) on
+    """The default controller (exact posterior, GPS and compass error, 10 m stand-off) on
     12 seeded tags drawn from a 25 m prior: each record's bound is ``twin bounds`` at its
     inputs plus t_m per failed or outside bearing, its sigma is Lemma 5.2's for the
     run's model, and a run over its bound says why."""
@@ -210,6 +210,35 @@ def test_the_default_controllers_bound_is_the_bound_of_its_run_and_holds_or_says
             assert res.final_sigma_m <= ctx.precision_m + 1e-9
     assert sum(r["status"] == "localized" for r in recs) >= 10
     assert sum(bool(r["within_bound"]) for r in recs) >= 10
+
+
+def test_small_priors_end_within_their_bound_with_the_default_stand_off():
+    """The winter rover's over-runs: priors of sigma_0 = 17 m at the 5 m precision, GPS
+    and compass error. At a 7 m stand-off the GPS error at the range (sigma_pos / r =
+    20 deg) exceeds the sensor's 15 deg, the exact posterior of a bearing near the
+    estimate spreads along its line, and 8 of these 30 runs took more bearings than
+    their bound's N = 4 allows. The default stand-off keeps sigma_pos / r under sigma_s;
+    its runs take fewer bearings, and all end within their bound (whose N is 6: a bearing
+    planned 10 m out gains less, Lemma 5.2 at the stand-off)."""
+    p = BetaCautiousParams()
+    assert p.position_sigma_m / p.min_range_m <= p.sigma_rad < p.position_sigma_m / 7.0
+    P0 = 17.0**2 * np.eye(2)
+    runs = {}
+    for stand in (7.0, p.min_range_m):
+        q = BetaCautiousParams(min_range_m=stand)
+        out = []
+        for i, x in enumerate(np.random.default_rng(7).normal(0.0, 17.0, (30, 2))):
+            env, robot, ctx, water = _setup((40.0, 0.0))
+            proc = env.process(localize(env, robot, ctx, TagInfo("a", 48.5), (0.0, 0.0), P0, q, water,
+                                        bearing_fn=gps_bearings(x, np.random.default_rng(900 + i))))
+            env.run(until=proc)
+            out.append(proc.value)
+        assert all(r.status == "localized" for r in out)
+        runs[stand] = out
+    old, new = runs[7.0], runs[p.min_range_m]
+    assert sum(not r.bound_ok for r in old) >= 5
+    assert all(r.bound_ok for r in new)
+    assert sum(r.n_bearings for r in new) < sum(r.n_bearings for r in old)
 
 
 def test_a_later_untrusted_or_wider_estimate_clears_the_localized_flag():

@@ -43,7 +43,14 @@ class BetaCautiousParams:
     max_measurements: int = 12
     max_failed: int = 3  # consecutive failed bearings before giving up
     max_range_fraction: float = 0.8  # of the estimated sensing radius
-    min_range_m: float = 7.0  # stand-off: never plan closer to the estimate than this (10 m cost 0.3 bearings a tag)
+    # stand-off: never plan closer to the estimate than this, 4 x the GPS sigma (its error
+    # at the range, sigma_pos / r, at most 14 deg).  Nearer, the exact posterior of the
+    # bearing spreads along its line through the spot instead of shrinking (at 7 m,
+    # 20 deg, it grew after some bearings): measured over seeds 1-20, 7 m took 5.26
+    # bearings a run on the default scenario and 4.17 on the winter one, 10 m 5.06 and
+    # 3.88, and 10 m ended within Theorem 5.1 in 99.0 % of winter runs against 90.3 %
+    # (benchmarks/bench_consistency.py, README 'consistency')
+    min_range_m: float = 10.0
     gate_nis: float | None = 10.827566170662733  # EKF innovation gate (chi2(1) 99.9%), final_fix "ekf" only
     position_sigma_m: float = 2.5  # per-axis error of the sensor position (GPS, thesis 7.2.2)
     position_tau_s: float = 60.0  # its Gauss-Markov correlation time (thesis 7.2.2)
