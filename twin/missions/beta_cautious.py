@@ -15,8 +15,10 @@ them):
 * a planned location off the water moves to the nearest reachable navigable point;
 * a location farther from the mean than ``max_range_fraction`` of the estimated sensing
   radius moves in along the same ray (a bearing needs the signal: Fig 8.1);
-* a failed bearing (nothing heard, flat sweep) is retried from halfway in; a tag whose
-  first ``max_failed`` bearings all fail is discarded (the interference of 8.4).
+* a failed bearing (nothing heard, flat sweep) is retried from halfway in, or, when the
+  stand-off keeps the retry from moving in (it would be the failed spot again), from the
+  other Eq 5.7 candidate across the estimate; a tag whose first ``max_failed`` bearings
+  all fail is discarded (the interference of 8.4).
 
 Each run reports its time next to its Theorem 5.1 bound N t_m + (C_dist sigma_0 +
 D(s_0, s_1)) / v (``twin.bounds``), with t_m the mean observed bearing time and v the
@@ -191,7 +193,9 @@ def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, s
         extra = [f"{facts[k]} {txt}" for k, txt in (("off_water", "location(s) moved onto the water"),
                                                      ("capped", "range(s) capped at the sensing radius"),
                                                      ("standoff", "range(s) raised to the stand-off"),
-                                                     ("retries", "retried closer after a failed bearing"))
+                                                     ("retries", "retried closer after a failed bearing"),
+                                                     ("other_side", "retried across the estimate after a failed "
+                                                                    "bearing at the stand-off"))
                  if facts.get(k)]
         why.append(f"drove {travel_m:.0f} m against C_dist sigma_0 + D(s0,s1) = {allowed:.0f} m"
                    + (f" ({', '.join(extra)})" if extra else ""))
@@ -263,7 +267,7 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     trusted = True  # the fix is consistent with its bearings
     resolved = True  # one mode of the bearings' halves holds the posterior
     n_ok = n_failed = n_gated = streak = 0
-    facts = {"rejected": 0, "unresolved": 0, "capped": 0, "off_water": 0, "standoff": 0, "retries": 0,
+    facts = {"rejected": 0, "unresolved": 0, "capped": 0, "off_water": 0, "standoff": 0, "retries": 0, "other_side": 0,
              "sigma_after_m": []}
     travel = drive_s = 0.0
     d01 = None
@@ -272,6 +276,8 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     sigma_x_min = target  # the smallest major sd planned from (below the target only while untrusted)
     moved: list[dict] = []
     shrink = 1.0
+    fail_r = None  # the range from the estimate of the last failed bearing's spot
+    other_side = False  # retry from the other Eq 5.7 candidate, across the estimate
     status = "localized"
     name = robot.name
     while not (trusted and stop_reached(fix_cov, target)):
@@ -299,9 +305,18 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
             r_new = max(params.max_range_fraction * sensing_radius_m, params.min_range_m)
             facts["capped"] += 1
             why += f"; range capped at {r_new:.0f} m (sensing radius {sensing_radius_m:.0f} m)"
+        across = shrink < 1.0 and fail_r is not None and r_new >= fail_r * (1.0 - 1e-9)
+        if across:
+            # the stand-off (or the cap) keeps the retry from moving in: the same spot
+            # would hear the same; the other candidate sees the tag from across the estimate
+            other_side = not other_side
+            facts["other_side"] += 1
+            why += "; retried from the other side of the estimate (the stand-off keeps it from moving in)"
+        if other_side:
+            xy = np.asarray(info.candidates_xy_m[1 - info.chosen], dtype=float)
         if r_new != r and r > 0:
             xy = mean + (xy - mean) * (r_new / r)
-            if shrink < 1.0:
+            if shrink < 1.0 and not across:
                 facts["retries"] += 1
                 why += f"; moved in to {r_new:.0f} m after a failed bearing"
         planned = (float(xy[0]), float(xy[1]))
@@ -347,11 +362,12 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
             else:
                 n_gated += 1
                 ctx.log(f"{name}: {tag.name}: bearing gated ({upd.reason})", level="warn", robot=name)
-            streak, shrink = 0, 1.0
+            streak, shrink, fail_r, other_side = 0, 1.0, None, False
         else:
             n_failed += 1
             streak += 1
             shrink *= 0.5
+            fail_r = r_new
         if accepted and consistent:
             x0s = [fix_mean, est.estimate()]
             hyp = getattr(est, "hypotheses", None)
