@@ -128,6 +128,37 @@ def test_measurement_points_off_the_water_are_moved_and_reported():
     assert all(water.contains(r["next_xy_m"]) for r in plans)
 
 
+def test_a_failed_bearing_at_the_stand_off_is_retried_from_across_the_estimate():
+    """A prior narrow enough that Eq 5.7 plans inside the stand-off: the first bearing
+    fails, and halfway in is still the stand-off, i.e. the failed spot. The retry goes
+    to the other candidate instead (same range, across the estimate), and says so."""
+    sink = ListSink()
+    env, robot, ctx, water = _setup((60.0, 0.0), Telemetry([sink]))
+    good = ideal_bearings((2.0, 1.0), np.random.default_rng(5))
+    spots = []
+
+    def first_fails(env_, robot_, f):
+        pose = robot_.vehicle.pose()
+        spots.append((pose.x_m, pose.y_m))
+        if len(spots) == 1:
+            yield env_.timeout(90.0)
+            return SimpleNamespace(ok=False, reason="no pulses heard", z_rad=None, z_twin_rad=None,
+                                   sensor_pose=pose, duration_s=90.0, samples=())
+        return (yield from good(env_, robot_, f))
+
+    p = BetaCautiousParams()
+    proc = env.process(localize(env, robot, ctx, TagInfo("a", 48.5), (0.0, 0.0), 8.0**2 * np.eye(2), p, water,
+                                bearing_fn=first_fails))
+    env.run(until=proc)
+    res = proc.value
+    assert res.n_failed == 1 and res.status == "localized"
+    assert math.dist(spots[0], (0, 0)) == pytest.approx(p.min_range_m)
+    assert math.dist(spots[1], (0, 0)) == pytest.approx(p.min_range_m)
+    assert math.dist(spots[0], spots[1]) == pytest.approx(2 * p.min_range_m)
+    plans = [r for r in sink.records if r["kind"] == "plan"]
+    assert "retried from the other side of the estimate" in plans[1]["why"]
+
+
 def test_a_tag_that_never_gives_a_bearing_is_discarded():
     env, robot, ctx, water = _setup((100.0, 0.0))
 
