@@ -146,7 +146,7 @@ def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, s
     ``r0_m`` the distance driven to the first measurement location (the D(s_0, s_1) that
     ``twin bounds`` takes hat r_0 for), ``t_m_s`` the mean time of every bearing taken.
     ``speed_mps`` the speed the robot drove at (distance / driving time).  ``facts``
-    (counts: rejected, unresolved, capped, off_water, standoff, retries; and
+    (counts: rejected, unresolved, capped, off_water, standoff, retries, other_side; and
     ``sigma_after_m``, the fix's 1-sigma after each bearing taken) explain a run over
     its bound in ``why_over``."""
     rec = {"bearings": int(n_bearings), "bearings_failed": int(n_failed), "bearings_outside": int(n_outside),
