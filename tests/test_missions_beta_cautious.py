@@ -128,19 +128,21 @@ def test_measurement_points_off_the_water_are_moved_and_reported():
     assert all(water.contains(r["next_xy_m"]) for r in plans)
 
 
-def test_a_failed_bearing_at_the_stand_off_is_retried_from_across_the_estimate():
+def test_a_failed_bearing_is_retried_closer_then_from_across_the_estimate():
     """A prior narrow enough that Eq 5.7 plans inside the stand-off: the first bearing
-    fails, and halfway in is still the stand-off, i.e. the failed spot. The retry goes
-    to the other candidate instead (same range, across the estimate), and says so."""
+    (at the stand-off) fails, the retry comes in to half the stand-off (a deep tag is
+    heard only close) and fails too; halfway in again is below that floor, i.e. the
+    failed spot, so the third goes to the other candidate instead (same range, across
+    the estimate), and says so."""
     sink = ListSink()
     env, robot, ctx, water = _setup((60.0, 0.0), Telemetry([sink]))
     good = ideal_bearings((2.0, 1.0), np.random.default_rng(5))
     spots = []
 
-    def first_fails(env_, robot_, f):
+    def two_fail(env_, robot_, f):
         pose = robot_.vehicle.pose()
         spots.append((pose.x_m, pose.y_m))
-        if len(spots) == 1:
+        if len(spots) <= 2:
             yield env_.timeout(90.0)
             return SimpleNamespace(ok=False, reason="no pulses heard", z_rad=None, z_twin_rad=None,
                                    sensor_pose=pose, duration_s=90.0, samples=())
@@ -148,15 +150,17 @@ def test_a_failed_bearing_at_the_stand_off_is_retried_from_across_the_estimate()
 
     p = BetaCautiousParams()
     proc = env.process(localize(env, robot, ctx, TagInfo("a", 48.5), (0.0, 0.0), 8.0**2 * np.eye(2), p, water,
-                                bearing_fn=first_fails))
+                                bearing_fn=two_fail))
     env.run(until=proc)
     res = proc.value
-    assert res.n_failed == 1 and res.status == "localized"
+    assert res.n_failed == 2 and res.status == "localized"
     assert math.dist(spots[0], (0, 0)) == pytest.approx(p.min_range_m)
-    assert math.dist(spots[1], (0, 0)) == pytest.approx(p.min_range_m)
-    assert math.dist(spots[0], spots[1]) == pytest.approx(2 * p.min_range_m)
+    assert math.dist(spots[1], (0, 0)) == pytest.approx(0.5 * p.min_range_m)
+    assert math.dist(spots[2], (0, 0)) == pytest.approx(0.5 * p.min_range_m)
+    assert math.dist(spots[1], spots[2]) == pytest.approx(p.min_range_m)
     plans = [r for r in sink.records if r["kind"] == "plan"]
-    assert "retried from the other side of the estimate" in plans[1]["why"]
+    assert "moved in to 5 m after a failed bearing" in plans[1]["why"]
+    assert "retried from the other side of the estimate" in plans[2]["why"]
 
 
 def test_a_tag_that_never_gives_a_bearing_is_discarded():

@@ -15,10 +15,11 @@ them):
 * a planned location off the water moves to the nearest reachable navigable point;
 * a location farther from the mean than ``max_range_fraction`` of the estimated sensing
   radius moves in along the same ray (a bearing needs the signal: Fig 8.1);
-* a failed bearing (nothing heard, flat sweep) is retried from halfway in, or, when the
-  stand-off keeps the retry from moving in (it would be the failed spot again), from the
-  other Eq 5.7 candidate across the estimate; a tag whose first ``max_failed`` bearings
-  all fail is discarded (the interference of 8.4).
+* a failed bearing (nothing heard, flat sweep) is retried from halfway in (down to half
+  the stand-off ``min_range_m``: a deep tag is heard only close), or, when that floor
+  keeps the retry from moving in (it would be the failed spot again), from the other
+  Eq 5.7 candidate across the estimate; a tag whose first ``max_failed`` bearings all
+  fail is discarded (the interference of 8.4).
 
 Each run reports its time next to its Theorem 5.1 bound N t_m + (C_dist sigma_0 +
 D(s_0, s_1)) / v (``twin.bounds``), with t_m the mean observed bearing time and v the
@@ -195,7 +196,7 @@ def theorem_5_1_record(*, beta: float, sigma0_m: float, target_sigma_m: float, s
                                                      ("standoff", "range(s) raised to the stand-off"),
                                                      ("retries", "retried closer after a failed bearing"),
                                                      ("other_side", "retried across the estimate after a failed "
-                                                                    "bearing at the stand-off"))
+                                                                    "bearing that could not move in"))
                  if facts.get(k)]
         why.append(f"drove {travel_m:.0f} m against C_dist sigma_0 + D(s0,s1) = {allowed:.0f} m"
                    + (f" ({', '.join(extra)})" if extra else ""))
@@ -296,22 +297,25 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
             why += "; planned from the posterior of a fix inconsistent with its bearings"
         r = info.range_m
         r_new = r * shrink
-        if r_new < params.min_range_m:
-            r_new = params.min_range_m
-            if r < params.min_range_m:
+        # after a failed bearing the signal matters more than the GPS error at the range:
+        # a retry may come in to half the stand-off (a deep tag is heard only close)
+        floor = params.min_range_m * (1.0 if shrink == 1.0 else 0.5)
+        if r_new < floor:
+            r_new = floor
+            if r < floor:
                 facts["standoff"] += 1
-                why += f"; stand-off {params.min_range_m:.0f} m from the estimate"
+                why += f"; stand-off {floor:.0f} m from the estimate"
         if sensing_radius_m is not None and r_new > params.max_range_fraction * sensing_radius_m:
-            r_new = max(params.max_range_fraction * sensing_radius_m, params.min_range_m)
+            r_new = max(params.max_range_fraction * sensing_radius_m, floor)
             facts["capped"] += 1
             why += f"; range capped at {r_new:.0f} m (sensing radius {sensing_radius_m:.0f} m)"
         across = shrink < 1.0 and fail_r is not None and r_new >= fail_r * (1.0 - 1e-9)
         if across:
-            # the stand-off (or the cap) keeps the retry from moving in: the same spot
+            # the floor (or the cap) keeps the retry from moving in: the same spot
             # would hear the same; the other candidate sees the tag from across the estimate
             other_side = not other_side
             facts["other_side"] += 1
-            why += "; retried from the other side of the estimate (the stand-off keeps it from moving in)"
+            why += "; retried from the other side of the estimate (it cannot move in further)"
         if other_side:
             xy = np.asarray(info.candidates_xy_m[1 - info.chosen], dtype=float)
         if r_new != r and r > 0:
