@@ -50,9 +50,9 @@ class BetaCautiousParams:
     # at the range, sigma_pos / r, at most 14 deg).  Nearer, the exact posterior of the
     # bearing spreads along its line through the spot instead of shrinking (at 7 m,
     # 20 deg, it grew after some bearings): measured over seeds 1-20, 7 m took 5.26
-    # bearings a run on the default scenario and 4.17 on the winter one, 10 m 5.06 and
-    # 3.88, and 10 m ended within Theorem 5.1 in 99.0 % of winter runs against 90.3 %
-    # (benchmarks/bench_consistency.py, README 'consistency')
+    # bearings a run on the default scenario and 4.17 on the winter one, 10 m (with the
+    # retries below) 5.10 and 3.80, and ended within Theorem 5.1 in 98.5 % of winter runs
+    # against 90.3 % (benchmarks/bench_consistency.py, README 'consistency')
     min_range_m: float = 10.0
     gate_nis: float | None = 10.827566170662733  # EKF innovation gate (chi2(1) 99.9%), final_fix "ekf" only
     position_sigma_m: float = 2.5  # per-axis error of the sensor position (GPS, thesis 7.2.2)
