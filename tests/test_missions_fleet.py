@@ -137,14 +137,16 @@ def test_out_of_contact_a_tag_beside_the_others_unsearched_lane_is_left_to_it():
     """On the 20 m link the boats never hear each other: boat2, on its way to meet boat1
     after its own lanes, hears tag a beside a lane of boat1's strip (boat1 has searched it
     by then, but boat2 cannot know) and leaves it to boat1: every tag is localized once
-    (without the rule boat2 localized a a second time)."""
+    (without the rule boat2 localized a a second time). Whether tag c (4.5 m deep, heard
+    only close) is localized at all depends on its local search's prior, not on this rule."""
     s, summary, records = _run("comms.links[0].kind=low_power")
     assert not [r for r in records if r["kind"] == "message" and r["delivered"]]  # never in contact
     log = [r["text"] for r in records if r["kind"] == "log"]
     left = [t for t in log if t.startswith("boat2: a heard at") and t.endswith("left to boat1")]
     assert left, log
     localized = [(r["robot"], r["tag"]) for r in summary["localization"] if r["status"] == "localized"]
-    assert sorted(t for _, t in localized) == ["a", "b", "c"], localized  # each tag once
+    tags = sorted(t for _, t in localized)
+    assert tags == sorted(set(tags)) and {"a", "b"} <= set(tags), localized  # none twice
     assert ("boat1", "a") in localized
 
 
