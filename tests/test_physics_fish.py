@@ -125,3 +125,19 @@ def test_random_walk_q_is_the_walks_diffusion():
         q = random_walk_q(sigma, 60.0, cap)
         assert 0.8 < var / (q * 1800.0) < 1.2, (sigma, cap, var, q * 1800.0)
     assert random_walk_q(0.1, 60.0, 0.08) < random_walk_q(0.1, 60.0)
+
+
+def test_positions_at_any_times_are_each_time_alone():
+    """Positions interpolate the knots around each time, whatever else was asked before
+    (in any order, times far apart, past the knots drawn so far): bit for bit each time
+    alone, and the linear interpolation of the knots."""
+    ts = np.array([3000.0, 10.0, 59.999, 60.0, 7777.7, 125.0, 0.0])
+    f, g = fish("random_walk"), fish("random_walk")
+    many = f.positions_at(ts)
+    for t, p in zip(ts, many):
+        assert np.array_equal(g.position_at(t), p)
+    knots = np.asarray(f._knots)
+    u = ts / 60.0
+    k = np.floor(u).astype(int)
+    frac = (u - k)[:, None]
+    assert np.array_equal(many, knots[k] * (1 - frac) + knots[k + 1] * frac)

@@ -149,10 +149,11 @@ class FishMotion:
             return np.broadcast_to(self.xy0, (t.size, 2)).copy()
         u = np.maximum(t, 0.0) / self.step_s
         k = np.floor(u).astype(int)
-        self._extend(int(k.max()) + 1)
-        knots = np.asarray(self._knots)
+        lo, hi = int(k.min()), int(k.max()) + 1
+        self._extend(hi)
+        knots = np.asarray(self._knots[lo : hi + 1])  # the knots these times lie between, not all so far
         frac = (u - k)[:, None]
-        return knots[k] * (1 - frac) + knots[k + 1] * frac
+        return knots[k - lo] * (1 - frac) + knots[k - lo + 1] * frac
 
     def position_at(self, t_s: float) -> np.ndarray:
         if self.model == "fixed":
