@@ -78,21 +78,21 @@ def test_posterior_fix_is_the_posterior_of_the_bearings_the_consistent_fix_kept(
     assert np.array_equal(fix.mean_xy_m, g.mean_xy_m) and np.array_equal(fix.cov_m2, g.cov_m2)
 
 
-def _cold(fn):
-    """``fn()`` in a thread of its own: a grid posterior with nothing evaluated before it."""
-    import threading
+def _everywhere(X, Y):
+    return np.ones(np.shape(X), dtype=bool)
 
-    out = []
-    t = threading.Thread(target=lambda: out.append(fn()))
-    t.start()
-    t.join()
-    return out[0]
+
+def _alone(z, S, **kw):
+    """The grid posterior evaluated from scratch: with a support (here the whole plane,
+    the same cells and values) nothing evaluated before is used."""
+    return grid_posterior(z, S, SIG, support=_everywhere, **kw)
 
 
 def test_a_grid_posterior_is_the_same_whatever_was_evaluated_before_it():
     """The first grid keeps its prior and bearings between calls (a controller's next fix
     evaluates only its new bearings): growing sets, a bearing dropped from the middle and
-    put back, another prior in between, each equal bit for bit to the same call alone."""
+    put back, another prior in between, each equal bit for bit to the same call alone;
+    and the same from two threads at once."""
     truth = np.array([30.0, 20.0])
     rng = np.random.default_rng(5)
     S = rng.uniform(-60.0, 60.0, (6, 2))
@@ -103,11 +103,25 @@ def test_a_grid_posterior_is_the_same_whatever_was_evaluated_before_it():
     for idx in subsets:
         for prior in (kw, other):
             warm = grid_posterior(z[idx], S[idx], SIG, **prior)
-            cold = _cold(lambda: grid_posterior(z[idx], S[idx], SIG, **prior))
+            cold = _alone(z[idx], S[idx], **prior)
             assert np.array_equal(warm.mean_xy_m, cold.mean_xy_m) and np.array_equal(warm.cov_m2, cold.cov_m2)
     moved = S.copy()
     moved[1, 0] += 1e-9  # a bearing from another spot is evaluated anew
     warm = grid_posterior(z[:3], moved[:3], SIG, **kw)
-    cold = _cold(lambda: grid_posterior(z[:3], moved[:3], SIG, **kw))
+    cold = _alone(z[:3], moved[:3], **kw)
     assert np.array_equal(warm.mean_xy_m, cold.mean_xy_m) and np.array_equal(warm.cov_m2, cold.cov_m2)
     assert not np.array_equal(warm.mean_xy_m, grid_posterior(z[:3], S[:3], SIG, **kw).mean_xy_m)
+    import threading
+
+    def many(out):
+        for idx in subsets * 3:
+            out.append(grid_posterior(z[idx], S[idx], SIG, **kw).mean_xy_m)
+
+    got = [[], []]
+    threads = [threading.Thread(target=many, args=(g,)) for g in got]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    want = [_alone(z[idx], S[idx], **kw).mean_xy_m for idx in subsets * 3]
+    assert all(np.array_equal(a, b) for g in got for a, b in zip(g, want, strict=True))

@@ -27,7 +27,6 @@ three transcendental calls a cell (atan2 or atan, the log of the variance, an ex
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,54 +53,44 @@ def _on_cell(v: float, axis: np.ndarray) -> int:
 
 
 class _Prefixes:
-    """The log posterior of the first grid after its prior and after each bearing, as the
-    last evaluation on that grid left it, for a few grids (least recently used dropped).
+    """The log posterior of a first grid after its prior and after each of its bearings,
+    as evaluations on that grid left it, keyed by the grid and the bearings (in order),
+    the least recently used dropped.
 
     A controller asks for the posterior again after every bearing, with the same prior
     (so the same first grid) and the bearings so far: the sum of the prior and the
     bearings it had already evaluated there, in the same order, is the same array, so
-    only the new bearings are evaluated (bit for bit the same result)."""
+    only the new bearings are evaluated (bit for bit the same result).  An entry is used
+    only for exactly its own grid and bearings, so callers in several threads at once
+    can only drop each other's entries, never get a wrong one."""
 
-    GRIDS = 4  # grids kept
-    DEPTH = 32  # bearings kept per grid (at most 4 x 33 arrays: 15 MB at the default 121 x 121 cells)
+    SIZE = 128  # arrays kept: 15 MB at most at the default 121 x 121 cells
 
     def __init__(self) -> None:
-        self._grids: dict[bytes, list[tuple[bytes, np.ndarray]]] = {}
+        self._held: dict[tuple[bytes, ...], np.ndarray] = {}
 
     def start(self, grid: bytes, keys: list[bytes]) -> tuple[int, np.ndarray | None]:
         """(k, lp): the log posterior after the prior and the first k of these bearings (a
-        copy), or (0, None) when this grid is not held."""
-        chain = self._grids.pop(grid, None)
-        if chain is None:
-            return 0, None
-        self._grids[grid] = chain  # most recently used last
-        k = 0
-        while k < len(keys) and k + 1 < len(chain) and chain[k + 1][0] == keys[k]:
-            k += 1
-        del chain[k + 1:]
-        return k, chain[k][1].copy()
+        copy), the largest k held, or (0, None) when not even the prior is held."""
+        for k in range(len(keys), -1, -1):
+            lp = self._held.pop((grid, *keys[:k]), None)
+            if lp is not None:
+                self._held[(grid, *keys[:k])] = lp  # most recently used last
+                return k, lp.copy()
+        return 0, None
 
-    def keep(self, grid: bytes, k: int, key: bytes, lp: np.ndarray) -> None:
-        """Hold ``lp``: the prior's (k = 0, ``key`` unused) or after the k-th bearing."""
-        if k == 0:
-            self._grids.pop(grid, None)
-            self._grids[grid] = [(key, lp.copy())]
-            while len(self._grids) > self.GRIDS:
-                del self._grids[next(iter(self._grids))]
-            return
-        chain = self._grids.get(grid)
-        if chain is not None and len(chain) == k and k <= self.DEPTH:
-            chain.append((key, lp.copy()))
+    def keep(self, grid: bytes, keys: list[bytes], lp: np.ndarray) -> None:
+        """Hold ``lp``, the log posterior after the prior and these bearings."""
+        held = self._held
+        held[(grid, *keys)] = lp.copy()
+        try:
+            while len(held) > self.SIZE:
+                del held[next(iter(held))]
+        except (RuntimeError, KeyError, StopIteration):  # another thread changed it meanwhile
+            pass
 
 
-_LOCAL = threading.local()  # a thread's own prefixes: a chain is read and extended by one caller at a time
-
-
-def _prefixes() -> _Prefixes:
-    held = getattr(_LOCAL, "prefixes", None)
-    if held is None:
-        held = _LOCAL.prefixes = _Prefixes()
-    return held
+_PREFIXES = _Prefixes()
 
 
 def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key=None) -> np.ndarray:
@@ -114,12 +103,11 @@ def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key
     A bearing's offsets are a row (x) and a column (y) of the grid, combined once per
     cell.  With ``grid_key`` (the grid and prior, no support) the prior and the bearings
     evaluated on that grid before, the same in the same order, are taken from
-    the thread's ``_Prefixes`` and what is evaluated here is kept there."""
+    ``_PREFIXES`` and what is evaluated here is kept there."""
     n = len(z)
     keys = [np.array([z[i], S[i, 0], S[i, 1], var0[i], sp2[i], amb[i]], dtype=float).tobytes() for i in range(n)] \
         if grid_key is not None else []
-    pre = _prefixes() if grid_key is not None else None
-    start, lp = pre.start(grid_key, keys) if pre is not None else (0, None)
+    start, lp = _PREFIXES.start(grid_key, keys) if grid_key is not None else (0, None)
     if lp is None:
         if L0 is None:  # a uniform prior on the support
             lp = np.zeros_like(X)
@@ -128,8 +116,8 @@ def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key
             lp = -0.5 * (L0[0, 0] * dx * dx + 2.0 * L0[0, 1] * dx * dy + L0[1, 1] * dy * dy)
         if support is not None:
             lp = np.where(support(X, Y), lp, -np.inf)
-        if pre is not None:
-            pre.keep(grid_key, 0, b"", lp)
+        if grid_key is not None:
+            _PREFIXES.keep(grid_key, [], lp)
     cz, sz = np.cos(z), np.sin(z)
     for i in range(start, n):
         ex, ey = xs - S[i, 0], ys - S[i, 1]  # a row and a column of the cells' offsets
@@ -172,8 +160,8 @@ def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key
         d *= iv
         d *= 0.5
         lp -= d
-        if pre is not None:
-            pre.keep(grid_key, i + 1, keys[i], lp)
+        if grid_key is not None:
+            _PREFIXES.keep(grid_key, keys[: i + 1], lp)
     return lp
 
 
