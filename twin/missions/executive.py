@@ -196,6 +196,7 @@ class _Executive:
         self.on_lane = None  # (lane, end) while driving along a coverage lane
         self.tour0 = None  # (tour, lanes left out): ``planned_tour``, once
         self.left: set[str] = set()  # tags heard and left to the robot whose unsearched lane they are near
+        self.queue: list = []  # TagInit: initialized, waiting while another is localized (``localize_all``)
 
     # ---------------------------------------------------------------- checkpoints
     def checkpoint(self, step: int, leg: int | None, todo: list | None = None) -> None:
@@ -500,21 +501,42 @@ class _Executive:
                     self.close(name)
             return True
         todo = [ti for ti in res.inits.values() if ti.ok and self.unlocalized(ti.tag)]
+        if self.team is not None:  # every tag it initialized is its own to localize (or to grant), heard here
+            for ti in todo:
+                self.team.claim_tag(ti.tag, self.here())
         return (yield from self.localize_all(todo))
 
     def localize_all(self, todo: list):
         """Localize the initialized tags ``todo``, nearest first, with a checkpoint after
-        each but the last (the caller takes that one). Value: False to stop the mission."""
-        while todo:
-            here = self.here()
-            todo.sort(key=lambda ti: math.dist(here, ti.prior_mean))
-            ti = todo.pop(0)
-            ok = yield from self.localize(ti)
-            if not ok:
-                return False
-            if todo and self.covering:
-                self.checkpoint(*self.lane, todo=todo)
-        return True
+        each but the last (the caller takes that one). With several robots the rest wait
+        in ``self.queue`` (the fleet hears their names: an idle robot may ask for them,
+        ``answer``); one granted to another robot, and acknowledged, is left to it
+        (``Teammate.keeps_tag``; granted ones come last). Value: False to stop the mission."""
+        team = self.team
+        self.queue = todo
+        try:
+            while todo:
+                here = self.here()
+                todo.sort(key=lambda ti: (team is not None and ti.tag in team.granted_tags,
+                                          math.dist(here, ti.prior_mean)))
+                ti = todo.pop(0)
+                if team is not None:
+                    team.set_queue([t.tag for t in todo if t.tag not in team.granted_tags])
+                    if not team.keeps_tag(ti.tag):
+                        if not self.closed(ti.tag):
+                            self.ctx.log(f"{self.name}: {ti.tag}: left to {team.ledger.tag_owner(ti.tag)}, which "
+                                         f"has its grant", robot=self.name)
+                        continue
+                ok = yield from self.localize(ti)
+                if not ok:
+                    return False
+                if todo and self.covering:
+                    self.checkpoint(*self.lane, todo=todo)
+            return True
+        finally:
+            self.queue = []
+            if team is not None:
+                team.set_queue([])
 
     def close(self, name: str) -> None:
         """Done with tag ``name`` (localized or given up), and the fleet is told."""
@@ -574,7 +596,7 @@ class _Executive:
         def route(a, b):
             return self.budget.route_m(a, b)
 
-        while self.searchable():
+        while self.searchable() or team.queued_anywhere():
             job = team.next_job(self.here(), env.now, route, self.speed)
             if job is None:
                 return True
@@ -617,6 +639,23 @@ class _Executive:
                 if len(self.searches) == n and not self.closed(name) and self.mine(name):
                     if not (yield from self.on_detection(tag, self.here(), None, self.here())):
                         return False
+            elif kind == "prior":  # granted by the robot that initialized it: localize it from that prior
+                _, name, st = job
+                ti = _init_from_state(st)
+                team.tried_tags.add(name)
+                xy = tuple(L.tags[name]["xy"])  # where the owner heard it (on the water; the prior's mean may not be)
+                why = self.check(xy, d_m=route(self.here(), xy))
+                if why:
+                    self.stop_reason = why
+                    return False
+                L.set_status(mode="work", plan=[], lane=None)
+                m = ti.prior_mean
+                ctx.phase(self.name, "shared work", f"{name}: granted by {st.get('granted_by')}, initialized by its "
+                                                    f"local search at ({m[0]:.0f}, {m[1]:.0f}), "
+                                                    f"r = {ti.circle.radius_m:.0f} m")
+                if self.mine(name) and not self.closed(name):
+                    if not (yield from self.localize(ti)):
+                        return False
             elif kind == "wait":
                 why = self.check(dt_s=60.0)
                 if why:
@@ -637,7 +676,7 @@ class _Executive:
                         return False
                 else:
                     until = env.now + team.p.ask_wait_s
-                    ctx.log(f"{self.name}: asking {peer} for lanes", robot=self.name)
+                    ctx.log(f"{self.name}: asking {peer} for work", robot=self.name)
                 L.beacon_s = BEACON_S
                 L.wait_change(env)
                 L.bump()  # the request goes out now, then every beacon period
@@ -650,9 +689,10 @@ class _Executive:
                     yield env.timeout(min(60.0, until - env.now)) | L.wait_news(env)
                 L.beacon_s = None
                 if team.answered(peer):
-                    got = L.my_open_lanes()
-                    ctx.log(f"{self.name}: {peer} granted {len(got)} lane(s)", robot=self.name)
-                    if not got:
+                    got, tags = L.my_open_lanes(), [n for n, _ in team.granted_to_me()]
+                    ctx.log(f"{self.name}: {peer} granted {len(got)} lane(s)" +
+                            (f" and {len(tags)} tag(s): {', '.join(tags)}" if tags else ""), robot=self.name)
+                    if not got and not tags:
                         team.ask_after[peer] = env.now + team.p.ask_wait_s
                 elif not team.released_work():
                     ctx.log(f"{self.name}: no answer from {peer}", robot=self.name)
@@ -670,12 +710,24 @@ class _Executive:
                                     status="done")
 
     def answer(self, team) -> None:
-        """News from the fleet: grant idle askers lanes from this robot's plan."""
+        """News from the fleet: grant idle askers lanes from this robot's plan, or tags
+        from its queue (with their priors)."""
         current = None
         if self.on_lane is not None:  # driving along a lane: its rest may be split (the position projected onto it)
             lane, end = self.on_lane
             current = (team.lane_id(lane), _on_segment(self.here(), lane), tuple(end))
-        for peer, lanes in team.answer_requests(current):
+        queue = None
+        if self.queue:
+            here = self.here()
+            order = sorted(self.queue, key=lambda ti: math.dist(here, ti.prior_mean))  # as ``localize_all`` takes them
+            items = [(ti.tag, dict(_init_state(ti), points_xy_m=[])) for ti in order if ti.tag not in team.granted_tags]
+            times = [r.time_s for r in self.runs]
+            queue = (here, items, sum(times) / len(times) if times else team.p.tag_s)
+        for peer, lanes, tags in team.answer_requests(current, queue):
+            if tags:
+                self.ctx.log(f"{self.name}: hands {peer} {len(tags)} detected tag(s), not localized yet: "
+                             f"{', '.join(tags)} (their priors from its local search)", robot=self.name)
+                continue
             cut = team.cut if current is not None and lanes == [current[0]] else None
             self.ctx.log(f"{self.name}: grants {peer} {len(lanes)} lane(s)" + (f" ({', '.join(map(str, lanes))})"
                          if lanes else " (none to spare)") + ("" if cut is None else
@@ -812,7 +864,8 @@ class _Executive:
             if start < len(tour):  # (resumed at this very checkpoint, it is in the journal already)
                 self.checkpoint(len(tour), None)
         self.covering = False
-        if self.team is not None and complete and not self.stop_reason and self.searchable():
+        if self.team is not None and complete and not self.stop_reason and (self.searchable()
+                                                                           or self.team.queued_anywhere()):
             complete = yield from self.shared_work()
         if self.stop_reason:
             ctx.log(f"{self.name}: stopping: {self.stop_reason}", level="warn", robot=self.name)

@@ -4,8 +4,9 @@ A ``Ledger`` is one robot's knowledge: every coverage lane (owner, version, stag
 started with the point reached, done), every tag it has heard about (owner, version,
 stage: claimed, released with its last estimate, localized, given up) and every robot's
 record (sequence number, time, position, battery, mode, the lanes it still plans, the
-end of the lane it drives along, a request for work, and the latest sequence number it
-has of each peer: the acknowledgement). Each entry carries an order key and a merge keeps the larger, so
+end of the lane it drives along, the tags it has initialized and not started on (its
+queue; absent until it has one), a request for work, and the latest sequence number it has of each peer: the
+acknowledgement). Each entry carries an order key and a merge keeps the larger, so
 merging is commutative, associative and idempotent: messages may be lost, repeated,
 delayed or relayed by a third robot and every robot that received the same entries knows
 the same. Who may write what keeps the work unique:
@@ -13,8 +14,10 @@ the same. Who may write what keeps the work unique:
 - a lane changes owner only by its owner (a grant to an idle robot that asked, or a
   release when it goes home early, with the point reached) or, once released, by the
   first robot to claim it (a version up; concurrent claims: the larger name wins);
-- a tag is claimed by the robot that confirmed it (unless it already knows an owner),
-  released by its owner going home early, and closed (localized, given up) for everyone.
+- a tag is claimed by the robot that confirmed it or initialized it in a local search
+  (unless it already knows an owner), changes owner by its owner (a grant of a tag in
+  its queue to an idle robot that asked, with the local search's prior in the entry),
+  is released by its owner going home early, and closed (localized, given up) for everyone.
 
 ``gossip`` is the SimPy process that sends the ledger over the robot's ``Radio`` (device
 interface only) to each robot it has a link with: at once when something changed, then
@@ -49,6 +52,7 @@ class FleetParams:
     ask_wait_s: float = 180.0  # how long an idle robot waits for an answer to its request
     patience_s: float = 3600.0  # how long it waits at a rendezvous beyond the peer's predicted arrival
     min_split_m: float = 150.0  # the shortest piece of its current lane an owner hands an asker
+    tag_s: float = 600.0  # a localization's duration, for a tag grant, until the owner has timed one
 
 
 def _lane_key(e: dict) -> tuple:
@@ -134,19 +138,24 @@ class Ledger:
         self.lanes[str(lane)] = e
         self.bump()
 
-    def set_tag(self, name: str, *, owner: str | None, stage: int, xy=None, new_version: bool = False) -> None:
+    def set_tag(self, name: str, *, owner: str | None, stage: int, xy=None, new_version: bool = False,
+                prior: dict | None = None) -> None:
+        """``prior``: the local search's initialization for the new owner (a JSON-able
+        ``TagInit``, ``twin.missions.executive._init_state``), kept only in this version."""
         old = self.tags.get(name)
         ver = 0 if old is None else old["ver"] + (1 if new_version else 0)
         n = 0 if old is None or new_version else old["n"] + 1
         self.tags[name] = {"owner": owner, "ver": ver, "stage": stage, "n": n,
                            "xy": None if xy is None else [float(xy[0]), float(xy[1])]}
+        if prior is not None:
+            self.tags[name]["prior"] = prior
         self.bump()
 
     def set_status(self, **fields) -> None:
-        """Own record: ``mode``, ``lane``, ``plan``, ``want`` bump the sequence number;
+        """Own record: ``mode``, ``lane``, ``plan``, ``queue``, ``want`` bump the sequence number;
         ``t``, ``xy``, ``soc``, ``speed`` (refreshed before every send) do not."""
         rec = self.mine
-        changed = any(k in ("mode", "lane", "plan", "want") and rec.get(k) != v for k, v in fields.items())
+        changed = any(k in ("mode", "lane", "plan", "queue", "want") and rec.get(k) != v for k, v in fields.items())
         rec.update(fields)
         if changed:
             self.bump()

@@ -16,6 +16,15 @@ robot (its own lanes done) looks, in this order, for
    a robot too, ``splittable``), and always answers (``answered``), so the asker knows
    when nothing is coming; a grant counts once the asker acknowledged it (else the owner
    drives the lane, or past the cut, itself when it gets there);
+   Neither with a lane to spare nor to split but holding detected tags it has not
+   started on (its record's ``queue``: the others a local search initialized, waiting
+   while it localizes one), the owner grants the asker the tail of that queue (the
+   tags it would reach last) while the asker would start each sooner than the owner:
+   d / v + j T < k T for the owner's k-th queued tag and the asker's j-th (d its
+   straight-line distance to the tag, T the owner's mean localization time so far,
+   else ``tag_s``: ``tag_split``); each tag's entry carries the local search's prior
+   (``prior``), from which the asker localizes it. As with lanes, a tag granted and
+   not acknowledged when the owner gets to it is taken back (``keeps_tag``);
 3. a robot in contact still working (no lane to spare): it stands by where it is (hotel
    load only) for what that robot releases when it runs low or finishes, as long as its
    own budget allows;
@@ -72,6 +81,7 @@ class Teammate:
         self.tried_tags: set[str] = set()  # released tags this robot took on (once each)
         self.met: set[str] = set()  # robots it went to meet (or asked) and did not hear from
         self.granted: dict[int, tuple[str, int]] = {}  # lane -> (asker, own seq of the grant)
+        self.granted_tags: dict[str, tuple[str, int]] = {}  # tag -> (asker, own seq of the grant)
         self.ask_after: dict[str, float] = {}  # robot -> when to ask it again (it did not answer, or had none)
         self.cut: tuple[int, tuple[float, float]] | None = None  # (lane, point): the current lane split there
 
@@ -169,6 +179,60 @@ class Teammate:
             return None
         return owner
 
+    def set_queue(self, names: list[str]) -> None:
+        """Own record: the initialized tags waiting to be localized, in this robot's order."""
+        if list(self.ledger.mine.get("queue") or []) != list(names):
+            self.ledger.set_status(queue=list(names))
+
+    def queued(self, peer: str) -> list[str]:
+        """The tags ``peer`` holds initialized and not started on, as last heard."""
+        L = self.ledger
+        return [n for n in L.robots[peer].get("queue") or [] if L.tag_owner(n) == peer and not L.tag_closed(n)]
+
+    def queued_anywhere(self) -> bool:
+        """A peer holds tags it has initialized and not started on, as last heard (work
+        this robot may be granted although it can search for none itself)."""
+        return any(self.queued(q) for q in self.peers)
+
+    def keeps_tag(self, name: str) -> bool:
+        """This robot's to localize, on getting to queued tag ``name``: a tag it granted
+        counts as given only once the asker acknowledged the grant; otherwise it takes it
+        back here (a version up: the asker's copy loses)."""
+        L = self.ledger
+        if L.tag_closed(name):
+            return False
+        owner = L.tag_owner(name)
+        if owner != self.name and name in self.granted_tags:
+            peer, seq = self.granted_tags.pop(name)
+            if owner == peer and L.robots[peer]["heard"].get(self.name, 0) < seq:
+                xy = L.tags[name]["xy"]
+                L.set_tag(name, owner=self.name, stage=CLAIMED, xy=xy, new_version=True)
+                return True
+        return owner == self.name
+
+    def granted_to_me(self) -> list[tuple[str, dict]]:
+        """Tags granted to this robot with a prior, not closed and not taken on yet: (name, prior)."""
+        return [(n, e["prior"]) for n, e in self.ledger.tags.items()
+                if e["owner"] == self.name and e["stage"] == CLAIMED and e.get("prior") is not None
+                and n not in self.tried_tags]
+
+    def tag_split(self, queue: list, here, asker_xy, asker_speed_mps: float, tag_s: float) -> list[str]:
+        """The tail of this robot's ``queue`` ((name, prior mean) in the order it would
+        localize them) for an asker at ``asker_xy``: the last tag while the asker would
+        start it sooner than this robot, d / v + j T < k T (k: its place in the queue,
+        1-based, the one being localized is 0; j: tags granted so far; d the asker's
+        straight-line distance to the tag, v its speed; T = ``tag_s``, seconds per
+        localization), then the next to last, and so on. Value: the names granted."""
+        keep = list(queue)
+        out: list[str] = []
+        while keep:
+            name, xy = keep[-1]
+            if math.dist(asker_xy, xy) / asker_speed_mps + len(out) * tag_s >= len(keep) * tag_s:
+                break
+            out.append(name)
+            keep.pop()
+        return out
+
     def my_claimed_tags(self) -> list[str]:
         return [n for n, e in self.ledger.tags.items() if e["owner"] == self.name and e["stage"] == CLAIMED]
 
@@ -188,12 +252,16 @@ class Teammate:
             return None
         return (here[0] + u * (end[0] - here[0]), here[1] + u * (end[1] - here[1]))
 
-    def answer_requests(self, current=None) -> list[tuple[str, list[int]]]:
+    def answer_requests(self, current=None, queue=None) -> list[tuple[str, list[int], list[str]]]:
         """Grant idle askers the tail of this robot's plan (about half of what is left
         beyond the current lane and the next); with nothing beyond the current lane
         ``current`` = (lane id, position, end being driven to), the far piece of its rest
         (``split_point``: the lane's entry says started, from the cut to the end; this
-        robot drives to the cut, ``self.cut``). Value: (asker, lane ids granted) per answer."""
+        robot drives to the cut, ``self.cut``); with neither, and ``queue`` = (position,
+        [(tag, prior)] in the order this robot would localize them, seconds per
+        localization), the tail of that queue (``tag_split``; ``prior`` a JSON-able
+        ``TagInit`` whose ``prior_mean`` is the tag's place). Value: (asker, lane ids
+        granted, tags granted) per answer."""
         L = self.ledger
         me = L.mine
         out = []
@@ -225,12 +293,25 @@ class Teammate:
                     L.lanes[str(i)]["to"] = [float(end[0]), float(end[1])]
                     self.cut = (i, m)
                     granted = [i]
+            tags: list[str] = []
+            if not granted and queue is not None and rec.get("xy") is not None:
+                here, items, tag_s = queue
+                items = [(n, st) for n, st in items if L.tag_owner(n) == self.name and not L.tag_closed(n)]
+                tags = self.tag_split([(n, tuple(st["prior_mean"])) for n, st in items], here, tuple(rec["xy"]),
+                                      float(rec.get("speed") or 1.0), tag_s)
+                for n, st in items:
+                    if n in tags:
+                        L.set_tag(n, owner=peer, stage=CLAIMED, xy=L.tags[n]["xy"], new_version=True,
+                                  prior=dict(st, granted_by=self.name))
+                self.set_queue([n for n in me.get("queue") or [] if n not in tags])
             me["answered"] = {**me["answered"], peer: want}
             L.set_status(plan=[i for i in plan if i not in granted])
             L.bump()
             for i in granted:
                 self.granted[i] = (peer, L.mine["seq"])
-            out.append((peer, granted))
+            for n in tags:
+                self.granted_tags[n] = (peer, L.mine["seq"])
+            out.append((peer, granted, tags))
         return out
 
     def released_work(self) -> bool:
@@ -272,7 +353,8 @@ class Teammate:
                                 float(self.ledger.mine.get("speed") or 1.0)) is not None
 
     def next_job(self, here, now: float, route_m, speed_mps: float):
-        """What to do next: ("lane", id, from_xy, to_xy), ("tag", name, xy), ("ask", peer),
+        """What to do next: ("lane", id, from_xy, to_xy), ("prior", tag, prior: granted with
+        the owner's initialization), ("tag", name, xy: released), ("ask", peer),
         ("meet", peer, xy, until_s) or None (go home). ``route_m(a, b)``: water distance."""
         L = self.ledger
         mine = [i for i in L.my_open_lanes()]
@@ -289,18 +371,26 @@ class Teammate:
             d = route_m(here, a)
             if math.isfinite(d):
                 cands.append((i not in mine, d, i, a, b))
+        if cands and not min(cands)[0]:  # own lanes first
+            _, _, i, a, b = min(cands)
+            return ("lane", i, a, b)
+        granted = [(math.dist(here, st["prior_mean"]), n, st) for n, st in self.granted_to_me()]
+        if granted:  # then tags granted to it, nearest first (the prior's mean may lie off the water)
+            _, n, st = min(granted, key=lambda t: t[:2])
+            return ("prior", n, st)
         if cands:
             _, _, i, a, b = min(cands)
             return ("lane", i, a, b)
         tags = [(route_m(here, tuple(xy)), n, xy) for n, xy in L.released_tags()
                 if n not in self.tried_tags and xy is not None]
+        self.tried_tags.update(n for d, n, _ in tags if not math.isfinite(d))  # never to be reached from here
         tags = [t for t in tags if math.isfinite(t[0])]
         if tags:
             _, n, xy = min(tags)
             return ("tag", n, tuple(xy))
-        working = [q for q in self.peers if L.robots[q].get("mode") == "work" and self.planned(q)]
-        live = [q for q in working if self.fresh(q, now) and (self.spare_lanes(q) or self.splittable(q, here))
-                and now >= self.ask_after.get(q, 0.0)]
+        working = [q for q in self.peers if L.robots[q].get("mode") == "work" and (self.planned(q) or self.queued(q))]
+        live = [q for q in working if self.fresh(q, now) and now >= self.ask_after.get(q, 0.0)
+                and (self.spare_lanes(q) or self.splittable(q, here) or self.queued(q))]
         if live:
             q = max(live, key=lambda q: sum(self.lanes[i].length_m for i in self.spare_lanes(q)))
             return ("ask", q)
