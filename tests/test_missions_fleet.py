@@ -176,6 +176,46 @@ def test_an_owner_on_its_last_lane_splits_the_rest_of_it_for_an_idle_asker():
     assert summary["tags_localized"] == 2
 
 
+def _queue_run(grants: bool):
+    s = load_scenario("tests/data/two_boats_queue.yaml")
+    sink = ListSink()
+    if grants:
+        summary = world.run(s, telemetry=Telemetry([sink]))
+    else:  # the executive before tag grants: the owner answers with none
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(Teammate, "tag_split", lambda self, *a, **k: [])
+            summary = world.run(s, telemetry=Telemetry([sink]))
+    return summary, sink.records
+
+
+def test_an_idle_robot_localizes_detected_tags_the_owner_hands_it_with_their_priors():
+    """boat1's local search initializes four tags at once; boat2, done with its lane and
+    nothing to get, stood by while boat1 localized all four. Now boat1 hands it the two it
+    would reach last and boat2 localizes them from boat1's priors (no search of its own):
+    each tag localized once, and both boats home sooner."""
+    before, rec0 = _queue_run(False)
+    after, rec1 = _queue_run(True)
+    log0 = [r["text"] for r in rec0 if r["kind"] == "log"]
+    init = next(t for t in log0 if t.startswith("boat1: four-path from"))
+    assert init.endswith("4 tag(s) heard, 4 initialized")  # boat1 holds three queued while it localizes one
+    assert any(t.startswith("boat2: shared work (standing by for boat1") for t in log0)
+    assert {r["robot"] for r in before["localization"]} == {"boat1"}  # boat2 localized nothing before
+    log = [r["text"] for r in rec1 if r["kind"] == "log"]
+    hand = next(t for t in log if t.startswith("boat1: hands boat2"))
+    handed = sorted(hand.split(": ")[2].split(" (")[0].split(", "))
+    assert len(handed) == 2, hand
+    localized = {r["tag"]: r["robot"] for r in after["localization"] if r["status"] == "localized"}
+    assert sorted(r["tag"] for r in after["localization"] if r["status"] == "localized") == ["a", "b", "c", "d"]
+    assert [r["tag"] for r in after["localization"]].count("a") == 1  # each tag tried once, by one robot
+    assert len(after["localization"]) == 4
+    assert sorted(t for t, robot in localized.items() if robot == "boat2") == handed
+    assert not [t for t in log if t.startswith("boat2: four-path")]  # from boat1's priors, no search of its own
+    for t in handed:
+        assert any(x.startswith(f"boat1: {t}: left to boat2") for x in log)  # it had the acknowledgement
+    assert after["sim_time_s"] < before["sim_time_s"] - 600.0  # both docked more than 10 min sooner
+    assert max(r["docked_s"] for r in after["robots"].values()) == pytest.approx(after["sim_time_s"])
+
+
 # ------------------------------------------------------------------ the ledger and its protocol
 def _team(name, lanes, owners):
     return Teammate(name, ["a", "b"], lanes, owners, [q for q in ("a", "b") if q != name])
@@ -215,7 +255,8 @@ def test_lanes_change_hands_only_by_a_grant_that_was_acknowledged():
     a.plan(LANES)  # a plans all six, the first is its current lane
     b.ledger.set_status(mode="idle", want=1)
     a.ledger.merge(b.ledger.wire())
-    (asker, granted), = a.answer_requests()
+    (asker, granted, tags), = a.answer_requests()
+    assert tags == []
     assert asker == "b" and granted and 0 not in granted  # never the lane it is on
     assert sum(LANES[i].length_m for i in granted) <= 0.5 * 6 * 500.0 + 1e-6
     assert b.ledger.my_open_lanes() == []  # b has not received the grant: nothing to do yet
@@ -229,7 +270,7 @@ def test_lanes_change_hands_only_by_a_grant_that_was_acknowledged():
     a2.plan(LANES)
     b2.ledger.set_status(mode="idle", want=1)
     a2.ledger.merge(b2.ledger.wire())
-    (_, g2), = a2.answer_requests()
+    (_, g2, _), = a2.answer_requests()
     b2.ledger.merge(a2.ledger.wire())
     a2.ledger.merge(b2.ledger.wire())  # b's record now says it has a's grant
     assert not a2.owns(LANES[g2[0]])
@@ -244,7 +285,7 @@ def test_the_rest_of_the_current_lane_is_split_where_both_finish_together():
     b.ledger.merge(a.ledger.wire())
     assert b.splittable("a", (500.0, 30.0)) and not b.splittable("a", (100.0, 0.0))  # from behind a: no
     a.ledger.merge(b.ledger.wire())
-    assert a.answer_requests((0, (100.0, 0.0), (500.0, 0.0))) == [("b", [0])]
+    assert a.answer_requests((0, (100.0, 0.0), (500.0, 0.0))) == [("b", [0], [])]
     i, m = a.cut
     assert i == 0 and m == pytest.approx((100.0 + 0.5 * (400.0 + 30.0), 0.0))  # 315 m along: 215 s each
     b.ledger.merge(a.ledger.wire())
@@ -252,6 +293,80 @@ def test_the_rest_of_the_current_lane_is_split_where_both_finish_together():
     assert a.owns(LANES[0])  # b's acknowledgement has not come back: a drives on past the cut itself
     assert a.split_point((100.0, 0.0), (500.0, 0.0), (500.0, 30.0), 1.0, 3.0)[0] == pytest.approx(207.5)  # fast
     assert a.split_point((100.0, 0.0), (500.0, 0.0), (500.0, 30.0), 1.0, 0.3) is None  # slow: a 69 m piece
+
+
+def _prior(name, xy, r=30.0):
+    """A local search's initialization of tag ``name`` at ``xy`` (as ``executive._init_state`` writes it)."""
+    return {"tag": name, "frequency_mhz": 48.0, "points_xy_m": [], "reason": "",
+            "circle": {"center_xy_m": list(xy), "radius_m": r, "rms_m": 1.0, "n_points": 8, "method": "detections"},
+            "prior_mean": list(xy), "prior_cov": [[(r / 3) ** 2, 0.0], [0.0, (r / 3) ** 2]]}
+
+
+def test_the_tail_of_the_queue_goes_to_the_asker_while_it_would_start_each_tag_sooner():
+    a = _team("a", LANES, ["a"] * 6)
+    q = [(f"t{k}", (100.0 + k, 0.0)) for k in range(1, 6)]  # five queued behind the one being localized
+    # beside the tags: the last three (k = 5, 4, 3 start at 5T, 4T, 3T; the asker at ~0, T, 2T); it keeps two
+    assert a.tag_split(q, (100.0, 0.0), (100.0, 10.0), 1.0, 600.0) == ["t5", "t4", "t3"]
+    # 700 s away: d/v + jT < kT for j = 0, 1 only
+    assert a.tag_split(q, (100.0, 0.0), (800.0, 0.0), 1.0, 600.0) == ["t5", "t4"]
+    assert a.tag_split(q[:1], (100.0, 0.0), (100.0, 10.0), 1.0, 600.0) == ["t1"]  # all but the one it is on
+    assert a.tag_split(q[:1], (100.0, 0.0), (800.0, 0.0), 1.0, 600.0) == []  # it gets there first itself
+    assert a.tag_split([], (100.0, 0.0), (100.0, 10.0), 1.0, 600.0) == []
+
+
+def test_detected_tags_change_hands_with_their_prior_only_by_a_grant_that_was_acknowledged():
+    owners = ["a"] * 6
+    a, b = _team("a", LANES, owners), _team("b", LANES, owners)
+    a.plan(LANES[:1])  # a is on its last lane: none to spare
+    for name in ("t1", "t2", "t3"):
+        a.claim_tag(name, (300.0, 5.0))  # where its local search heard them
+    a.set_queue(["t2", "t3"])  # t1 being localized, t2 and t3 waiting
+    b.ledger.set_status(t=10.0, xy=[400.0, 40.0], speed=1.0)
+    a.ledger.set_status(t=10.0, xy=[300.0, 5.0], speed=1.0)
+    b.ledger.merge(a.ledger.wire())
+    assert b.queued("a") == ["t2", "t3"] and not b.tag_mine("t2")
+    assert b.next_job((400.0, 40.0), 20.0, lambda p, q: math.dist(p, q), 1.0) == ("ask", "a")  # nothing else to do
+    b.ledger.set_status(mode="idle", want=1)
+    a.ledger.merge(b.ledger.wire())
+    queue = ((300.0, 5.0), [("t2", _prior("t2", (305.0, 0.0))), ("t3", _prior("t3", (320.0, -4.0)))], 600.0)
+    assert a.answer_requests(None, queue) == [("b", [], ["t3"])]  # the one it would reach last
+    assert a.ledger.mine["queue"] == ["t2"] and a.ledger.tags["t3"]["owner"] == "b"
+    assert a.ledger.tags["t3"]["xy"] == [300.0, 5.0]  # where it was heard, on the water
+    assert b.granted_to_me() == []  # not received yet
+    b.ledger.merge(a.ledger.wire())
+    assert b.answered("a") and b.tag_mine("t3") and not b.tag_mine("t2")
+    (name, prior), = b.granted_to_me()
+    assert name == "t3" and prior["prior_mean"] == [320.0, -4.0] and prior["granted_by"] == "a"
+    assert b.next_job((400.0, 40.0), 30.0, lambda p, q: math.dist(p, q), 1.0) == ("prior", "t3", prior)
+    assert a.keeps_tag("t2") and a.keeps_tag("t1")  # its own, never granted
+    # a reaches t3 before b's acknowledgement came back: a takes it back, and b's copy loses
+    assert a.keeps_tag("t3") and a.ledger.tags["t3"]["owner"] == "a"
+    b.ledger.merge(a.ledger.wire())
+    assert not b.tag_mine("t3") and b.granted_to_me() == []
+    # acknowledged, it stays b's
+    a2, b2 = _team("a", LANES, owners), _team("b", LANES, owners)
+    a2.plan(LANES[:1])
+    a2.claim_tag("t3", (300.0, 5.0))
+    a2.set_queue(["t3"])
+    b2.ledger.set_status(t=10.0, xy=[310.0, 10.0], speed=1.0, mode="idle", want=1)
+    a2.ledger.merge(b2.ledger.wire())
+    assert a2.answer_requests(None, ((300.0, 5.0), [("t3", _prior("t3", (320.0, -4.0)))], 600.0)) == [
+        ("b", [], ["t3"])]
+    b2.ledger.merge(a2.ledger.wire())
+    a2.ledger.merge(b2.ledger.wire())  # b's record now says it has a's grant
+    assert not a2.keeps_tag("t3") and a2.ledger.tags["t3"]["owner"] == "b"
+
+
+def test_an_owner_with_lanes_to_spare_grants_lanes_not_tags():
+    owners = ["a"] * 6
+    a, b = _team("a", LANES, owners), _team("b", LANES, owners)
+    a.plan(LANES)
+    a.claim_tag("t2", (0.0, 0.0))
+    a.set_queue(["t2"])
+    b.ledger.set_status(t=10.0, xy=[0.0, 10.0], speed=1.0, mode="idle", want=1)
+    a.ledger.merge(b.ledger.wire())
+    (_, lanes, tags), = a.answer_requests(None, ((0.0, 0.0), [("t2", _prior("t2", (5.0, 0.0)))], 600.0))
+    assert lanes and tags == [] and a.ledger.tags["t2"]["owner"] == "a"
 
 
 def test_a_robot_going_home_early_releases_the_rest_of_its_lane():

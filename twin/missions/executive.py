@@ -501,9 +501,6 @@ class _Executive:
                     self.close(name)
             return True
         todo = [ti for ti in res.inits.values() if ti.ok and self.unlocalized(ti.tag)]
-        if self.team is not None:  # every tag it initialized is its own to localize (or to grant), heard here
-            for ti in todo:
-                self.team.claim_tag(ti.tag, self.here())
         return (yield from self.localize_all(todo))
 
     def localize_all(self, todo: list):
@@ -523,9 +520,8 @@ class _Executive:
                 if team is not None:
                     team.set_queue([t.tag for t in todo if t.tag not in team.granted_tags])
                     if not team.keeps_tag(ti.tag):
-                        if not self.closed(ti.tag):
-                            self.ctx.log(f"{self.name}: {ti.tag}: left to {team.ledger.tag_owner(ti.tag)}, which "
-                                         f"has its grant", robot=self.name)
+                        self.ctx.log(f"{self.name}: {ti.tag}: left to {team.ledger.tag_owner(ti.tag)}"
+                                     + (" (localized or given up)" if self.closed(ti.tag) else ""), robot=self.name)
                         continue
                 ok = yield from self.localize(ti)
                 if not ok:

@@ -180,14 +180,21 @@ class Teammate:
         return owner
 
     def set_queue(self, names: list[str]) -> None:
-        """Own record: the initialized tags waiting to be localized, in this robot's order."""
-        if list(self.ledger.mine.get("queue") or []) != list(names):
-            self.ledger.set_status(queue=list(names))
+        """Own record: the initialized tags waiting to be localized, in this robot's order
+        (no entry while there are none)."""
+        rec = self.ledger.mine
+        if list(rec.get("queue") or []) != list(names):
+            if names:
+                self.ledger.set_status(queue=list(names))
+            else:
+                del rec["queue"]
+                self.ledger.bump()
 
     def queued(self, peer: str) -> list[str]:
-        """The tags ``peer`` holds initialized and not started on, as last heard."""
+        """The tags ``peer`` holds initialized and not started on (not another's), as last heard."""
         L = self.ledger
-        return [n for n in L.robots[peer].get("queue") or [] if L.tag_owner(n) == peer and not L.tag_closed(n)]
+        return [n for n in L.robots[peer].get("queue") or [] if L.tag_owner(n) in (peer, None)
+                and not L.tag_closed(n)]
 
     def queued_anywhere(self) -> bool:
         """A peer holds tags it has initialized and not started on, as last heard (work
@@ -195,20 +202,17 @@ class Teammate:
         return any(self.queued(q) for q in self.peers)
 
     def keeps_tag(self, name: str) -> bool:
-        """This robot's to localize, on getting to queued tag ``name``: a tag it granted
-        counts as given only once the asker acknowledged the grant; otherwise it takes it
-        back here (a version up: the asker's copy loses)."""
+        """Whether to localize queued tag ``name`` on getting to it: yes unless this robot
+        granted it and the asker acknowledged the grant; not acknowledged, it takes the
+        tag back here (a version up: the asker's copy loses)."""
+        if name not in self.granted_tags:
+            return True
         L = self.ledger
-        if L.tag_closed(name):
-            return False
-        owner = L.tag_owner(name)
-        if owner != self.name and name in self.granted_tags:
-            peer, seq = self.granted_tags.pop(name)
-            if owner == peer and L.robots[peer]["heard"].get(self.name, 0) < seq:
-                xy = L.tags[name]["xy"]
-                L.set_tag(name, owner=self.name, stage=CLAIMED, xy=xy, new_version=True)
-                return True
-        return owner == self.name
+        peer, seq = self.granted_tags.pop(name)
+        if L.tag_owner(name) == peer and not L.tag_closed(name) and L.robots[peer]["heard"].get(self.name, 0) < seq:
+            L.set_tag(name, owner=self.name, stage=CLAIMED, xy=L.tags[name]["xy"], new_version=True)
+            return True
+        return False
 
     def granted_to_me(self) -> list[tuple[str, dict]]:
         """Tags granted to this robot with a prior, not closed and not taken on yet: (name, prior)."""
@@ -296,12 +300,12 @@ class Teammate:
             tags: list[str] = []
             if not granted and queue is not None and rec.get("xy") is not None:
                 here, items, tag_s = queue
-                items = [(n, st) for n, st in items if L.tag_owner(n) == self.name and not L.tag_closed(n)]
+                items = [(n, st) for n, st in items if self.tag_mine(n) and not L.tag_closed(n)]
                 tags = self.tag_split([(n, tuple(st["prior_mean"])) for n, st in items], here, tuple(rec["xy"]),
                                       float(rec.get("speed") or 1.0), tag_s)
                 for n, st in items:
                     if n in tags:
-                        L.set_tag(n, owner=peer, stage=CLAIMED, xy=L.tags[n]["xy"], new_version=True,
+                        L.set_tag(n, owner=peer, stage=CLAIMED, xy=here, new_version=n in L.tags,
                                   prior=dict(st, granted_by=self.name))
                 self.set_queue([n for n in me.get("queue") or [] if n not in tags])
             me["answered"] = {**me["answered"], peer: want}
