@@ -661,7 +661,7 @@ class _Executive:
                     L.set_status(mode="idle", plan=[], lane=None)
                     ctx.phase(self.name, "shared work", f"standing by for {job[1]}'s work")
                 yield env.timeout(60.0) | L.wait_news(env)
-            else:  # ask a robot for lanes: in contact, or after going to meet it
+            else:  # ask a robot for work (lanes, queued tags): in contact, or after going to meet it
                 peer = job[1]
                 L.set_status(mode="idle", plan=[], lane=None, want=int(L.mine.get("want") or 0) + 1)
                 if kind == "meet":

@@ -5,7 +5,8 @@ started with the point reached, done), every tag it has heard about (owner, vers
 stage: claimed, released with its last estimate, localized, given up) and every robot's
 record (sequence number, time, position, battery, mode, the lanes it still plans, the
 end of the lane it drives along, the tags it has initialized and not started on (its
-queue; absent until it has one), a request for work, and the latest sequence number it has of each peer: the
+queue; absent while it has none; it goes with the next message, changing no
+sequence number), a request for work, and the latest sequence number it has of each peer: the
 acknowledgement). Each entry carries an order key and a merge keeps the larger, so
 merging is commutative, associative and idempotent: messages may be lost, repeated,
 delayed or relayed by a third robot and every robot that received the same entries knows
@@ -14,10 +15,10 @@ the same. Who may write what keeps the work unique:
 - a lane changes owner only by its owner (a grant to an idle robot that asked, or a
   release when it goes home early, with the point reached) or, once released, by the
   first robot to claim it (a version up; concurrent claims: the larger name wins);
-- a tag is claimed by the robot that confirmed it or initialized it in a local search
-  (unless it already knows an owner), changes owner by its owner (a grant of a tag in
-  its queue to an idle robot that asked, with the local search's prior in the entry),
-  is released by its owner going home early, and closed (localized, given up) for everyone.
+- a tag is claimed by the robot that confirmed it (unless it already knows an owner) or
+  granted by the robot whose local search initialized it (a tag of its queue, to an idle
+  robot that asked: the entry carries the prior), released by its owner going home
+  early, and closed (localized, given up) for everyone.
 
 ``gossip`` is the SimPy process that sends the ledger over the robot's ``Radio`` (device
 interface only) to each robot it has a link with: at once when something changed, then
@@ -152,10 +153,10 @@ class Ledger:
         self.bump()
 
     def set_status(self, **fields) -> None:
-        """Own record: ``mode``, ``lane``, ``plan``, ``queue``, ``want`` bump the sequence number;
+        """Own record: ``mode``, ``lane``, ``plan``, ``want`` bump the sequence number;
         ``t``, ``xy``, ``soc``, ``speed`` (refreshed before every send) do not."""
         rec = self.mine
-        changed = any(k in ("mode", "lane", "plan", "queue", "want") and rec.get(k) != v for k, v in fields.items())
+        changed = any(k in ("mode", "lane", "plan", "want") and rec.get(k) != v for k, v in fields.items())
         rec.update(fields)
         if changed:
             self.bump()

@@ -181,14 +181,14 @@ class Teammate:
 
     def set_queue(self, names: list[str]) -> None:
         """Own record: the initialized tags waiting to be localized, in this robot's order
-        (no entry while there are none)."""
+        (no entry while there are none). Like the position it goes with the next message
+        (within ``period_s``) and changes no sequence number: the fleet's messages go out
+        as before, and an asker learns of the queue within a period."""
         rec = self.ledger.mine
-        if list(rec.get("queue") or []) != list(names):
-            if names:
-                self.ledger.set_status(queue=list(names))
-            else:
-                del rec["queue"]
-                self.ledger.bump()
+        if names:
+            rec["queue"] = list(names)
+        else:
+            rec.pop("queue", None)
 
     def queued(self, peer: str) -> list[str]:
         """The tags ``peer`` holds initialized and not started on (not another's), as last heard."""
