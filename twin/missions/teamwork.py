@@ -6,25 +6,28 @@ the whole lake (every robot computes the same list from the scenario); at the st
 lane belongs to the robot whose strip holds it (``share_lanes``), as before. An idle
 robot (its own lanes done) looks, in this order, for
 
-1. a lane someone released (it went home early; the rest of the lane from the point it
+1. a tag another robot granted it (below: it localizes it from the prior in the grant),
+   a lane someone released (it went home early; the rest of the lane from the point it
    reached) or a tag someone released (its last estimate): it claims it and goes;
 2. a robot in contact (its record younger than ``fresh_s``) that still plans lanes
-   beyond its current one: it asks (its record's ``want``) and waits for the answer; the
+   beyond its current one, or holds detected tags queued: it asks (its record's
+   ``want``) and waits for the answer; the
    owner grants the tail of its plan, about half the remaining length, by writing those
    lanes to the asker, or, with no lane beyond the one it drives along, the far piece of
    that one's rest (``split_point``: cut where both finish together; the asker asks such
    a robot too, ``splittable``), and always answers (``answered``), so the asker knows
    when nothing is coming; a grant counts once the asker acknowledged it (else the owner
-   drives the lane, or past the cut, itself when it gets there);
-   Neither with a lane to spare nor to split but holding detected tags it has not
-   started on (its record's ``queue``: the others a local search initialized, waiting
-   while it localizes one), the owner grants the asker the tail of that queue (the
+   drives the lane, or past the cut, itself when it gets there). With neither a lane
+   to spare nor one to split but holding detected tags it has not started on (its
+   record's ``queue``: the others a local search initialized, waiting while it
+   localizes one; ``set_queue``), the owner grants the asker the tail of that queue (the
    tags it would reach last) while the asker would start each sooner than the owner:
    d / v + j T < k T for the owner's k-th queued tag and the asker's j-th (d its
    straight-line distance to the tag, T the owner's mean localization time so far,
    else ``tag_s``: ``tag_split``); each tag's entry carries the local search's prior
-   (``prior``), from which the asker localizes it. As with lanes, a tag granted and
-   not acknowledged when the owner gets to it is taken back (``keeps_tag``);
+   (``prior``), from which the asker localizes it (beta-cautious, as the owner would).
+   As with lanes, a tag granted and not acknowledged when the owner gets to it is
+   taken back (``keeps_tag``), so a lost message never has a tag localized twice;
 3. a robot in contact still working (no lane to spare): it stands by where it is (hotel
    load only) for what that robot releases when it runs low or finishes, as long as its
    own budget allows;
