@@ -206,8 +206,7 @@ def test_an_idle_robot_localizes_detected_tags_the_owner_hands_it_with_their_pri
     assert len(handed) == 2, hand
     localized = {r["tag"]: r["robot"] for r in after["localization"] if r["status"] == "localized"}
     assert sorted(r["tag"] for r in after["localization"] if r["status"] == "localized") == ["a", "b", "c", "d"]
-    assert [r["tag"] for r in after["localization"]].count("a") == 1  # each tag tried once, by one robot
-    assert len(after["localization"]) == 4
+    assert len(after["localization"]) == 4  # each tag tried once, by one robot
     assert sorted(t for t, robot in localized.items() if robot == "boat2") == handed
     assert not [t for t in log if t.startswith("boat2: four-path")]  # from boat1's priors, no search of its own
     for t in handed:
