@@ -708,10 +708,12 @@ class _Executive:
     def answer(self, team) -> None:
         """News from the fleet: grant idle askers lanes from this robot's plan, or tags
         from its queue (with their priors)."""
+        from twin.missions.teamwork import nearest_on_lane
+
         current = None
         if self.on_lane is not None:  # driving along a lane: its rest may be split (the position projected onto it)
             lane, end = self.on_lane
-            current = (team.lane_id(lane), _on_segment(self.here(), lane), tuple(end))
+            current = (team.lane_id(lane), nearest_on_lane(self.here(), lane), tuple(end))
         queue = None
         if self.queue:
             here = self.here()
@@ -898,15 +900,6 @@ class _Executive:
                 return False
             yield env.timeout(600.0) | L.wait_news(env)
         return False
-
-
-def _on_segment(p: Point, lane) -> Point:
-    """The point of ``lane``'s segment nearest ``p``."""
-    (ax, ay), (bx, by) = lane.start_xy, lane.end_xy
-    dx, dy = bx - ax, by - ay
-    n = dx * dx + dy * dy
-    u = 0.0 if n == 0 else min(1.0, max(0.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / n))
-    return (ax + u * dx, ay + u * dy)
 
 
 def _teammates(execs: list[_Executive], ctx) -> None:

@@ -59,13 +59,13 @@ def lane_key(lane) -> tuple:
     return (lane.region, lane.lane, ends)
 
 
-def _segment_distance_m(p, lane) -> float:
-    """Distance from point ``p`` to the segment of ``lane``, m."""
+def nearest_on_lane(p, lane) -> tuple[float, float]:
+    """The point of ``lane``'s segment nearest point ``p`` (m)."""
     (ax, ay), (bx, by) = lane.start_xy, lane.end_xy
     dx, dy = bx - ax, by - ay
     n = dx * dx + dy * dy
     u = 0.0 if n == 0 else min(1.0, max(0.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / n))
-    return math.hypot(p[0] - ax - u * dx, p[1] - ay - u * dy)
+    return (ax + u * dx, ay + u * dy)
 
 
 class Teammate:
@@ -176,7 +176,7 @@ class Teammate:
         L = self.ledger
         if name in L.tags:  # claimed (``tag_mine`` decides), released (anyone's) or closed
             return None
-        i = min(range(len(self.lanes)), key=lambda k: _segment_distance_m(here, self.lanes[k]))
+        i = min(range(len(self.lanes)), key=lambda k: math.dist(here, nearest_on_lane(here, self.lanes[k])))
         owner = L.lane_owner(i)
         if owner in (None, self.name) or L.lane_done(i) or now - L.robots[owner]["t"] <= self.p.fresh_s:
             return None
