@@ -168,6 +168,7 @@ def test_an_owner_on_its_last_lane_splits_the_rest_of_it_for_an_idle_asker():
     at_home_turn = [r for r in records if r["kind"] == "pose" and r["robot"] == "boat1" and r["t_s"] <= home["t_s"]][-1]
     assert abs(at_home_turn["true_xy_m"][0] - cut_x) < 15.0
     b2_home = next(r for r in records if r["kind"] == "phase" and r["robot"] == "boat2" and r["phase"] == "return home")
+    assert b2_home["detail"] == "every listed tag localized, given up or another robot's"  # why it went home
     b2 = [r["true_xy_m"][0] for r in records if r["kind"] == "pose" and r["robot"] == "boat2"
           and grant["t_s"] < r["t_s"] < b2_home["t_s"]]
     assert b2 and min(b2) > cut_x - 25.0, (min(b2), cut_x)

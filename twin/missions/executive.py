@@ -187,6 +187,7 @@ class _Executive:
         self.edge_tries = {t.name: 0 for t in ctx.tags}
         self.done: set[str] = set()  # localized or given up
         self.stop_reason: str | None = None
+        self.home_why: str | None = None  # why it went home when the search did not stop (shared work)
         self.last_check = -math.inf
         self.runs: list = []  # LocalizeResult
         self.searches: list = []  # local search results
@@ -696,6 +697,9 @@ class _Executive:
                         team.met.add(peer)
                     else:
                         team.ask_after[peer] = env.now + team.p.ask_wait_s
+        # no tag left that is this robot's to find: every listed tag is localized, given up
+        # or another robot's (as far as it has heard), whatever lanes are still driven
+        self.home_why = "every listed tag localized, given up or another robot's"
         return True
 
     def lane_searched(self, i: int) -> None:
@@ -750,9 +754,9 @@ class _Executive:
         if self.team is not None:
             self.release()
         home = self.robot.home_xy_m
-        ctx.phase(self.name, "return home", self.stop_reason or "search complete")
-        ctx.telemetry.emit("plan", env.now, robot=self.name, next_xy_m=list(home),
-                           why=f"return home: {self.stop_reason or 'search complete'}")
+        why = self.stop_reason or self.home_why or "search complete"
+        ctx.phase(self.name, "return home", why)
+        ctx.telemetry.emit("plan", env.now, robot=self.name, next_xy_m=list(home), why=f"return home: {why}")
         L = self.budget.route_m(self.here())
         if not math.isfinite(L):
             ctx.log(f"{self.name}: home is unreachable by water from here", level="error", robot=self.name)
