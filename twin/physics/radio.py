@@ -290,14 +290,14 @@ class TagFields:
         self.rho = np.array([t.multipath._rho for t in like])
 
 
-def hear_tags_moving(hits, poses, servo_rad, antenna: LoopAntenna, propagation: Propagation,
+def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, propagation: Propagation,
                      receiver: ReceiverModel, noise, audible_dbm: float, fading_max_db: float,
                      fields: TagFields) -> list | None:
     """``hear_tag`` for the windows of several tags heard from one moving robot, in one
     vectorized evaluation: ``hits`` is a list of ``(tag, t, tag_xy, depth_m)`` (pulse
     starts, non-empty), ``poses(t_all)`` the robot's ``(positions (N, 2), headings (N,))``
     at all their pulses (``MotionPlan.poses_at``), the loop at heading + ``servo_rad``
-    (rad: one angle, or an array of one per hit),
+    (rad, an array of one angle per hit),
     and ``noise(t_all, keys)`` draws per pulse (keyed noise; ``keys``: each pulse's hit
     index). Each tag's shadowing and scattering fields are evaluated on its own pulses
     (weights from ``fields``) with the same elementwise operations as
@@ -355,8 +355,8 @@ def hear_tags_moving(hits, poses, servo_rad, antenna: LoopAntenna, propagation: 
         amps = fields.rho[ti_on][:, None] * np.exp(1j * np.arctan2(g[:, k:], g[:, :k]))
         thetas = np.arctan2(d[:, k:], d[:, :k])
         scale = fields.scale[ti_on][:, None]
-        servo = servo_rad[row[on]] if np.ndim(servo_rad) else servo_rad
-        gain = antenna.gain_multipath_db(heading[on] + servo, np.arctan2(dy[on], dx[on]), amps * scale, thetas)
+        gain = antenna.gain_multipath_db(heading[on] + servo_rad[row[on]], np.arctan2(dy[on], dx[on]), amps * scale,
+                                         thetas)
         level[on] = base[on] + gain
     r, kept = receiver.measure_drawn(level + fading, e, u)
     i = 0
