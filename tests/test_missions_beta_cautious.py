@@ -213,6 +213,16 @@ def gps_bearings(target, rng, gps_sigma_m=2.5, compass_sigma_rad=math.radians(2.
     return bearing_fn
 
 
+def _localize_drawn(start_xy, target, P0, params, seed):
+    """One beta-cautious run from the prior N((0, 0), P0) on a tag at ``target``, bearings
+    by ``gps_bearings`` seeded ``seed``: (its result, the context)."""
+    env, robot, ctx, water = _setup(start_xy)
+    proc = env.process(localize(env, robot, ctx, TagInfo("a", 48.5), (0.0, 0.0), P0, params, water,
+                                bearing_fn=gps_bearings(target, np.random.default_rng(seed))))
+    env.run(until=proc)
+    return proc.value, ctx
+
+
 def test_the_default_controllers_bound_is_the_bound_of_its_run_and_holds_or_says_why():
     """The default controller (exact posterior, GPS and compass error, 10 m stand-off) on
     12 seeded tags drawn from a 25 m prior: each record's bound is ``twin bounds`` at its
@@ -222,11 +232,7 @@ def test_the_default_controllers_bound_is_the_bound_of_its_run_and_holds_or_says
     p = BetaCautiousParams()
     recs = []
     for i, x in enumerate(np.random.default_rng(41).normal(0.0, 25.0, (12, 2))):
-        env, robot, ctx, water = _setup((90.0, 0.0))
-        proc = env.process(localize(env, robot, ctx, TagInfo("a", 48.5), (0.0, 0.0), P0, p, water,
-                                    bearing_fn=gps_bearings(x, np.random.default_rng(500 + i))))
-        env.run(until=proc)
-        res = proc.value
+        res, ctx = _localize_drawn((90.0, 0.0), x, P0, p, 500 + i)
         rec = res.localization
         recs.append(rec)
         inp = rec["bound_inputs"]
@@ -261,13 +267,8 @@ def test_small_priors_end_within_their_bound_with_the_default_stand_off():
     runs = {}
     for stand in (7.0, p.min_range_m):
         q = BetaCautiousParams(min_range_m=stand)
-        out = []
-        for i, x in enumerate(np.random.default_rng(7).normal(0.0, 17.0, (30, 2))):
-            env, robot, ctx, water = _setup((40.0, 0.0))
-            proc = env.process(localize(env, robot, ctx, TagInfo("a", 48.5), (0.0, 0.0), P0, q, water,
-                                        bearing_fn=gps_bearings(x, np.random.default_rng(900 + i))))
-            env.run(until=proc)
-            out.append(proc.value)
+        out = [_localize_drawn((40.0, 0.0), x, P0, q, 900 + i)[0]
+               for i, x in enumerate(np.random.default_rng(7).normal(0.0, 17.0, (30, 2)))]
         assert all(r.status == "localized" for r in out)
         runs[stand] = out
     old, new = runs[7.0], runs[p.min_range_m]
