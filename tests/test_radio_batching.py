@@ -89,3 +89,36 @@ def test_the_keyed_normal_bound_is_the_largest_draw():
     from twin.sim.pulses import _U_MAX, NORMAL_MAX
 
     assert NORMAL_MAX == float(ndtri(_U_MAX)) and np.nextafter(_U_MAX, 2.0) == 1.0
+
+
+def test_the_first_uniform_of_a_seeded_generator_without_building_it():
+    from twin.sim.pulses import first_uniform
+
+    rng = np.random.default_rng(11)
+    for n in (1, 4, 5, 7):
+        for _ in range(300):
+            words = rng.integers(0, 2**32, n, dtype=np.uint64).astype(np.uint32)
+            assert first_uniform(words) == np.random.default_rng(words).random()
+
+
+def test_false_alarm_slots_are_those_of_their_seeded_generator():
+    """A slot found empty by its generator's first uniform has no false alarm, and any
+    other is the generator's draw: both as ``ReceiverModel.false_alarms`` with a
+    generator seeded as the slot's."""
+    from twin.physics.receiver import ReceiverModel
+    from twin.sim.pulses import FA_SLOT_S, KeyedListener
+
+    for rate in (0.002, 0.05):
+        model = ReceiverModel(false_alarm_rate_hz=rate)
+        keyed = KeyedListener(0x1234_5678_9ABC_DEF0, model)
+        empty = 0
+        for slot in range(200):
+            got = keyed._draw_slot(48_123_000, slot)
+            rng = np.random.default_rng([0x9ABC_DEF0, 0x1234_5678, 48_123_000, slot, 7])
+            want = model.false_alarms(slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S, rng)
+            if got is None:
+                empty += 1
+                assert want[0].size == 0
+            else:
+                assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+        assert 0 < empty < 200

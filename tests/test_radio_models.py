@@ -122,6 +122,25 @@ def test_front_back_beamwidth_null_depth_configurable():
     assert sym.gain_db(math.pi / 2) == pytest.approx(-20.0, abs=0.01)
 
 
+@pytest.mark.parametrize("ant", [LoopAntenna(), LoopAntenna(front_back_db=6.0, beamwidth_deg=70.0, peak_gain_dbi=2.0)])
+def test_the_gain_bound_at_a_loop_angle_is_never_below_the_gain(ant):
+    """``gain_bound_db`` with the sum of the scattered amplitudes, or of each amplitude
+    times its wave's voltage, bounds ``gain_multipath_db`` (and is near it without them)."""
+    mp = SiteMultipath(seed=[3, 4])
+    rng = np.random.default_rng(2)
+    xy = rng.uniform(-500.0, 500.0, (4000, 2))
+    amps, th = mp.at_many(xy)
+    alpha, theta = rng.uniform(-4.0, 4.0, 4000), rng.uniform(-4.0, 4.0, 4000)
+    gain = ant.gain_multipath_db(alpha, theta, amps, th)
+    power = np.sum(np.abs(amps) ** 2, axis=1)
+    loose = ant.gain_bound_db(alpha, theta, mp.max_amplitude_sum, mp.n_paths * mp._rho**2)
+    tight = ant.gain_bound_db(alpha, theta, mp._rho * np.abs(ant.voltage(alpha[:, None] - th)).sum(axis=1), power)
+    assert np.all(gain <= tight) and np.all(tight <= loose + 1e-9)
+    assert np.all(loose <= 20.0 * math.log10(1.0 + mp.max_amplitude_sum) + ant.peak_gain_dbi + 1e-9)
+    alone = ant.gain_multipath_db(alpha, theta)
+    assert np.allclose(ant.gain_bound_db(alpha, theta, 0.0, 0.0), alone, atol=1e-8)
+
+
 def test_multipath_keeps_the_pi_symmetry_but_moves_the_peak():
     ant = LoopAntenna()
     mp = SiteMultipath(seed=11)

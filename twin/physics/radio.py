@@ -252,8 +252,9 @@ class TagFields:
         self._antenna = None
         self._keys: list = []  # each row's ``_shape_key``
         self._ref = None  # the stacked shape
-        self.sw0 = self.sw1 = self.sphi = self.mw0 = self.mw1 = self.mphi = self.rho = None
-        self.tx = self.top = self.scale = None
+        self.sw0 = self.sw1 = self.sphi = self.rho = None
+        self._mp = self._mp_shape = None
+        self.tx = self.top = self.scale = self.amp_sum = self.amp_power = None
 
     def rows(self, tags: list[TagRadio], antenna: LoopAntenna) -> np.ndarray | None:
         """Each tag's row, or None when a tag's fields are not of the stacked shape (that of
@@ -272,6 +273,15 @@ class TagFields:
             return None
         return np.array(rows)
 
+    def multipath_part(self, bank: int, xy: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The scattering fields of bank ``bank`` (0: the phases', 1: the directions')
+        at points ``xy`` (N, 2), point ``i`` with the weights of row ``rows[i]``: (N, fields),
+        the same elementwise operations as ``FieldStack.at_many`` (bit for bit)."""
+        w0, w1, phi = self._mp[bank]
+        nf, nfeat = self._mp_shape[bank]
+        c = np.cos(xy[:, :1] * w0[rows] + xy[:, 1:] * w1[rows] + phi[rows])
+        return c.reshape(len(xy), nf, nfeat).sum(axis=-1) * (2.0 / nfeat) ** 0.5
+
     def _stack(self) -> None:
         antenna, tags = self._antenna, self._tags
         self._keys = keys = [_shape_key(t, antenna) for t in tags]
@@ -286,8 +296,14 @@ class TagFields:
         sh = [t.shadowing._field for t in like]
         mp = [t.multipath._both for t in like]
         self.sw0, self.sw1, self.sphi = (np.stack([getattr(b, k) for b in sh]) for k in ("_w0", "_w1", "_phi"))
-        self.mw0, self.mw1, self.mphi = (np.stack([getattr(b, k) for b in mp]) for k in ("_w0", "_w1", "_phi"))
+        mw = [np.stack([getattr(b, k) for b in mp]) for k in ("_w0", "_w1", "_phi")]
+        m = first.multipath._both._shape[0][0] * first.multipath._both._shape[0][1]
+        self._mp = [[w[:, :m].copy() for w in mw], [w[:, m:].copy() for w in mw]]  # phases, directions
+        self._mp_shape = first.multipath._both._shape
         self.rho = np.array([t.multipath._rho for t in like])
+        n = first.multipath.n_paths
+        self.amp_sum = n * self.rho * self.scale  # sum_k |a_k|, for ``LoopAntenna.gain_bound_db``
+        self.amp_power = n * (self.rho * self.scale) ** 2  # sum_k |a_k|^2
 
 
 def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, propagation: Propagation,
@@ -344,20 +360,33 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
     level = np.full(t_all.size, -math.inf)  # a dropped hit is measured only to keep the draws aligned
     on = heard[np.repeat(np.arange(rows_live.size), sizes)]
     e, u = receiver.draws(rng, t_all.size)  # the measurement's draws, taken now: the same numbers
-    if on.any():  # only the pulses the largest gain could lift past the threshold need theirs
-        on &= receiver.may_detect(base + top_gain[row] + fading, e, u)
-    if on.any():
-        xy_on, ti_on = xy[on], ti[on]
-        arg = xy_on[:, :1] * fields.mw0[ti_on] + xy_on[:, 1:] * fields.mw1[ti_on] + fields.mphi[ti_on]
-        mp0 = tags[0].multipath
-        g, d = mp0._both._split(np.cos(arg))
-        k = mp0.n_paths
-        amps = fields.rho[ti_on][:, None] * np.exp(1j * np.arctan2(g[:, k:], g[:, :k]))
+    idx = np.flatnonzero(on)  # the pulses whose gain is evaluated: narrowed by ever tighter bounds of it
+
+    def narrow(idx, bound_db, *per):  # the pulses ``measure_drawn`` might keep with gain <= bound_db
+        may = receiver.may_detect(base[idx] + bound_db + fading[idx], None if e is None else e[idx],
+                                  None if u is None else u[idx])
+        return (idx[may],) + tuple(a[may] for a in per)
+
+    if idx.size:  # the largest gain of the hit's tag
+        idx, = narrow(idx, top_gain[row[idx]])
+    if idx.size:  # the bound at each pulse's loop angle, the scattered waves from anywhere
+        ti_on = ti[idx]
+        alpha, theta = heading[idx] + servo_rad[row[idx]], np.arctan2(dy[idx], dx[idx])
+        idx, alpha, theta, ti_on = narrow(idx, antenna.gain_bound_db(alpha, theta, fields.amp_sum[ti_on],
+                                                                     fields.amp_power[ti_on]), alpha, theta, ti_on)
+    if idx.size:  # the scattered waves' directions, then the bound with them
+        xy_on = xy[idx]
+        d = fields.multipath_part(1, xy_on, ti_on)
+        k = tags[0].multipath.n_paths
         thetas = np.arctan2(d[:, k:], d[:, :k])
-        scale = fields.scale[ti_on][:, None]
-        gain = antenna.gain_multipath_db(heading[on] + servo_rad[row[on]], np.arctan2(dy[on], dx[on]), amps * scale,
-                                         thetas)
-        level[on] = base[on] + gain
+        a = fields.rho[ti_on] * fields.scale[ti_on]
+        idx, alpha, theta, ti_on, thetas, xy_on = narrow(
+            idx, antenna.gain_bound_db(alpha, theta, a * np.abs(antenna.voltage(alpha[:, None] - thetas)).sum(axis=1),
+                                       fields.amp_power[ti_on]), alpha, theta, ti_on, thetas, xy_on)
+    if idx.size:  # the phases: the gain itself
+        g = fields.multipath_part(0, xy_on, ti_on)
+        amps = fields.rho[ti_on][:, None] * np.exp(1j * np.arctan2(g[:, k:], g[:, :k]))
+        level[idx] = base[idx] + antenna.gain_multipath_db(alpha, theta, amps * fields.scale[ti_on][:, None], thetas)
     r, kept = receiver.measure_drawn(level + fading, e, u)
     i = 0
     for j, s0, m in zip(rows_live.tolist(), starts.tolist(), sizes.tolist()):

@@ -11,6 +11,7 @@ slot drawn from a generator seeded by its index. Same statistics as a sequential
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -29,6 +30,30 @@ _SALT_U64 = np.array(_SALTS, dtype=np.uint64)
 _U53 = 1.0 / 9007199254740992.0
 _U_MAX = 1.0 - _U53  # the largest double below 1: (2^53 - 1 + 0.5) 2^-53 would round to 1.0
 NORMAL_MAX = 8.209536151601387  # ndtri(_U_MAX): the largest normal draw of a PulseNoise (tested)
+
+
+_PCG_MULT = (2549297995355413924 << 64) + 4865540595714422341
+_M128 = (1 << 128) - 1
+
+
+def first_uniform(words: np.ndarray) -> float:
+    """``np.random.default_rng(words).random()`` for a uint32 array ``words`` without building
+    the generator (3 times cheaper): numpy's ``SeedSequence`` pool, its
+    ``generate_state(4, uint64)``, the PCG64 seeding and the first XSL-RR output as a double
+    (numpy's algorithms, tested against numpy)."""
+    pool = np.random.SeedSequence(words).pool.tolist()
+    h, w = 0x8B51F9DD, []
+    for i in range(8):  # generate_state: 8 uint32 words, read as 4 little-endian uint64
+        v = pool[i & 3] ^ h
+        h = (h * 0x58F38DED) & 0xFFFFFFFF
+        v = (v * h) & 0xFFFFFFFF
+        w.append(v ^ (v >> 16))
+    seed = (w[1] << 96) | (w[0] << 64) | (w[3] << 32) | w[2]
+    inc = ((((w[5] << 96) | (w[4] << 64) | (w[7] << 32) | w[6]) << 1) | 1) & _M128
+    s = ((inc + seed) * _PCG_MULT + inc) & _M128  # seeding: a step from 0, the seed added, a step
+    s = (s * _PCG_MULT + inc) & _M128  # the first draw steps, then outputs
+    x, rot = ((s >> 64) ^ s) & _MASK, s >> 122
+    return ((((x >> rot) | (x << (64 - rot))) & _MASK) >> 11) * _U53
 
 
 def _mix(x: np.ndarray) -> np.ndarray:
@@ -176,9 +201,15 @@ class KeyedListener:
         """The false alarms of one slot, ``(t_s, rssi_dbm)``, or None when it has none (cached)."""
         if len(self._fa) > 256:
             self._fa.clear()
-        rng = np.random.default_rng([self.key & 0xFFFFFFFF, self.key >> 32, f_hz, slot & 0xFFFFFFFF, 7])
-        got = self.model.false_alarms(slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S, rng)
-        got = self._fa[(f_hz, slot)] = got if got[0].size else None
+        words = np.array([self.key & 0xFFFFFFFF, self.key >> 32, f_hz, slot & 0xFFFFFFFF, 7], dtype=np.uint32)
+        t0, t1 = slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S
+        lam = self.model.false_alarm_rate_hz * (t1 - t0)
+        if lam < 10.0 and first_uniform(words) <= math.exp(-lam):
+            got = None  # the generator's Poisson draw (numpy: by products of uniforms below 10) would be 0
+        else:
+            got = self.model.false_alarms(t0, t1, np.random.default_rng(words))
+            got = got if got[0].size else None
+        self._fa[(f_hz, slot)] = got
         return got
 
     def listen(self, f_mhz: float, t0: float, t1: float, sources, rx_xy, antenna_world_rad, antenna, propagation):
