@@ -253,7 +253,7 @@ class TagFields:
         self._keys: list = []  # each row's ``_shape_key``
         self._ref = None  # the stacked shape
         self.sw0 = self.sw1 = self.sphi = self.rho = None
-        self._mp = self._mp_shape = None
+        self.mw0 = self.mw1 = self.mphi = self._split = None
         self.tx = self.top = self.scale = self.amp_sum = self.amp_power = None
 
     def rows(self, tags: list[TagRadio], antenna: LoopAntenna) -> np.ndarray | None:
@@ -273,14 +273,12 @@ class TagFields:
             return None
         return np.array(rows)
 
-    def multipath_part(self, bank: int, xy: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """The scattering fields of bank ``bank`` (0: the phases', 1: the directions')
-        at points ``xy`` (N, 2), point ``i`` with the weights of row ``rows[i]``: (N, fields),
-        the same elementwise operations as ``FieldStack.at_many`` (bit for bit)."""
-        w0, w1, phi = self._mp[bank]
-        nf, nfeat = self._mp_shape[bank]
-        c = np.cos(xy[:, :1] * w0[rows] + xy[:, 1:] * w1[rows] + phi[rows])
-        return c.reshape(len(xy), nf, nfeat).sum(axis=-1) * (2.0 / nfeat) ** 0.5
+    def multipath_at(self, xy: np.ndarray, rows: np.ndarray) -> list[np.ndarray]:
+        """The scattering fields (phases', directions') at points ``xy`` (N, 2), point ``i``
+        with the weights of row ``rows[i]``: the same elementwise operations as
+        ``FieldStack.at_many`` (bit for bit)."""
+        c = np.cos(xy[:, :1] * self.mw0[rows] + xy[:, 1:] * self.mw1[rows] + self.mphi[rows])
+        return self._split(c)
 
     def _stack(self) -> None:
         antenna, tags = self._antenna, self._tags
@@ -296,10 +294,8 @@ class TagFields:
         sh = [t.shadowing._field for t in like]
         mp = [t.multipath._both for t in like]
         self.sw0, self.sw1, self.sphi = (np.stack([getattr(b, k) for b in sh]) for k in ("_w0", "_w1", "_phi"))
-        mw = [np.stack([getattr(b, k) for b in mp]) for k in ("_w0", "_w1", "_phi")]
-        m = first.multipath._both._shape[0][0] * first.multipath._both._shape[0][1]
-        self._mp = [[w[:, :m].copy() for w in mw], [w[:, m:].copy() for w in mw]]  # phases, directions
-        self._mp_shape = first.multipath._both._shape
+        self.mw0, self.mw1, self.mphi = (np.stack([getattr(b, k) for b in mp]) for k in ("_w0", "_w1", "_phi"))
+        self._split = first.multipath._both._split
         self.rho = np.array([t.multipath._rho for t in like])
         n = first.multipath.n_paths
         self.amp_sum = n * self.rho * self.scale  # sum_k |a_k|, for ``LoopAntenna.gain_bound_db``
@@ -358,43 +354,27 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
     fading = fading_db(rng, t_all.size, propagation.fading_sigma_db)
     heard = np.maximum.reduceat(base + fading, starts) + top_gain[rows_live] >= audible_dbm
     level = np.full(t_all.size, -math.inf)  # a dropped hit is measured only to keep the draws aligned
-    on = heard[np.repeat(np.arange(rows_live.size), sizes)]
     e, u = receiver.draws(rng, t_all.size)  # the measurement's draws, taken now: the same numbers
-    idx = np.flatnonzero(on)  # the pulses whose gain is evaluated: narrowed by ever tighter bounds of it
-
-    def narrow(idx, bound_db, *per):  # the pulses ``measure_drawn`` might keep with gain <= bound_db
-        may = receiver.may_detect(base[idx] + bound_db + fading[idx], None if e is None else e[idx],
-                                  None if u is None else u[idx])
-        return (idx[may],) + tuple(a[may] for a in per)
-
-    if idx.size:  # the largest gain of the hit's tag
-        idx, = narrow(idx, top_gain[row[idx]])
-    if idx.size:  # the bound at each pulse's loop angle, the scattered waves from anywhere
-        ti_on = ti[idx]
-        alpha, theta = heading[idx] + servo_rad[row[idx]], np.arctan2(dy[idx], dx[idx])
-        idx, alpha, theta, ti_on = narrow(idx, antenna.gain_bound_db(alpha, theta, fields.amp_sum[ti_on],
-                                                                     fields.amp_power[ti_on]), alpha, theta, ti_on)
-    if idx.size:  # the scattered waves' directions, then the bound with them
-        xy_on = xy[idx]
-        d = fields.multipath_part(1, xy_on, ti_on)
-        k = tags[0].multipath.n_paths
-        thetas = np.arctan2(d[:, k:], d[:, :k])
-        a = fields.rho[ti_on] * fields.scale[ti_on]
-        idx, alpha, theta, ti_on, thetas, xy_on = narrow(
-            idx, antenna.gain_bound_db(alpha, theta, a * np.abs(antenna.voltage(alpha[:, None] - thetas)).sum(axis=1),
-                                       fields.amp_power[ti_on]), alpha, theta, ti_on, thetas, xy_on)
-    if idx.size:  # the phases: the gain itself
-        g = fields.multipath_part(0, xy_on, ti_on)
-        amps = fields.rho[ti_on][:, None] * np.exp(1j * np.arctan2(g[:, k:], g[:, :k]))
-        level[idx] = base[idx] + antenna.gain_multipath_db(alpha, theta, amps * fields.scale[ti_on][:, None], thetas)
+    on = np.flatnonzero(heard[np.repeat(np.arange(rows_live.size), sizes)])
+    if on.size:  # the gain only where its bound at the pulse's own loop angle could lift it to the threshold
+        alpha, theta, ti_on = heading[on] + servo_rad[row[on]], np.arctan2(dy[on], dx[on]), ti[on]
+        bound = antenna.gain_bound_db(alpha, theta, fields.amp_sum[ti_on], fields.amp_power[ti_on])
+        may = receiver.may_detect(base[on] + bound + fading[on], None if e is None else e[on],
+                                  None if u is None else u[on])
+        if may.any():
+            on, alpha, theta, ti_on = on[may], alpha[may], theta[may], ti_on[may]
+            g, d = fields.multipath_at(xy[on], ti_on)
+            k = tags[0].multipath.n_paths
+            amps = fields.rho[ti_on][:, None] * np.exp(1j * np.arctan2(g[:, k:], g[:, :k]))
+            level[on] = base[on] + antenna.gain_multipath_db(alpha, theta, amps * fields.scale[ti_on][:, None],
+                                                             np.arctan2(d[:, k:], d[:, :k]))
     r, kept = receiver.measure_drawn(level + fading, e, u)
+    t_kept = t_all[kept]
     i = 0
-    for j, s0, m in zip(rows_live.tolist(), starts.tolist(), sizes.tolist()):
-        kk = kept[s0:s0 + m]
-        c = int(np.count_nonzero(kk))
+    for j, c in zip(rows_live.tolist(), np.add.reduceat(kept, starts, dtype=int).tolist()):
         if c:
-            out[j] = (t_all[s0:s0 + m][kk], r[i:i + c])
-        i += c
+            out[j] = (t_kept[i:i + c], r[i:i + c])
+            i += c
     return out
 
 

@@ -56,6 +56,15 @@ def first_uniform(words: np.ndarray) -> float:
     return ((((x >> rot) | (x << (64 - rot))) & _MASK) >> 11) * _U53
 
 
+def _ndtri(u: np.ndarray) -> np.ndarray:
+    """``scipy.special.ndtri``, imported on the first draw (scipy.special costs ~0.15 s)."""
+    global _ndtri
+    from scipy.special import ndtri
+
+    _ndtri = ndtri
+    return ndtri(u)
+
+
 def _mix(x: np.ndarray) -> np.ndarray:
     """SplitMix64 finaliser on a uint64 array (wrapping arithmetic)."""
     x = x + _GOLDEN
@@ -94,7 +103,8 @@ class PulseNoise:
         self.n = self.ids.size
         self.many = isinstance(key, np.ndarray)  # one key per pulse (several tags' pulses at once)
         self.key = key.astype(np.uint64) if self.many else np.uint64(key & 0xFFFFFFFFFFFFFFFF)
-        self._m = None  # the first mix of every pulse, shared by the rows
+        self._m = None  # the first mix of every pulse, shared by the rows (a few pulses, in Python)
+        self._u = self._z = None  # rows 0-2 of many pulses: uniforms (3, N) and their normal deviates
         self.calls = 0
 
     def _uniforms(self, k: int) -> np.ndarray:
@@ -118,12 +128,17 @@ class PulseNoise:
         self.calls += 1
         if size is None or k >= self.ROWS or (size != self.n and tuple(np.atleast_1d(size)) != (self.n,)):
             return None
+        if k < 3 and (self.many or self.n > 16):  # many pulses: rows 0-2 (fading, level error, miss) at once
+            if self._u is None:
+                h = _mix(_mix(self.ids ^ self.key) + _SALT_U64[:3, None])
+                self._u = np.minimum(((h >> _S11).astype(np.float64) + 0.5) * _U53, _U_MAX)
+            if not normal:
+                return self._u[k]
+            if self._z is None:
+                self._z = _ndtri(self._u)
+            return self._z[k]
         u = self._uniforms(k)
-        if not normal:
-            return u
-        from scipy.special import ndtri  # imported on the first draw: scipy.special costs ~0.15 s
-
-        return ndtri(u)
+        return _ndtri(u) if normal else u
 
     def _fallback(self) -> np.random.Generator:
         if self.many:
