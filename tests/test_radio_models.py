@@ -38,6 +38,14 @@ def test_schedule_is_the_same_whatever_windows_are_asked():
     assert TagSchedule(seed=4, phase_s=0.1).pulse_times(0, 50).tolist() != whole[:55].tolist()
 
 
+@pytest.mark.parametrize("seed", [0, 7, 2**32 - 1, 2**32, 2**63 - 25])
+def test_schedule_blocks_are_drawn_from_the_generator_seeded_by_seed_and_block(seed):
+    s = TagSchedule(jitter_s=0.02, phase_s=0.3, seed=seed, block=64)
+    for b in (0, 1, 2**32 + 3):
+        jit = np.random.default_rng([seed, b]).uniform(-0.02, 0.02, 64)
+        assert np.array_equal(s._block(b), 0.3 + np.arange(b * 64, (b + 1) * 64, dtype=float) * s.period_s + jit)
+
+
 def test_window_overlap_by_width():
     s = TagSchedule(period_s=1.0, jitter_s=0.0, width_s=0.02, phase_s=0.5, seed=1)
     assert s.pulse_times(0.51, 0.6).tolist() == [0.5]  # started 10 ms before, still on

@@ -18,6 +18,19 @@ PULSE_RATE_HZ = 1.1  # thesis ch 2
 BAND_MHZ = (48.0, 50.0)  # thesis ch 2
 
 
+def _words(n: int) -> list[int]:
+    """The uint32 words numpy's ``SeedSequence`` makes of a non-negative int (least
+    significant first; 0 is one word): ``[seed, b]`` as entropy is ``_words(seed) + _words(b)``."""
+    if n < 0:
+        raise ValueError("a seed must be non-negative")
+    out = [n & 0xFFFFFFFF]
+    n >>= 32
+    while n:
+        out.append(n & 0xFFFFFFFF)
+        n >>= 32
+    return out
+
+
 class TagSchedule:
     """Pulse start times of one tag: ``phase_s + k * period_s + jitter_k`` for k = 0, 1, ...
 
@@ -45,7 +58,6 @@ class TagSchedule:
         self.seed = int(seed)
         self.block = int(block)
         self._cache: dict[int, np.ndarray] = {}
-        self._lists: dict[int, list] = {}
 
     def __repr__(self) -> str:
         return (f"TagSchedule(period_s={self.period_s:g}, jitter_s={self.jitter_s:g}, "
@@ -56,12 +68,12 @@ class TagSchedule:
         if starts is None:
             if len(self._cache) > 64:  # a mission moves forward in time: keep it small
                 self._cache.clear()
-                self._lists.clear()
             k = np.arange(b * self.block, (b + 1) * self.block, dtype=float)
-            jit = np.random.default_rng([self.seed, b]).uniform(-self.jitter_s, self.jitter_s, self.block)
+            words = np.array(_words(self.seed) + _words(b), dtype=np.uint32)  # the entropy of [seed, b], cheaper
+            jit = np.random.Generator(np.random.PCG64(np.random.SeedSequence(words))).uniform(
+                -self.jitter_s, self.jitter_s, self.block)
             starts = self.phase_s + k * self.period_s + jit
             self._cache[b] = starts
-            self._lists[b] = starts.tolist()
         return starts
 
     def pulse_times(self, t0: float, t1: float) -> np.ndarray:
@@ -75,9 +87,8 @@ class TagSchedule:
             return np.empty(0)
         b_lo, b_hi = k_lo // self.block, k_hi // self.block
         if b_lo == b_hi:  # a few pulses: plain floats (the same comparisons as the arrays')
-            self._block(b_lo)
             w = self.width_s
-            return np.array([s for s in self._lists[b_lo][k_lo - b_lo * self.block: k_hi - b_lo * self.block + 1]
+            return np.array([s for s in self._block(b_lo)[k_lo - b_lo * self.block: k_hi - b_lo * self.block + 1].tolist()
                              if s < t1 and s + w > t0], dtype=float)
         else:
             starts = np.concatenate([self._block(b) for b in range(b_lo, b_hi + 1)])
