@@ -133,19 +133,24 @@ class LoopAntenna:
         """``gain_multipath_db`` for one loop angle, in plain floats (a dwell at rest: every
         pulse sees the same pattern point)."""
         b, fl = self._b, self._floor
-        cos_law, half_q = self._cos_law, self._q / 2.0
+        if self._cos_law and b == 0.0:  # the small loop, no omni term: the voltage is the cosine
+            volt = math.cos
+        else:
+            half_q = self._q / 2.0
 
-        def volt(phi: float) -> float:
-            c = math.cos(phi)
-            sv = c if cos_law else math.copysign(abs(c) ** half_q, c)
-            return (sv + b) / (1.0 + b)
+            def volt(phi: float) -> float:
+                c = math.cos(phi)
+                sv = c if self._cos_law else math.copysign(abs(c) ** half_q, c)
+                return (sv + b) / (1.0 + b)
 
-        v = complex(volt(alpha_rad - theta_direct_rad))
-        total = 1.0
+        vr, vi, total = volt(alpha_rad - theta_direct_rad), 0.0, 1.0
         for a, th in zip(amps, thetas_rad):
-            v += a * volt(alpha_rad - th)
-            total += a.real * a.real + a.imag * a.imag
-        p = (1.0 - fl) * (v.real * v.real + v.imag * v.imag) + fl * total
+            c = volt(alpha_rad - th)
+            ar, ai = a.real, a.imag
+            vr += ar * c
+            vi += ai * c
+            total += ar * ar + ai * ai
+        p = (1.0 - fl) * (vr * vr + vi * vi) + fl * total
         return 10.0 * math.log10(p) + self.peak_gain_dbi
 
 
