@@ -55,6 +55,7 @@ class _Foreseen:
 
 class SimReceiver:
     AHEAD = 32  # windows computed together at most (two passes of 15 tags, or a drive on one frequency)
+    FIRST = 16  # ... and at least, but at the plan's end (a batch's own cost is that of about 10 windows)
 
     def __init__(self, env, body, servo, sources, antenna, propagation, model, rng, frequencies_mhz) -> None:
         self.env, self.body, self.servo = env, body, servo
@@ -87,8 +88,8 @@ class SimReceiver:
         to these angles pass by pass, the first the present one's, see ``_Foreseen``).
         A listen while the robot drives
         that finds its window foreseen but not yet computed computes it together with the
-        foreseen windows after it (a pass, at least two, on a plan's first batch; then as
-        many as the plan has used, up to ``AHEAD``: a search that stops early computes
+        foreseen windows after it (a pass, at least ``FIRST``, on a plan's first batch; then
+        as many as the plan has used, up to ``AHEAD``: a search that stops early computes
         little in vain; never past the plan's end),
         on the present plan and the foreseen servo angles, in one vectorized call
         (``KeyedListener.listen_moving``); a later listen takes its window's pulses only
@@ -117,7 +118,7 @@ class SimReceiver:
             return None
         windows = [(f, t0, t1, self._sources(f, t0, t1), servo)]
         used = self._used[1] if self._used[0] is plan else 0
-        size = min(self.AHEAD, max(2, len(foreseen.freqs), used))
+        size = min(self.AHEAD, max(self.FIRST, len(foreseen.freqs), used))
         for w in foreseen:
             if len(windows) >= size or w[1] >= plan.t_end:
                 break
