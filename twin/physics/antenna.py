@@ -121,10 +121,10 @@ class LoopAntenna:
 
 
     def gain_bound_db(self, alpha_rad, theta_direct_rad, amp_sum: float, amp_power: float):
-        """An upper bound (dB) of ``gain_multipath_db`` at loop angle(s) ``alpha_rad`` when
-        the scattered waves' amplitudes sum to at most ``amp_sum`` (sum_k |a_k|) and their
-        powers to ``amp_power`` (sum_k |a_k|^2), whatever their directions and phases:
-        |V| <= |v(alpha - theta_0)| + sum_k |a_k| since |v| <= 1 (plus 1e-9 dB for round-off)."""
+        """An upper bound (dB) of ``gain_multipath_db`` at loop angle(s) ``alpha_rad`` with
+        ``amp_sum`` a bound of |sum_k a_k v(alpha - theta_k)| (sum_k |a_k| whatever the
+        directions, since |v| <= 1) and ``amp_power`` = sum_k |a_k|^2:
+        |V| <= |v(alpha - theta_0)| + amp_sum (plus 1e-9 dB for round-off)."""
         v0 = np.abs(self.voltage(np.asarray(alpha_rad, dtype=float) - theta_direct_rad)) + amp_sum
         fl = self._floor
         return 10.0 * np.log10((1.0 - fl) * v0 * v0 + fl * (1.0 + amp_power)) + (self.peak_gain_dbi + 1e-9)

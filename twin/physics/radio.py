@@ -243,8 +243,10 @@ class TagFields:
     """The shadowing and scattering field weights of many tags stacked (row ``i``: the
     ``i``-th tag seen), so that ``hear_tags_moving`` evaluates each pulse's fields with
     its own tag's weights in one call; with each row's EIRP ``tx`` (dBm), and for the
-    antenna last asked its gain bound ``top`` (dB, ``_max_gain_db``) and scattering
-    scale (``_scale``). Rebuilt when a new tag (or another antenna) is seen."""
+    antenna last asked its gain bound ``top`` (dB, ``_max_gain_db``), scattering
+    scale (``_scale``) and the scattered waves' sum_k |a_k| and sum_k |a_k|^2 (``amp_sum``,
+    ``amp_power``: ``LoopAntenna.gain_bound_db``). Rebuilt when a new tag (or another
+    antenna) is seen."""
 
     def __init__(self) -> None:
         self._index: dict[int, int] = {}
@@ -317,8 +319,9 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
     alone, bit for bit (tested). The measurement's draws are taken before the loop's gain
     (the same numbers: keyed per pulse), so that the gain, the costly part (a 1,152-term
     random field per pulse), is evaluated only for pulses that are not missed and that
-    the largest gain could lift to the threshold (``ReceiverModel.may_detect``): any
-    other is not kept whatever its gain. Returns the per-hit results, or None when the
+    the bound of the gain at the pulse's own loop angle (``LoopAntenna.gain_bound_db``)
+    could lift to the threshold (``ReceiverModel.may_detect``): any other is not kept
+    whatever its gain. Returns the per-hit results, or None when the
     tags' fields differ in shape (then hear each)."""
     tags = [h[0] for h in hits]
     rows = fields.rows(tags, antenna)  # each hit's row in the stacked fields
