@@ -6,9 +6,11 @@ pinned."""
 from __future__ import annotations
 
 import json
+import platform
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from twin.physics.antenna import SiteMultipath
 from twin.physics.fields import GaussianFieldBank
@@ -19,6 +21,19 @@ from twin.sim.receiver import _Track
 from twin.world import World, run
 
 ROOT = Path(__file__).resolve().parents[1]
+PINNED_ON = "x86_64 AVX512_SKX numpy 2.4"  # where default_seed7_summary.json was made
+
+
+def _platform() -> str:
+    """The CPU family, numpy's widest SIMD level for its cos/exp loops, and numpy's release:
+    what the last bits of a float64 cos depend on (numpy dispatches per CPU)."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__ as has
+    except ImportError:  # numpy 1.x
+        from numpy.core._multiarray_umath import __cpu_features__ as has
+
+    level = next((k for k in ("AVX512_SKX", "AVX2", "ASIMD", "SSE2") if has.get(k)), "baseline")
+    return f"{platform.machine()} {level} numpy {'.'.join(np.__version__.split('.')[:2])}"
 
 
 def test_a_moving_robot_hears_the_same_pulses_however_time_is_cut():
@@ -64,7 +79,12 @@ def test_fields_at_many_points_are_each_point_alone_bit_for_bit():
 
 def test_the_default_seed_gives_its_pinned_summary():
     """The default scenario's outcome for seed 7, pinned: a change of the radio path that
-    moves any pulse's numbers shows here (and must be stated in the README)."""
+    moves any pulse's numbers shows here (and must be stated in the README). Pinned on one
+    platform: on another CPU or numpy release numpy's vectorized cos and exp may round
+    differently in the last bit, so the comparison is skipped there (the same seed still
+    gives the same summary run after run on one machine: test_world)."""
+    if _platform() != PINNED_ON:
+        pytest.skip(f"seed 7's summary was pinned on {PINNED_ON}; this is {_platform()}")
     s = load_scenario(ROOT / "scenarios" / "default.yaml", overrides=[("seed", 7), ("mission.duration_s", 5400.0)])
     got = run(s)
     got.pop("wall_time_s", None)
