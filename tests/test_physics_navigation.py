@@ -184,3 +184,50 @@ def test_start_just_off_the_water_at_an_island_corner_routes_home():
     route = wm.route((493.6, 452.8), (40, 40))
     assert route[0] == (493.6, 452.8) and wm.contains(route[1])
     assert 500 < path_length(route) < 700
+
+
+def _outcome(wm, s, g, snap):
+    try:
+        return wm.route(s, g, snap_goal=snap)
+    except Unreachable as exc:
+        return (exc.reason, exc.suggestion)
+
+
+@pytest.mark.parametrize("lake", [_square_lake, _two_island_lake])
+def test_plain_float_routing_gives_the_array_routes_bit_for_bit(lake, monkeypatch):
+    import twin.physics.navigation as nav
+
+    monkeypatch.setattr(nav, "SCALAR_EDGES", 10**6)
+    monkeypatch.setattr(nav, "SCALAR_PAIRS", 10**9)
+    fast = WaterMap(lake(), clearance_m=3.0)
+    monkeypatch.setattr(nav, "SCALAR_EDGES", 0)
+    ref = WaterMap(lake(), clearance_m=3.0)
+    assert fast._small is not None and ref._rows is None and ref._small is None
+    rng = np.random.default_rng(11)
+    minx, miny, maxx, maxy = fast.lake.bounds
+    pts = rng.uniform([minx - 20, miny - 20], [maxx + 20, maxy + 20], size=(600, 2))
+    pts[:200] = _random_water_points(fast, rng, 200)  # mostly routable pairs, some off the water
+    detours = 0
+    for k in range(300):
+        s, g = tuple(pts[2 * k]), tuple(pts[2 * k + 1])
+        a, b = _outcome(fast, s, g, k % 2 == 0), _outcome(ref, s, g, k % 2 == 0)
+        assert a == b
+        detours += isinstance(a, list) and len(a) > 2
+        if isinstance(a, list) and k % 2:  # route_length does not snap the goal
+            assert fast.route_length(s, g) == float(np.hypot(*np.diff(np.asarray(a), axis=0).T).sum())
+    assert detours > 20
+
+
+def test_a_remembered_route_is_a_fresh_list():
+    wm = WaterMap(_square_lake(), clearance_m=3.0)
+    r = wm.route((50, 100), (150, 100))
+    r.append((0.0, 0.0))
+    assert wm.route((50, 100), (150, 100)) == r[:-1]
+
+
+def test_path_length_of_a_short_list_sums_as_numpy():
+    rng = np.random.default_rng(5)
+    for n in range(2, 11):
+        for _ in range(300):
+            pts = [tuple(p) for p in (rng.random((n, 2)) * 10.0 ** rng.integers(-3, 5)).tolist()]
+            assert path_length(pts) == float(np.hypot(*np.diff(np.asarray(pts), axis=0).T).sum())

@@ -33,6 +33,9 @@ CLEARANCE_M = 3.0  # default distance kept from any shore (see ``WaterMap``)
 EPS_M = 1e-6  # visibility / geofence tolerance, metres
 SNAP_INSET_M = 0.5  # how far inside the navigable water a snapped start or goal lands
 _CHUNK = 1 << 18  # segment x edge pairs per vectorized block (memory bound)
+SCALAR_EDGES = 128  # up to this many boundary edges, one segment is tested in plain floats
+SCALAR_PAIRS = 512  # and up to this many nodes x edges, a route's graph stage too
+_MEMO = 4096  # routes remembered per map (cleared when full)
 
 XY = tuple[float, float]
 
@@ -51,6 +54,18 @@ class Unreachable(ValueError):
 
 def path_length(points: Sequence[Sequence[float]]) -> float:
     """Length of a polyline, metres."""
+    if 2 <= len(points) <= 8 and isinstance(points, list):  # a route: plain floats, the same sum as numpy's
+        x0, y0 = float(points[0][0]), float(points[0][1])  # (below 8 terms numpy adds in order)
+        dx, dy = [], []
+        for q in points[1:]:
+            x, y = float(q[0]), float(q[1])
+            dx.append(x - x0)
+            dy.append(y - y0)
+            x0, y0 = x, y
+        total = 0.0
+        for h in np.hypot(dx, dy).tolist():
+            total += h
+        return total
     p = np.asarray(points, dtype=float)
     if len(p) < 2:
         return 0.0
@@ -101,6 +116,19 @@ def _blocked(ax, ay, bx, by, et: tuple[np.ndarray, ...]) -> np.ndarray:
     return out
 
 
+def _blocked_one(ax: float, ay: float, bx: float, by: float, rows: list) -> bool:
+    """``_blocked`` for one segment in plain floats (the same products, differences and
+    comparisons, so the same answer bit for bit), edges as rows of its table; faster on
+    a small lake than the array code, whose cost there is the calls."""
+    sx, sy = bx - ax, by - ay
+    k = sx * ay - sy * ax
+    for qx1, qy1, qx2, qy2, ex, ey, c in rows:
+        if (ex * ay - ey * ax - c) * (ex * by - ey * bx - c) <= 0.0 \
+                and (sx * qy1 - sy * qx1 - k) * (sx * qy2 - sy * qx2 - k) <= 0.0:
+            return True
+    return False
+
+
 def navigable_water(polygon: Polygon | MultiPolygon, clearance_m: float, mitre_limit: float = 5.0) -> list[Polygon]:
     """The parts of ``polygon`` at least ``clearance_m`` from its boundary (mitre joins,
     conservative at headlands); empty when none is left."""
@@ -149,6 +177,8 @@ class WaterMap:
                 c = np.asarray(ring.coords, dtype=float)
                 edges.append(np.hstack([c[:-1], c[1:]]))
         self._edges = _edge_table(np.vstack(edges))
+        # a small lake (the default: 16 edges, 5 nodes) is routed in plain floats, faster there
+        self._rows = list(zip(*(c.tolist() for c in self._edges))) if len(self._edges[0]) <= SCALAR_EDGES else None
 
         nodes, comp, nbrs = [], [], []
         for k, part in enumerate(self.parts):
@@ -166,6 +196,11 @@ class WaterMap:
         self._comp = np.concatenate(comp) if comp else np.zeros(0, dtype=int)
         self._nbrs = np.vstack(nbrs) if nbrs else np.zeros((0, 4))  # prev xy, next xy
         self._dist, self._pred = self._all_pairs()
+        self._small = None
+        if self._rows is not None and len(self.nodes) * len(self._rows) <= SCALAR_PAIRS:
+            nb = self._nbrs - np.hstack([self.nodes, self.nodes])  # prev - node, next - node, as ``route`` takes them
+            self._small = (self.nodes.tolist(), nb.tolist(), self._dist.tolist())
+        self._routes: dict = {}  # (start, goal, snap_goal) -> route: the same query, the same answer
 
     # ---------------------------------------------------------------- precompute
     def _all_pairs(self):
@@ -196,6 +231,8 @@ class WaterMap:
     # ---------------------------------------------------------------- predicates
     def contains(self, xy) -> bool | np.ndarray:
         """True where ``xy`` ((2,) or (n, 2), metres) is navigable water (within EPS_M)."""
+        if type(xy) is tuple and len(xy) == 2:
+            return bool(shapely.lib.contains_xy(self._tol_all, float(xy[0]), float(xy[1])))
         p = np.asarray(xy, dtype=float)
         r = shapely.contains_xy(self._tol_all, p[..., 0], p[..., 1])
         return bool(r) if p.ndim == 1 else r
@@ -257,6 +294,15 @@ class WaterMap:
         """
         s = (float(start_xy[0]), float(start_xy[1]))
         g = (float(goal_xy[0]), float(goal_xy[1]))
+        key = (s, g, bool(snap_goal))
+        hit = self._routes.get(key)
+        if hit is None:
+            if len(self._routes) >= _MEMO:
+                self._routes.clear()
+            hit = self._routes[key] = tuple(self._route(s, g, snap_goal))
+        return list(hit)
+
+    def _route(self, s: XY, g: XY, snap_goal: bool) -> list[XY]:
         prefix: list[XY] = []
         if not self.contains(s):
             s2 = self._nearest(self._inner, s)
@@ -272,12 +318,14 @@ class WaterMap:
             else:
                 why = "goal too close to shore" if self.in_lake(g) else "goal on land"
                 raise Unreachable(why, g, sugg)
-        if s == g or not _blocked(s[0], s[1], g[0], g[1], self._edges)[0]:
+        if s == g or not self._seg_blocked(s, g):
             return prefix + [s, g]
         n = len(self.nodes)
         if n == 0:
             raise Unreachable("goal in a disconnected part of the lake", g,
                               self.nearest_water_point(g, from_xy=s))
+        if self._small is not None:
+            return prefix + self._route_small(s, g)
         px = np.array([s[0], g[0]]).repeat(n)
         py = np.array([s[1], g[1]]).repeat(n)
         nx = np.tile(self.nodes[:, 0], 2)
@@ -303,6 +351,47 @@ class WaterMap:
             seq.append(int(self._pred[i, seq[-1]]))
         mids = [(float(self.nodes[q, 0]), float(self.nodes[q, 1])) for q in reversed(seq)]
         return prefix + [s] + mids + [g]
+
+    def _seg_blocked(self, a: XY, b: XY) -> bool:
+        if self._rows is not None:
+            return _blocked_one(a[0], a[1], b[0], b[1], self._rows)
+        return bool(_blocked(a[0], a[1], b[0], b[1], self._edges)[0])
+
+    def _route_small(self, s: XY, g: XY) -> list[XY]:
+        """The graph stage of ``_route`` in plain floats: the same candidates, distances
+        (``np.hypot``) and sums in the same order, and the first minimum as ``argmin``."""
+        nodes, nb, dist = self._small
+        n, rows = len(nodes), self._rows
+        ends = []
+        for px, py in (s, g):
+            vis, wxs, wys = [], [], []
+            for q in range(n):
+                nx, ny = nodes[q]
+                pvx, pvy, nvx, nvy = nb[q]
+                wx, wy = nx - px, ny - py
+                if (wx * pvy - wy * pvx) * (wx * nvy - wy * nvx) >= 0.0 and not _blocked_one(px, py, nx, ny, rows):
+                    vis.append(q)
+                    wxs.append(wx)
+                    wys.append(wy)
+            d = [math.inf] * n
+            for q, h in zip(vis, np.hypot(wxs, wys).tolist()):
+                d[q] = h
+            ends.append(d)
+        ds, dg = ends
+        best, bi, bj = math.inf, 0, 0
+        for i in range(n):
+            a, row = ds[i], dist[i]
+            for j in range(n):
+                c = a + row[j] + dg[j]
+                if c < best:
+                    best, bi, bj = c, i, j
+        if not best < math.inf:
+            raise Unreachable("goal in a disconnected part of the lake", g,
+                              self.nearest_water_point(g, from_xy=s))
+        seq = [bj]
+        while seq[-1] != bi:
+            seq.append(int(self._pred[bi, seq[-1]]))
+        return [s] + [(float(nodes[q][0]), float(nodes[q][1])) for q in reversed(seq)] + [g]
 
     path_length = staticmethod(path_length)
 
