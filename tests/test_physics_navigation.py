@@ -231,3 +231,14 @@ def test_path_length_of_a_short_list_sums_as_numpy():
         for _ in range(300):
             pts = [tuple(p) for p in (rng.random((n, 2)) * 10.0 ** rng.integers(-3, 5)).tolist()]
             assert path_length(pts) == float(np.hypot(*np.diff(np.asarray(pts), axis=0).T).sum())
+
+
+def test_water_map_is_built_once_per_lake_geometry():
+    from twin.physics.navigation import water_map
+
+    a = water_map(_square_lake())
+    assert water_map(_square_lake()) is a  # an equal polygon, another object
+    assert water_map(_square_lake(), clearance_m=5.0) is not a
+    moved = Polygon(box(0, 0, 200, 200.5).exterior.coords, [box(90, 90, 110, 110).exterior.coords])
+    assert water_map(moved) is not a
+    assert a.route((50, 100), (150, 100)) == WaterMap(_square_lake()).route((50, 100), (150, 100))

@@ -17,7 +17,7 @@ import simpy
 from twin import rng as rngs
 from twin.devices import Robot
 from twin.physics.fish import FishMotion
-from twin.physics.navigation import WaterMap
+from twin.physics.navigation import water_map
 from twin.physics.propagation import Propagation
 from twin.physics.radio import TagRadio
 from twin.record.telemetry import Telemetry
@@ -58,7 +58,7 @@ class World:
         self.recorder_events = 0  # events of the recording's own pose process (not the world's)
         self._reporters: dict[str, simpy.Process] = {}  # status reports to the base (none while docked)
         self.water_polygon = lake_polygon(s)
-        self.water = WaterMap(self.water_polygon)
+        self.water = water_map(self.water_polygon)  # built once per lake in a process
         seed = s.seed
         self.propagation = Propagation(ice_m=s.lake.ice_m, snow_m=s.lake.snow_m,
                                        conductivity_us_cm=s.lake.water_conductivity_us_cm)

@@ -166,7 +166,7 @@ class _Executive:
 
     def __init__(self, env, robot, ctx, share: tuple[int, int] = (0, 1)) -> None:
         from twin.missions.energy import EnergyBudget, OdometerVehicle
-        from twin.physics.navigation import WaterMap
+        from twin.physics.navigation import water_map
 
         self.env, self.ctx = env, ctx
         self.p: ExecutiveParams = ctx.settings
@@ -175,10 +175,10 @@ class _Executive:
         self.robot = dataclasses.replace(robot, vehicle=self.odo)
         self.name = robot.name
         self.share = share  # (index, count): this robot's strip of the coverage lanes
-        self.water = WaterMap(ctx.water)  # routes and distances, as the vehicle drives them
+        self.water = water_map(ctx.water)  # routes and distances, as the vehicle drives them
         # goals keep a margin over the vehicle's clearance: a goal on the navigable edge can land
         # on the wrong side of it once the GPS error is added
-        self.plan_water = WaterMap(ctx.water, clearance_m=self.water.clearance_m + self.p.shore_margin_m)
+        self.plan_water = water_map(ctx.water, clearance_m=self.water.clearance_m + self.p.shore_margin_m)
         self.speed = float(self.rc.speed_mps)
         self.budget = EnergyBudget(self.water, robot.home_xy_m, self.rc.battery.reserve_soc, self.speed,
                                    ctx.duration_s, margin=self.p.reserve_margin, inner_water=self.plan_water)

@@ -137,6 +137,23 @@ def navigable_water(polygon: Polygon | MultiPolygon, clearance_m: float, mitre_l
     return _parts(water)
 
 
+_MAPS: dict = {}  # (lake WKB, clearance, max snap, mitre limit) -> WaterMap, per process
+
+
+def water_map(polygon: Polygon | MultiPolygon, clearance_m: float = CLEARANCE_M,
+              max_snap_m: float | None = None, mitre_limit: float = 5.0) -> "WaterMap":
+    """``WaterMap(polygon, ...)``, built once per process for each lake geometry (its
+    exact coordinates, WKB) and parameters: a sweep's runs of one lake share it. A map is
+    never changed after it is built (its route memo holds exact answers)."""
+    key = (shapely.to_wkb(polygon), float(clearance_m), max_snap_m, float(mitre_limit))
+    wm = _MAPS.get(key)
+    if wm is None:
+        if len(_MAPS) >= 16:
+            _MAPS.clear()
+        wm = _MAPS[key] = WaterMap(polygon, clearance_m, max_snap_m, mitre_limit)
+    return wm
+
+
 class WaterMap:
     """Navigable water of one lake: geofence, nearest water point, shortest routes.
 
