@@ -112,9 +112,14 @@ def test_normals_drawn_in_blocks_are_the_single_draws(monkeypatch):
     assert not all(fix for (_, _, fix), _ in runs[0]) and any(fix for (_, _, fix), _ in runs[0])  # outages happened
 
 
-def test_knots_in_one_loop_are_the_calls_one_by_one():
+@pytest.mark.parametrize("block", [5, 256])
+def test_knots_in_one_loop_are_the_calls_one_by_one(block, monkeypatch):
     """``sample_headings`` (the simulated GPS's grid of knots) gives what ``sample`` then
-    ``heading_error`` give at each time, through many dropouts and uneven steps."""
+    ``heading_error`` give at each time, through many dropouts and uneven steps (and
+    blocks of normals that end inside a knot's four draws)."""
+    import twin.physics.gps as gps_mod
+
+    monkeypatch.setattr(gps_mod, "NORMAL_BLOCK", block)
     times = np.concatenate([np.arange(0.0, 4000.0, 2.0), 4000.0 + np.cumsum(np.random.default_rng(5).uniform(0, 9, 300))])
     times = np.concatenate([times[:50], times[49:50], times[50:]])  # a repeated time too
     one, many = _model(8, dropout_rate_per_h=40.0, dropout_mean_s=30.0), _model(8, dropout_rate_per_h=40.0,

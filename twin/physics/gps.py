@@ -179,6 +179,25 @@ class GpsErrorModel:
         phi = q = hphi = hq = 0.0
         for t in times_s:
             t = float(t)
+            buf, i = n._buf, n._i
+            if self._fix and self._t < t < self._next_switch and self._th < t and i + 4 <= len(buf):
+                # the common knot (a fix, both steps > 0, four normals left in the block): the
+                # same arithmetic as below, the draws read from the block in the same order
+                dt = t - self._t
+                if dt != dt_p:
+                    dt_p, phi = dt, math.exp(-dt / tau)
+                    q = sig * math.sqrt(-math.expm1(-2.0 * dt / tau))
+                dt = t - self._th
+                if dt != dt_h:
+                    dt_h, hphi = dt, math.exp(-dt / htau)
+                    hq = hsig * math.sqrt(-math.expm1(-2.0 * dt / htau))
+                ex = self._ex = phi * self._ex + q * buf[i]
+                ey = self._ey = phi * self._ey + q * buf[i + 1]
+                bias = self._bias = hphi * self._bias + hq * buf[i + 2]
+                self._t = self._th = t
+                n._i = i + 4
+                out.append((ex, ey, True, bias + wsig * buf[i + 3]))
+                continue
             if t < self._t or t < self._th or self._next_switch <= t:
                 ex, ey, fix = self.sample(t)  # a fix lost or regained (or a bad time): the general path
             else:
