@@ -128,6 +128,23 @@ def test_budget_learns_consumption_and_guards_the_reserve():
     assert b.check(0.9, 0.0, (500, 350)) == "home unreachable from there"  # on the island, no way off
 
 
+def test_budget_rates_follow_every_change_of_its_equations():
+    b = EnergyBudget(WaterMap(LAKE), (20, 20), reserve_soc=0.15, speed_mps=1.0, duration_s=21600.0)
+
+    def solved():
+        a, c = np.linalg.solve(b._A, b._y)
+        return max(float(a), 0.0), max(float(c), 0.0)
+
+    first = b.rates
+    assert first == solved() and b.rates is first  # asked again: not solved again
+    b.observe(100.0, 200.0, 0.04)
+    assert b.rates == solved() != first
+    A, y = b._A.copy(), b._y.copy()
+    b.observe(300.0, 10.0, 0.05)
+    b._A, b._y = A, y  # as a resumed executive puts them back
+    assert b.rates == solved()
+
+
 def test_odometer_counts_goto_distances():
     import simpy
 

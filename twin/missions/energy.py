@@ -49,6 +49,7 @@ class EnergyBudget:
         self._y = np.array([wm * wm * prior_soc_per_m, ws * ws * prior_soc_per_s])
         self._mark: tuple[float, float, float] | None = None
         self.samples = 0
+        self._solved: tuple[bytes, tuple[float, float]] | None = None  # (normal equations, their rates)
 
     # ----------------------------------------------------------------- learning
     def observe(self, d_m: float, dt_s: float, dsoc: float) -> None:
@@ -72,9 +73,13 @@ class EnergyBudget:
 
     @property
     def rates(self) -> tuple[float, float]:
-        """(soc per metre, soc per second), least squares, clipped at >= 0."""
-        a, b = np.linalg.solve(self._A, self._y)
-        return max(float(a), 0.0), max(float(b), 0.0)
+        """(soc per metre, soc per second), least squares, clipped at >= 0 (solved again
+        only when the normal equations changed: a check asks three times)."""
+        key = self._A.tobytes() + self._y.tobytes()
+        if self._solved is None or self._solved[0] != key:
+            a, b = np.linalg.solve(self._A, self._y)
+            self._solved = (key, (max(float(a), 0.0), max(float(b), 0.0)))
+        return self._solved[1]
 
     # ----------------------------------------------------------------- costs
     def route_m(self, from_xy, to_xy=None) -> float:
@@ -134,6 +139,7 @@ class OdometerVehicle:
     def __init__(self, vehicle) -> None:
         self._v = vehicle
         self.odometer_m = 0.0
+        self.pose = vehicle.pose  # asked thousands of times a run: no proxy call in between
 
     def goto(self, x_m: float, y_m: float):
         ev = self._v.goto(x_m, y_m)
@@ -146,9 +152,6 @@ class OdometerVehicle:
 
     def stop(self):
         return self._v.stop()
-
-    def pose(self):
-        return self._v.pose()
 
     def __getattr__(self, name):
         return getattr(self._v, name)

@@ -203,8 +203,11 @@ class _Executive:
     def checkpoint(self, step: int, leg: int | None, todo: list | None = None) -> None:
         """Journal a point to resume from: lane ``step`` of the tour, from its start
         (``leg`` None) or driving leg ``leg`` of it (after a detection was dealt with;
-        ``todo``: the initialized tags still to localize before driving on)."""
+        ``todo``: the initialized tags still to localize before driving on). Nothing to
+        build without a journal (``ctx.checkpoint`` records only to one)."""
         ctx, b = self.ctx, self.budget
+        if not ctx.telemetry.enabled:
+            return
         state = {
             "step": step, "leg": leg, "todo": [_init_state(ti) for ti in todo or []], "done": sorted(self.done),
             "attempts": dict(self.attempts), "edge_tries": dict(self.edge_tries), "claims": dict(ctx.claims),
