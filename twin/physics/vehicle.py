@@ -225,8 +225,9 @@ class MotionPlan:
         int v^3 dt (m^3/s^2)])``. ``moving_s`` counts drive phases (speed > 0 inside)."""
         ta = self.t0 if t_from_s is None else float(t_from_s)
         tb = self.t_end if t_to_s is None else float(t_to_s)
-        lo = np.clip(ta, self._t, self._t + self._dur)
-        hi = np.clip(tb, self._t, self._t + self._dur)
+        ends = self._t + self._dur
+        lo = np.minimum(np.maximum(ta, self._t), ends)  # np.clip, which is slow on small arrays
+        hi = np.minimum(np.maximum(tb, self._t), ends)
         T = np.maximum(hi - lo, 0.0)
         va = self._v0 + self._a * (lo - self._t)
         vb = self._v0 + self._a * (hi - self._t)
