@@ -92,3 +92,25 @@ def test_multi_robot_executive_refuses_to_resume(tmp_path, capsys):
     assert cli("run", scen, "--resume", path, "--quiet") == 2
     assert "single-robot missions only" in capsys.readouterr().err
     assert len(read_journal(path)) == len(part)  # a refused resume leaves the journal alone
+
+
+def test_a_checkpoint_holds_each_outcome_as_asdict_would():
+    import dataclasses
+
+    import numpy as np
+
+    from twin.missions.executive import _outcome_state
+    from twin.runtime import TagOutcome
+
+    cases = [TagOutcome("carp1", 48.1),
+             TagOutcome("carp2", 48.2, True, [1.5, -2.0], [[4.0, 0.5], [0.5, 9.0]], True, 812.0, 7, "beta", "ok", 800.0),
+             TagOutcome("carp3", 48.3, True, (1.0, 2.0), np.eye(2), reason="estimate")]
+    for o in cases:
+        st, ref = _outcome_state(o), dataclasses.asdict(o)
+        assert list(st) == list(ref)
+        for k in ref:
+            assert type(st[k]) is type(ref[k])
+            assert np.array_equal(st[k], ref[k]) if isinstance(ref[k], np.ndarray) else st[k] == ref[k]
+    st = _outcome_state(cases[1])
+    st["cov_m2"][0][0] = -1.0  # a copy: the outcome itself is untouched
+    assert cases[1].cov_m2[0][0] == 4.0

@@ -39,6 +39,7 @@ different times).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -137,6 +138,26 @@ class ExecutiveParams:
                                 "fewer regions") from None
 
 
+def _copied(v):
+    """``v`` copied as ``dataclasses.asdict`` copies a field (lists, tuples, dicts within),
+    without its generic walk: plain scalars are returned as they are."""
+    t = type(v)
+    if t is list:
+        return [_copied(x) for x in v]
+    if t is tuple:
+        return tuple(_copied(x) for x in v)
+    if t is dict:
+        return {_copied(k): _copied(x) for k, x in v.items()}
+    if v is None or t in (str, float, int, bool):
+        return v
+    return copy.deepcopy(v) if not dataclasses.is_dataclass(v) else dataclasses.asdict(v)
+
+
+def _outcome_state(o) -> dict:
+    """``dataclasses.asdict`` of a ``TagOutcome`` (a checkpoint writes twenty of them)."""
+    return {f.name: _copied(getattr(o, f.name)) for f in dataclasses.fields(o)}
+
+
 def _init_state(ti) -> dict:
     """A ``TagInit`` with a prior, as JSON."""
     c = ti.circle
@@ -211,7 +232,7 @@ class _Executive:
         state = {
             "step": step, "leg": leg, "todo": [_init_state(ti) for ti in todo or []], "done": sorted(self.done),
             "attempts": dict(self.attempts), "edge_tries": dict(self.edge_tries), "claims": dict(ctx.claims),
-            "outcomes": {k: dataclasses.asdict(o) for k, o in ctx.outcomes.items()},
+            "outcomes": {k: _outcome_state(o) for k, o in ctx.outcomes.items()},
             "bearings": ctx.bearings[self.name], "failed_bearings": ctx.failed_bearings[self.name],
             "failures": dict(ctx.failures[self.name]), "n_events": len(ctx.events),
             "localizations": [dict(r) for r in ctx.localizations],
