@@ -207,15 +207,18 @@ def test_plain_float_routing_gives_the_array_routes_bit_for_bit(lake, monkeypatc
     minx, miny, maxx, maxy = fast.lake.bounds
     pts = rng.uniform([minx - 20, miny - 20], [maxx + 20, maxy + 20], size=(600, 2))
     pts[:200] = _random_water_points(fast, rng, 200)  # mostly routable pairs, some off the water
-    detours = 0
+    detours = visible = 0
     for k in range(300):
         s, g = tuple(pts[2 * k]), tuple(pts[2 * k + 1])
         a, b = _outcome(fast, s, g, k % 2 == 0), _outcome(ref, s, g, k % 2 == 0)
         assert a == b
+        seen = fast.visible(s, g)
+        assert seen == ref.visible(s, g)
+        visible += seen
         detours += isinstance(a, list) and len(a) > 2
         if isinstance(a, list) and k % 2:  # route_length does not snap the goal
             assert fast.route_length(s, g) == float(np.hypot(*np.diff(np.asarray(a), axis=0).T).sum())
-    assert detours > 20
+    assert detours > 20 and visible > 20
 
 
 def test_a_remembered_route_is_a_fresh_list():

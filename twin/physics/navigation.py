@@ -292,9 +292,10 @@ class WaterMap:
 
     def visible(self, a, b) -> bool:
         """True if the straight segment a-b stays in navigable water (within EPS_M)."""
+        a, b = (float(a[0]), float(a[1])), (float(b[0]), float(b[1]))
         if not (self.contains(a) and self.contains(b)):
             return False
-        return not bool(_blocked(a[0], a[1], b[0], b[1], self._edges)[0])
+        return not self._seg_blocked(a, b)
 
     # ---------------------------------------------------------------- routing
     def route(self, start_xy, goal_xy, snap_goal: bool = False) -> list[XY]:
