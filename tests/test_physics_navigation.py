@@ -245,3 +245,10 @@ def test_water_map_is_built_once_per_lake_geometry():
     moved = Polygon(box(0, 0, 200, 200.5).exterior.coords, [box(90, 90, 110, 110).exterior.coords])
     assert water_map(moved) is not a
     assert a.route((50, 100), (150, 100)) == WaterMap(_square_lake()).route((50, 100), (150, 100))
+
+
+def test_a_remembered_route_keeps_the_sign_of_a_zero():
+    wm = WaterMap(box(-100, -100, 100, 100), clearance_m=3.0)
+    assert wm.route((0.0, 5.0), (20.0, 5.0))[0] == (0.0, 5.0)
+    r = wm.route((-0.0, 5.0), (20.0, 5.0))
+    assert math.copysign(1.0, r[0][0]) == -1.0

@@ -10,7 +10,11 @@ domain (island corners, headlands). ``WaterMap`` keeps those vertices, their vis
 graph and the all-pairs shortest distances (Dijkstra, ``scipy.sparse.csgraph``), all
 precomputed once. A query tests the straight line, then the visibility of start and goal
 to every node in one vectorized sweep, then takes the minimum of
-``|s-i| + D[i, j] + |j-g|`` over all (i, j): no per-query graph search.
+``|s-i| + D[i, j] + |j-g|`` over all (i, j): no per-query graph search. On a small lake
+(the default: 16 edges, 5 nodes) the same tests, sums and first minimum are done in plain
+floats, bit for bit the array answer and several times faster there; a map remembers its
+routes (the budget asks the way home from the same points again), and ``water_map``
+builds one map per lake geometry in a process (a sweep's runs share it).
 
 Visibility tolerance. A segment is "visible" when it does not cross the boundary of the
 navigable water grown by ``EPS_M`` (1 micrometre). The nodes lie strictly inside that
@@ -312,6 +316,8 @@ class WaterMap:
         """
         s = (float(start_xy[0]), float(start_xy[1]))
         g = (float(goal_xy[0]), float(goal_xy[1]))
+        if 0.0 in s or 0.0 in g:  # 0.0 == -0.0 as a key, yet the route holds the one it was given
+            return self._route(s, g, snap_goal)
         key = (s, g, bool(snap_goal))
         hit = self._routes.get(key)
         if hit is None:
