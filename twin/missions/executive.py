@@ -39,6 +39,7 @@ different times).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -137,6 +138,26 @@ class ExecutiveParams:
                                 "fewer regions") from None
 
 
+def _copied(v):
+    """``v`` copied as ``dataclasses.asdict`` copies a field (lists, tuples, dicts within),
+    without its generic walk: plain scalars are returned as they are."""
+    t = type(v)
+    if t is list:
+        return [_copied(x) for x in v]
+    if t is tuple:
+        return tuple(_copied(x) for x in v)
+    if t is dict:
+        return {_copied(k): _copied(x) for k, x in v.items()}
+    if v is None or t in (str, float, int, bool):
+        return v
+    return copy.deepcopy(v) if not dataclasses.is_dataclass(v) else dataclasses.asdict(v)
+
+
+def _outcome_state(o) -> dict:
+    """``dataclasses.asdict`` of a ``TagOutcome`` (a checkpoint writes twenty of them)."""
+    return {f.name: _copied(getattr(o, f.name)) for f in dataclasses.fields(o)}
+
+
 def _init_state(ti) -> dict:
     """A ``TagInit`` with a prior, as JSON."""
     c = ti.circle
@@ -166,7 +187,7 @@ class _Executive:
 
     def __init__(self, env, robot, ctx, share: tuple[int, int] = (0, 1)) -> None:
         from twin.missions.energy import EnergyBudget, OdometerVehicle
-        from twin.physics.navigation import WaterMap
+        from twin.physics.navigation import water_map
 
         self.env, self.ctx = env, ctx
         self.p: ExecutiveParams = ctx.settings
@@ -175,10 +196,10 @@ class _Executive:
         self.robot = dataclasses.replace(robot, vehicle=self.odo)
         self.name = robot.name
         self.share = share  # (index, count): this robot's strip of the coverage lanes
-        self.water = WaterMap(ctx.water)  # routes and distances, as the vehicle drives them
+        self.water = water_map(ctx.water)  # routes and distances, as the vehicle drives them
         # goals keep a margin over the vehicle's clearance: a goal on the navigable edge can land
         # on the wrong side of it once the GPS error is added
-        self.plan_water = WaterMap(ctx.water, clearance_m=self.water.clearance_m + self.p.shore_margin_m)
+        self.plan_water = water_map(ctx.water, clearance_m=self.water.clearance_m + self.p.shore_margin_m)
         self.speed = float(self.rc.speed_mps)
         self.budget = EnergyBudget(self.water, robot.home_xy_m, self.rc.battery.reserve_soc, self.speed,
                                    ctx.duration_s, margin=self.p.reserve_margin, inner_water=self.plan_water)
@@ -203,12 +224,15 @@ class _Executive:
     def checkpoint(self, step: int, leg: int | None, todo: list | None = None) -> None:
         """Journal a point to resume from: lane ``step`` of the tour, from its start
         (``leg`` None) or driving leg ``leg`` of it (after a detection was dealt with;
-        ``todo``: the initialized tags still to localize before driving on)."""
+        ``todo``: the initialized tags still to localize before driving on). Nothing to
+        build without a journal (``ctx.checkpoint`` records only to one)."""
         ctx, b = self.ctx, self.budget
+        if not ctx.telemetry.enabled:
+            return
         state = {
             "step": step, "leg": leg, "todo": [_init_state(ti) for ti in todo or []], "done": sorted(self.done),
             "attempts": dict(self.attempts), "edge_tries": dict(self.edge_tries), "claims": dict(ctx.claims),
-            "outcomes": {k: dataclasses.asdict(o) for k, o in ctx.outcomes.items()},
+            "outcomes": {k: _outcome_state(o) for k, o in ctx.outcomes.items()},
             "bearings": ctx.bearings[self.name], "failed_bearings": ctx.failed_bearings[self.name],
             "failures": dict(ctx.failures[self.name]), "n_events": len(ctx.events),
             "localizations": [dict(r) for r in ctx.localizations],
