@@ -132,18 +132,25 @@ class World:
             robot.radio.send("base", {"pose": (pose.x_m, pose.y_m), "soc": robot.battery.state().soc}, topic="status")
 
     def _recorder(self, period_s: float):
-        """Poses, battery and moving tags' truth for the recording (only with a telemetry sink attached)."""
-        tel = self.telemetry
+        """Poses, battery and moving tags' truth for the recording (only with a telemetry sink
+        attached). A pose evaluates the motion plan once: the true position, and the GPS's
+        error on it for the estimate (``SimVehicle.pose``), which the links' distances use too."""
+        tel, positions = self.telemetry, self.network.positions
         link_up: dict = {}
         moving = [(t.name, fish) for t, _, fish in self.tags if fish.model != "fixed"]
         next_step = {name: max(1, math.ceil(self.env.now / fish.step_s)) for name, fish in moving}
+        robots = [(r.name, self.bodies[r.name], r.gps, r.battery) for r in self.robots]
         while True:
             # one event processed per pass (the process's start, then each timeout): the
             # summary's ``events`` leaves them out, so it is the same with or without a sink
             self.recorder_events += 1
             now = self.env.now
+            poses = [(name, body.pose_at(now), gps.error_at(now), battery) for name, body, gps, battery in robots]
+            xy = {name: (x, y) for name, (x, y, _), _, _ in poses}
             for (a, b), link in self.network.links.items():  # comm links, drawn while up
-                d = self.network.distance(a, b)
+                pa = xy[a] if a in xy else positions[a]()
+                pb = xy[b] if b in xy else positions[b]()
+                d = math.hypot(pa[0] - pb[0], pa[1] - pb[1])  # Network.distance
                 up = d <= link.model.range_m and link.up_at(now)
                 if link_up.get((a, b)) != up:
                     link_up[(a, b)] = up
@@ -153,13 +160,11 @@ class World:
                     k_t = next_step[name] * fish.step_s
                     tel.emit("tag", k_t, tag=name, true_xy_m=fish.position_at(k_t).tolist())
                     next_step[name] += 1
-            for robot in self.robots:
-                body = self.bodies[robot.name]
-                pose = robot.vehicle.pose()
-                tel.emit("pose", now, robot=robot.name, true_xy_m=body.position_at(now).tolist(),
-                         est_xy_m=[pose.x_m, pose.y_m], heading_rad=pose.heading_rad, fix=pose.fix)
-                b = robot.battery.state()
-                tel.emit("battery", now, robot=robot.name, soc=b.soc, voltage_v=b.voltage_v, power_w=b.power_w,
+            for name, (x, y, h), (ex, ey, fix, eh), battery in poses:
+                tel.emit("pose", now, robot=name, true_xy_m=[x, y], est_xy_m=[x + ex, y + ey], heading_rad=h + eh,
+                         fix=fix)
+                b = battery.state()
+                tel.emit("battery", now, robot=name, soc=b.soc, voltage_v=b.voltage_v, power_w=b.power_w,
                          energy_used_wh=b.energy_used_wh)
             yield self.env.timeout(period_s)
 

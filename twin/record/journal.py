@@ -83,29 +83,78 @@ def _numpy_default(value: Any) -> Any:
 
 _FAST = json.JSONEncoder(separators=(",", ":"), default=_numpy_default, check_circular=False).encode
 _STRICT = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
+_STR = json.encoder.encode_basestring_ascii  # how the encoders above write a text (ensure_ascii), in C
+
+# The recorder's pose and battery records (three quarters of a simulated journal) by one
+# %-format each: the bytes the encoder writes, at half its cost (``repr`` of a float is
+# what it writes too). Any other shape (numpy or non-finite values, a hardware record's
+# None or wall_time, other keys) is the encoder's.
+_POSE_KEYS = ("kind", "t_s", "robot", "true_xy_m", "est_xy_m", "heading_rad", "fix")
+_POSE = '{"kind":"pose","t_s":%r,"robot":%s,"true_xy_m":[%r,%r],"est_xy_m":[%r,%r],"heading_rad":%r,"fix":%s'
+_BATTERY_KEYS = ("kind", "t_s", "robot", "soc", "voltage_v", "power_w", "energy_used_wh")
+_BATTERY = '{"kind":"battery","t_s":%r,"robot":%s,"soc":%r,"voltage_v":%r,"power_w":%r,"energy_used_wh":%r'
+
+
+def _pose_head(r: dict[str, Any]) -> str | None:
+    if tuple(r) != _POSE_KEYS:
+        return None
+    _, t, robot, true, est, h, fix = r.values()
+    if type(true) is not list or type(est) is not list or len(true) != 2 or len(est) != 2:
+        return None
+    (x, y), (ex, ey) = true, est
+    s = t + x + y + ex + ey + h if float is type(t) is type(x) is type(y) is type(ex) is type(ey) is type(h) else None
+    if s is None or s - s != 0.0 or type(robot) is not str or type(fix) is not bool:  # s - s: NaN unless finite
+        return None
+    return _POSE % (t, _STR(robot), x, y, ex, ey, h, "true" if fix else "false")
+
+
+def _battery_head(r: dict[str, Any]) -> str | None:
+    if tuple(r) != _BATTERY_KEYS:
+        return None
+    _, t, robot, soc, v, p, e = r.values()
+    s = t + soc + v + p + e if float is type(t) is type(soc) is type(v) is type(p) is type(e) else None
+    if s is None or s - s != 0.0 or type(robot) is not str:
+        return None
+    return _BATTERY % (t, _STR(robot), soc, v, p, e)
+
+
+_HEADS = {"pose": _pose_head, "battery": _battery_head}
+
+
+def _head(record: dict[str, Any]) -> str:
+    """``dumps(record)`` without its closing brace."""
+    kind = record.get("kind")
+    fast = _HEADS.get(kind) if type(kind) is str else None
+    text = None if fast is None else fast(record)
+    if text is None:
+        text = _FAST(record)[:-1]  # numpy values by the encoder's hook, in C
+        if "NaN" in text or "Infinity" in text:  # a non-finite float somewhere (or the word in a text)
+            text = _STRICT(_jsonable(record))[:-1]
+    return text
 
 
 def dumps(record: dict[str, Any]) -> str:
     """One record as one compact JSON line (NaN/inf become null), without its seal."""
-    text = _FAST(record)  # numpy values by the encoder's hook, in C
-    if "NaN" in text or "Infinity" in text:  # a non-finite float somewhere (or the word in a text)
-        text = _STRICT(_jsonable(record))
-    return text
+    return _head(record) + "}"
+
+
+def _seal_head(head: str, prev_crc: int) -> tuple[bytes, int]:
+    data = head.encode()
+    crc = zlib.crc32(data, prev_crc)
+    return data + b',"crc":"%08x"}\n' % crc, crc
 
 
 def seal(text: str, prev_crc: int) -> tuple[bytes, int]:
     """The journal line of a record's JSON ``text`` after a record sealed with ``prev_crc``,
     and its own crc."""
-    head = text[:-1].encode()
-    crc = zlib.crc32(head, prev_crc)
-    return head + b'%s%08x"}\n' % (_SEAL, crc), crc
+    return _seal_head(text[:-1], prev_crc)
 
 
 def seal_records(records, prev_crc: int = 0) -> bytes:
     """The journal bytes of ``records`` (a whole journal when ``prev_crc`` is 0)."""
     out = []
     for rec in records:
-        line, prev_crc = seal(dumps(rec), prev_crc)
+        line, prev_crc = _seal_head(_head(rec), prev_crc)
         out.append(line)
     return b"".join(out)
 
@@ -172,7 +221,7 @@ class JournalWriter:
     def write(self, record: dict[str, Any]) -> None:
         if "crc" in record:
             raise ValueError("a journal record may not have a field named 'crc' (the journal's seal)")
-        line, self._crc = seal(dumps(record), self._crc)
+        line, self._crc = _seal_head(_head(record), self._crc)
         if self.fsync:
             self._write_all(line)
             self._dirty = True
