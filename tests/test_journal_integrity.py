@@ -17,13 +17,14 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from journal_tools import cli, write_journal
 
-from twin.record.journal import (DURABLE_KINDS, JournalError, JournalReader, JournalWriter, dumps, read_journal, seal,
-                                 seal_records)
+from twin.record.journal import (DURABLE_KINDS, JournalError, JournalReader, JournalWriter, _jsonable, dumps, read_journal,
+                                 seal, seal_records)
 from twin.record.replay import replay_journal
 from twin.record.telemetry import ListSink
 
@@ -91,6 +92,28 @@ def test_every_line_is_sealed_and_chained(full):
     assert json.loads(lines[3])["crc"]  # still plain JSON for other tools
     assert seal_records(records) == data  # the writer's bytes, buffered or not
     assert records[0]["kind"] == "run_start" and records[-1]["kind"] == "run_end"
+
+
+_ODD = st.one_of(st.integers(-2, 2), st.booleans(), st.none(), st.floats().map(np.float64), st.text(max_size=3),
+                 st.lists(st.floats(), max_size=3), st.tuples(st.floats(), st.floats()))
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@given(data=st.data())
+def test_pose_and_battery_lines_are_the_encoders(data):
+    """The recorder's records by their %-format are the bytes of the general encoder (NaN
+    and inf as null, numpy values as Python's), whatever values or keys they hold."""
+    num = st.floats()  # NaN and the infinities too
+    pose = {"kind": "pose", "t_s": data.draw(num), "robot": data.draw(st.text(max_size=6)),
+            "true_xy_m": [data.draw(num), data.draw(num)], "est_xy_m": [data.draw(num), data.draw(num)],
+            "heading_rad": data.draw(num), "fix": data.draw(st.booleans())}
+    battery = {"kind": "battery", "t_s": data.draw(num), "robot": "boat1",
+               **{k: data.draw(num) for k in ("soc", "voltage_v", "power_w", "energy_used_wh")}}
+    for rec in (pose, battery):
+        odd = {**rec, data.draw(st.sampled_from(sorted(rec))): data.draw(_ODD)}
+        odd_xy = {**rec, "true_xy_m": data.draw(st.lists(st.one_of(num, _ODD), max_size=3))}
+        for r in (rec, odd, odd_xy, dict(reversed(rec.items())), {**rec, "wall_time": 1.5e9}):
+            assert dumps(r) == json.dumps(_jsonable(r), separators=(",", ":"), allow_nan=False)
 
 
 def test_damaged_records_are_one_line_errors_naming_the_line(tmp_path, cut, capsys):

@@ -10,7 +10,7 @@ import pytest
 import shapely
 
 from twin.cli import main
-from twin.record.telemetry import ListSink, Telemetry
+from twin.record.telemetry import CallbackSink, ListSink, Telemetry
 from twin.scenario import lake_polygon, load_scenario
 from twin.world import World, run
 
@@ -100,6 +100,35 @@ def test_pose_estimate_differs_from_truth_by_the_gps_error():
     # Gauss-Markov with tau 60 s over ~20 min: few independent samples, so a loose band
     assert np.all(per_axis > 1.0) and np.all(per_axis < 6.0)
     assert np.mean(np.hypot(*err.T)) > 1.0
+
+
+def test_recorded_poses_and_links_are_the_worlds():
+    """The recorder evaluates a robot's plan once a pass: its pose record is what the
+    vehicle reports and the body holds at that time, a link's distance the network's."""
+    seen = {"pose": 0, "link": 0}
+
+    def check(rec):
+        if rec["kind"] == "pose":
+            robot = next(r for r in world.robots if r.name == rec["robot"])
+            p = robot.vehicle.pose()
+            assert rec["est_xy_m"] == [p.x_m, p.y_m] and rec["heading_rad"] == p.heading_rad and rec["fix"] == p.fix
+            assert rec["true_xy_m"] == world.bodies[rec["robot"]].position_at(world.env.now).tolist()
+        elif rec["kind"] == "link":
+            assert rec["distance_m"] == world.network.distance(rec["a"], rec["b"])
+        seen[rec["kind"]] = seen.get(rec["kind"], 0) + 1
+
+    text = SMALL.read_text() + (
+        "comms:\n  base: [10, 10]\n  links:\n"
+        "    - {a: boat1, b: base, kind: wifi, range_m: 150, outage_rate_per_h: 20}\n"
+    )
+    path = DATA / "_tmp_links.yaml"
+    path.write_text(text)
+    try:
+        world = World(load_scenario(path), Telemetry([CallbackSink(check)]))
+    finally:
+        path.unlink()
+    world.run()
+    assert seen["pose"] > 100 and seen["link"] >= 3
 
 
 def test_robot_never_leaves_the_water():
