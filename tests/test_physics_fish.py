@@ -132,6 +132,7 @@ def test_positions_at_any_times_are_each_time_alone():
     (in any order, times far apart, past the knots drawn so far): bit for bit each time
     alone, and the linear interpolation of the knots."""
     ts = np.array([3000.0, 10.0, 59.999, 60.0, 7777.7, 125.0, 0.0])
+    ts = np.concatenate([ts, np.random.default_rng(1).uniform(0.0, 20000.0, 300)])
     f, g = fish("random_walk"), fish("random_walk")
     many = f.positions_at(ts)
     for t, p in zip(ts, many):

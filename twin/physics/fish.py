@@ -156,6 +156,11 @@ class FishMotion:
         return knots[k - lo] * (1 - frac) + knots[k - lo + 1] * frac
 
     def position_at(self, t_s: float) -> np.ndarray:
+        """(2,) true position at ``t_s`` (s), metres: ``positions_at`` of one time, bit for bit."""
         if self.model == "fixed":
             return self.xy0
-        return self.positions_at([t_s])[0]
+        u = max(float(t_s), 0.0) / self.step_s
+        k = math.floor(u)
+        self._extend(k + 1)
+        frac = u - k
+        return self._knots[k] * (1 - frac) + self._knots[k + 1] * frac

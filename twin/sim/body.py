@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from twin.devices import BatteryState
 from twin.physics.vehicle import MotionPlan
 
 
@@ -101,8 +102,6 @@ class Body:
 
     def battery_state(self):
         """Battery reading at ``env.now`` without integrating (see ``SimBattery.state``)."""
-        from twin.devices import BatteryState
-
         b, p = self.battery, self.total_power_w
         if b.empty:
             return BatteryState(float(b.soc), float(b.voltage(p)), p, float(b.energy_used_wh), True)

@@ -151,7 +151,7 @@ class SimReceiver:
         return [(tag, fish.position_at(0.5 * (t0 + t1)), depth) for tag, fish, depth in heard]
 
     def _listening(self, f: float, t0: float, dwell_s: float, t, rssi) -> Listening:
-        pulses = tuple(Pulse(float(a), float(b)) for a, b in zip(t.tolist(), rssi.tolist()))
+        pulses = tuple(map(Pulse, t.tolist(), rssi.tolist())) if t.size else ()
         return Listening(f, t0, dwell_s, pulses, self.model.noise_floor_dbm)
 
     def _heard(self, f: float, t0: float, dwell_s: float, t1: float) -> Listening:
