@@ -263,7 +263,8 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     pos_var = params.position_sigma_m**2 * np.eye(2)
     zs, sensors, times = [], [], []
     fix_mean, fix_cov, fix_method = m0, P0, "prior"
-    plan_mean, plan_cov = m0, P0
+    fix_sigma = sigma0  # _sigma_major(fix_cov), found once per fix
+    plan_mean, plan_cov, plan_sigma = m0, P0, sigma0
     cf = None
     trusted = True  # the fix is consistent with its bearings
     resolved = True  # one mode of the bearings' halves holds the posterior
@@ -289,7 +290,7 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
         here = (pose.x_m, pose.y_m)
         mean = np.asarray(plan_mean, dtype=float)
         xy, info = next_measurement_location(mean, np.asarray(plan_cov) + pos_var, here, params.beta, params.sigma_rad)
-        sigma_x_min = min(sigma_x_min, _sigma_major(plan_cov))
+        sigma_x_min = min(sigma_x_min, plan_sigma)
         why = f"beta-cautious {tag.name}: r = {info.range_m:.0f} m (Eq 5.7), closer candidate"
         if not resolved:
             why += f"; planned from the posterior of {len(cf.modes)} hypotheses"
@@ -389,10 +390,11 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
                 ctx.log(f"{name}: {tag.name}: {note}", level="warn", robot=name)
             n_ok, n_gated_fix = len(cf.kept), len(cf.rejected)
             fix_mean, fix_cov = pf.mean_xy_m, pf.cov_m2
-            facts["sigma_after_m"].append(_sigma_major(fix_cov))
+            fix_sigma = _sigma_major(fix_cov)
+            facts["sigma_after_m"].append(fix_sigma)
             resolved = cf.resolved
             trusted = cf.result.ok and cf.consistent
-            plan_mean, plan_cov = fix_mean, fix_cov  # the posterior holds every unresolved hypothesis
+            plan_mean, plan_cov, plan_sigma = fix_mean, fix_cov, fix_sigma  # the posterior holds every hypothesis
             used = _half_towards(result.z_rad, sxy, fix_mean)
             fix_method = f"{est.name} beta-cautious, consistent posterior"
             why_not = None
@@ -406,7 +408,8 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
         elif accepted:
             n_ok += 1
             fix_mean, fix_cov, fix_method = est.estimate(), est.covariance(), f"{est.name} beta-cautious"
-            plan_mean, plan_cov = fix_mean, fix_cov
+            fix_sigma = _sigma_major(fix_cov)
+            plan_mean, plan_cov, plan_sigma = fix_mean, fix_cov, fix_sigma
             ctx.record_estimate(tag, fix_mean, fix_cov, n_ok, fix_method)
         ctx.record_bearing(robot, tag, result, used_rad=used)
         if streak >= params.max_failed:
@@ -415,7 +418,7 @@ def localize(env, robot, ctx, tag, prior_mean, prior_cov, params: BetaCautiousPa
     if status == "localized" and not zs:  # the prior already met the target
         ctx.record_estimate(tag, fix_mean, fix_cov, 0, "prior")
     elapsed = env.now - t0
-    final = _sigma_major(fix_cov)
+    final = fix_sigma
     tm = float(np.mean(durations)) if durations else None
     # the bearing sigma of Lemma 5.2 for the least information one of this run's bearings
     # adds (planned at Eq 5.7 on the covariance plus the GPS error, or the stand-off, from
