@@ -156,7 +156,7 @@ class FishMotion:
         return knots[k - lo] * (1 - frac) + knots[k - lo + 1] * frac
 
     def position_at(self, t_s: float) -> np.ndarray:
-        """``positions_at([t_s])[0]`` (the same float operations) without its array set-up."""
+        """(2,) true position at ``t_s`` (s), metres: ``positions_at`` of one time, bit for bit."""
         if self.model == "fixed":
             return self.xy0
         u = max(float(t_s), 0.0) / self.step_s
