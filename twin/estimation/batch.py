@@ -143,9 +143,10 @@ class _Problem:
         self.prior = prior
         if prior is not None:
             m0, P0 = prior
-            det = P0[0, 0] * P0[1, 1] - P0[0, 1] ** 2
+            a, b, c = float(P0[0, 0]), float(P0[0, 1]), float(P0[1, 1])
+            det = a * c - b ** 2
             self.m0 = (float(m0[0]), float(m0[1]))
-            self.L = (P0[1, 1] / det, -P0[0, 1] / det, P0[0, 0] / det)
+            self.L = (c / det, -b / det, a / det)  # Python floats: numpy scalars would make every iterate one
 
     def with_weights(self, w) -> "_Problem":
         """This problem under the weights ``w`` (N,)."""
