@@ -112,25 +112,26 @@ def _sym_eig(a: float, b: float, c: float) -> tuple[float, float, float, float]:
 def information_rank(info: np.ndarray, rank_rtol: float = 1e-9) -> int:
     """Numerical rank (0, 1, 2) of a 2x2 symmetric PSD information matrix: eigenvalues
     at or below ``rank_rtol`` times the largest count as zero."""
-    lmax, lmin, _, _ = _sym_eig(float(info[0, 0]), float(info[0, 1]), float(info[1, 1]))
-    if not lmax > 0.0:
-        return 0
-    return 2 if lmin > rank_rtol * lmax else 1
+    return _rank_and_covariance(float(info[0, 0]), float(info[0, 1]), float(info[1, 1]), rank_rtol)[0]
 
 
 def covariance_from_information(info: np.ndarray, rank_rtol: float = 1e-9) -> np.ndarray:
     """Covariance = information^-1 (Eq 3.14, 3.17); on rank deficiency the pseudo-inverse
     plus ``UNOBSERVED_VAR_M2`` along the null direction (finite, never NaN)."""
-    a, b, c = float(info[0, 0]), float(info[0, 1]), float(info[1, 1])
+    return _rank_and_covariance(float(info[0, 0]), float(info[0, 1]), float(info[1, 1]), rank_rtol)[1]
+
+
+def _rank_and_covariance(a: float, b: float, c: float, rank_rtol: float) -> tuple[int, np.ndarray]:
+    """``information_rank`` and ``covariance_from_information`` of [[a, b], [b, c]]."""
     lmax, lmin, vx, vy = _sym_eig(a, b, c)
     if not lmax > 0.0:
-        return UNOBSERVED_VAR_M2 * np.eye(2)
+        return 0, UNOBSERVED_VAR_M2 * np.eye(2)
     if lmin > rank_rtol * lmax:
         det = a * c - b * b
-        return np.array([[c / det, -b / det], [-b / det, a / det]])
+        return 2, np.array([[c / det, -b / det], [-b / det, a / det]])
     v1 = np.array([vx, vy])
     v2 = np.array([-vy, vx])
-    return np.outer(v1, v1) / lmax + UNOBSERVED_VAR_M2 * np.outer(v2, v2)
+    return 1, np.outer(v1, v1) / lmax + UNOBSERVED_VAR_M2 * np.outer(v2, v2)
 
 
 class _Problem:
@@ -231,9 +232,10 @@ class _FewProblem(_Problem):
         self._rows = list(zip(*self._lists[:3], w.tolist(), self._lists[3]))
 
     def with_weights(self, w) -> "_FewProblem":
+        """This problem under the weights ``w`` (a list of N floats, or an array)."""
         new = super().with_weights(w)
         z, sx, sy, a = self._lists
-        new._rows = list(zip(z, sx, sy, w.tolist(), a))
+        new._rows = list(zip(z, sx, sy, w if type(w) is list else w.tolist(), a))
         return new
 
     def _residual(self, z: float, a: bool, dy: float, dx: float) -> float:
@@ -266,22 +268,22 @@ class _FewProblem(_Problem):
         return J
 
     def linearize(self, x0: float, x1: float):
+        if not self.all_amb:
+            return self._linearize_mixed(x0, x1)
         J = F00 = F01 = F11 = g0 = g1 = T00 = T01 = 0.0
-        wrap_all = not self.all_amb
         pi, floor, atan2 = math.pi, math.floor, math.atan2
-        for z, sx, sy, w, a in self._rows:
-            dx, dy = x0 - sx, x1 - sy
+        for z, sx, sy, w, _ in self._rows:  # every bearing ambiguous: the axial residual
+            dx = x0 - sx
+            dy = x1 - sy
             r2 = dx * dx + dy * dy
             if r2 < MIN_RANGE2_M2:
                 r2 = MIN_RANGE2_M2
-            r = z - atan2(dy, dx)  # the residual, as _residual
-            if wrap_all:
-                r = r - TWO_PI * floor((r + pi) / TWO_PI)
-            if a:
-                r = 2.0 * r
-                r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
-            h0, h1 = -dy / r2, dx / r2
-            wh0, wh1 = w * h0, w * h1
+            r = 2.0 * (z - atan2(dy, dx))
+            r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
+            h0 = -dy / r2
+            h1 = dx / r2
+            wh0 = w * h0
+            wh1 = w * h1
             F00 += wh0 * h0
             F01 += wh0 * h1
             F11 += wh1 * h1
@@ -291,10 +293,47 @@ class _FewProblem(_Problem):
             wr = w * r
             T00 += wr * (h0 * h1)
             T01 += wr * (h0 * h0 - h1 * h1)
-        T00 *= -2.0
-        if self.prior is not None:
-            return self._with_prior(x0, x1, J, F00, F01, F11, g0, g1) + (T00, T01)
-        return J, F00, F01, F11, g0, g1, T00, T01
+        return self._finish(x0, x1, J, F00, F01, F11, g0, g1, T00, T01)
+
+    def _linearize_mixed(self, x0: float, x1: float):
+        J = F00 = F01 = F11 = g0 = g1 = T00 = T01 = 0.0
+        pi, floor, atan2 = math.pi, math.floor, math.atan2
+        for z, sx, sy, w, a in self._rows:
+            dx = x0 - sx
+            dy = x1 - sy
+            r2 = dx * dx + dy * dy
+            if r2 < MIN_RANGE2_M2:
+                r2 = MIN_RANGE2_M2
+            r = z - atan2(dy, dx)  # the residual, as _residual
+            r = r - TWO_PI * floor((r + pi) / TWO_PI)
+            if a:
+                r = 2.0 * r
+                r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
+            h0 = -dy / r2
+            h1 = dx / r2
+            wh0 = w * h0
+            wh1 = w * h1
+            F00 += wh0 * h0
+            F01 += wh0 * h1
+            F11 += wh1 * h1
+            g0 += wh0 * r
+            g1 += wh1 * r
+            J += w * (r * r)
+            wr = w * r
+            T00 += wr * (h0 * h1)
+            T01 += wr * (h0 * h0 - h1 * h1)
+        return self._finish(x0, x1, J, F00, F01, F11, g0, g1, T00, T01)
+
+    def _finish(self, x0, x1, J, F00, F01, F11, g0, g1, T00, T01):
+        """The sums with the prior's terms (``_with_prior``, written out), T00 scaled by -2."""
+        if self.prior is None:
+            return J, F00, F01, F11, g0, g1, -2.0 * T00, T01
+        m0, m1 = self.m0
+        l00, l01, l11 = self.L
+        e0 = x0 - m0
+        e1 = x1 - m1
+        return (J + (l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1), F00 + l00, F01 + l01, F11 + l11,
+                g0 - (l00 * e0 + l01 * e1), g1 - (l01 * e0 + l11 * e1), -2.0 * T00, T01)
 
 
 def _start_candidates(z, sx, sy, w, amb) -> list[tuple[float, float]]:
@@ -400,22 +439,34 @@ class BatchProblem:
         self._problem = (_FewProblem if n <= FEW_BEARINGS else _Problem)(z, self.sx, self.sy, self.w0, amb,
                                                                           self.prior)
         self._cands: list[tuple[float, float]] | None = None
-        if self.with_pos and n <= FEW_BEARINGS:
+        self._sandwich_terms = None  # diag(sigma^2), the prior's information, (corr, sp sp' corr)
+        if n <= FEW_BEARINGS:
+            self._sxy = list(zip(self.sx.tolist(), self.sy.tolist()))
+            self._w0_list = self.w0.tolist()
             self._rows = list(zip(self.sx.tolist(), self.sy.tolist(), self.var0.tolist(), self.sp2.tolist()))
 
     def weights_at(self, xa: float, xb: float) -> np.ndarray:
         """1 / (sigma_i^2 + sigma_pos_i^2 / r_i^2), r_i the range from sensor i to (xa, xb)."""
         if not self.with_pos:
             return self.w0
-        if self.n <= FEW_BEARINGS:  # the same arithmetic in Python floats
-            out = []
-            for sx, sy, v0, s2 in self._rows:
-                dx, dy = xa - sx, xb - sy
-                r2 = dx * dx + dy * dy
-                out.append(1.0 / (v0 + s2 / (r2 if r2 >= MIN_RANGE2_M2 else MIN_RANGE2_M2)))
-            return np.array(out)
-        r2 = np.maximum((xa - self.sx) ** 2 + (xb - self.sy) ** 2, MIN_RANGE2_M2)
-        return 1.0 / (self.var0 + self.sp2 / r2)
+        w = self._weights(xa, xb)
+        return np.array(w) if type(w) is list else w
+
+    def _weights(self, xa: float, xb: float):
+        """``weights_at``; for a few bearings a list of floats (the same arithmetic)."""
+        if self.n > FEW_BEARINGS:
+            if not self.with_pos:
+                return self.w0
+            r2 = np.maximum((xa - self.sx) ** 2 + (xb - self.sy) ** 2, MIN_RANGE2_M2)
+            return 1.0 / (self.var0 + self.sp2 / r2)
+        if not self.with_pos:
+            return self._w0_list
+        out = []
+        for sx, sy, v0, s2 in self._rows:
+            dx, dy = xa - sx, xb - sy
+            r2 = dx * dx + dy * dy
+            out.append(1.0 / (v0 + s2 / (r2 if r2 >= MIN_RANGE2_M2 else MIN_RANGE2_M2)))
+        return out
 
     def problem(self, w) -> _Problem:
         """Residuals, cost and linearization under the weights ``w``."""
@@ -439,14 +490,17 @@ class BatchProblem:
         max_range = max_range_factor * spread
         if prior is not None:
             max_range += math.hypot(prior[0][0] - cx, prior[0][1] - cy)
-        weights_at = self.weights_at
+        weights = self._weights  # for a few bearings, lists of floats
 
         cands: list[tuple[float, float]] = []
         if x0 is not None:
             p = np.asarray(x0, dtype=float).reshape(-1)
-            if p.shape != (2,) or not np.all(np.isfinite(p)):
+            if p.shape != (2,):
                 raise ValueError("x0 must be a finite point (x_m, y_m)")
-            cands.append((float(p[0]), float(p[1])))
+            p0, p1 = float(p[0]), float(p[1])
+            if not (math.isfinite(p0) and math.isfinite(p1)):
+                raise ValueError("x0 must be a finite point (x_m, y_m)")
+            cands.append((p0, p1))
         elif start_at_x0:
             raise ValueError("start_at_x0 needs x0")
         if not start_at_x0:
@@ -458,15 +512,21 @@ class BatchProblem:
         # keep starts within range and off the sensors (a bearing is undefined on its
         # own sensor: all rays from one spot "intersect" there)
         off = 1e-6 * spread
-        cands = [c for c in cands if math.hypot(c[0] - cx, c[1] - cy) <= max_range
-                 and float(np.min(np.hypot(c[0] - sx, c[1] - sy))) > off]
+        few = n <= FEW_BEARINGS
+        if few:
+            sxy = self._sxy
+            cands = [c for c in cands if math.hypot(c[0] - cx, c[1] - cy) <= max_range
+                     and min([math.hypot(c[0] - x, c[1] - y) for x, y in sxy]) > off]
+        else:
+            cands = [c for c in cands if math.hypot(c[0] - cx, c[1] - cy) <= max_range
+                     and float(np.min(np.hypot(c[0] - sx, c[1] - sy))) > off]
         if not cands:
             cands.append(_degenerate_start(z, sx, sy, amb))
         best = None
         if len(cands) == 1:  # nothing to choose from
             best = (None, cands[0])
         for c in cands if best is None else ():
-            J = self.problem(weights_at(*c)).cost(*c)
+            J = self.problem(weights(*c)).cost(*c)
             if best is None or J < best[0]:
                 best = (J, c)
         xa, xb = best[1]
@@ -474,7 +534,7 @@ class BatchProblem:
         it = 0
         w_new = None  # the weights at (xa, xb), once known
         for _ in range(_REWEIGHT_PASSES if self.with_pos else 1):
-            w = weights_at(xa, xb) if w_new is None else w_new
+            w = weights(xa, xb) if w_new is None else w_new
             prob = self.problem(w)
             xa0, xb0 = xa, xb
             xa, xb, J, F00, F01, F11, status, k = _gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range)
@@ -482,24 +542,34 @@ class BatchProblem:
             w_new = None
             if status != STATUS_CONVERGED or not self.with_pos:
                 break
-            w_new = weights_at(xa, xb)
-            if float(np.max(np.abs(w_new - w) / w)) < _REWEIGHT_RTOL and math.hypot(xa - xa0, xb - xb0) < 1e-2:
+            w_new = weights(xa, xb)
+            if few:
+                change = max([abs(a - b) / b for a, b in zip(w_new, w)])
+            else:
+                change = float(np.max(np.abs(w_new - w) / w))
+            if change < _REWEIGHT_RTOL and math.hypot(xa - xa0, xb - xb0) < 1e-2:
                 break
         # information and cost with the weights at the solution
-        w = weights_at(xa, xb) if w_new is None else w_new
+        w = weights(xa, xb) if w_new is None else w_new
         prob = self.problem(w)
         J, F00, F01, F11 = prob.linearize(xa, xb)[:4]
+        if few:
+            w = np.array(w)
 
         info = np.array([[F00, F01], [F01, F11]])
-        rank = information_rank(info, rank_rtol)
-        cov = covariance_from_information(info, rank_rtol)
+        rank, cov = _rank_and_covariance(F00, F01, F11, rank_rtol)
         if rank == 2 and (position_corr is not None or common_sigma_rad > 0.0):
-            cov = _sandwich(cov, prob, xa, xb, self.var0, self.sp2, position_corr, float(common_sigma_rad))
+            cov = self._sandwich(cov, w, xa, xb, position_corr, float(common_sigma_rad))
         ranges = np.hypot(xa - sx, xb - sy)
-        near = int(np.argmin(ranges))
+        if few:
+            rl = ranges.tolist()
+            r_near = min(rl)
+            near, r_far = rl.index(r_near), max(rl)
+        else:
+            near = int(np.argmin(ranges))
+            r_near, r_far = ranges[near], ranges.max()
         # (the median only when the nearest is that close to the farthest)
-        if n > 1 and ranges[near] < AT_SENSOR_RTOL * ranges.max() and \
-                ranges[near] < AT_SENSOR_RTOL * float(np.median(ranges)):
+        if n > 1 and r_near < AT_SENSOR_RTOL * r_far and r_near < AT_SENSOR_RTOL * float(np.median(ranges)):
             status = STATUS_AT_SENSOR
         elif rank < 2 and status != STATUS_DIVERGED:
             status = STATUS_DEGENERATE
@@ -517,6 +587,47 @@ class BatchProblem:
             sigma_used_rad=np.sqrt(1.0 / w),
             min_range_m=float(ranges[near]),
         )
+
+    def _sandwich(self, cov, w, xa: float, xb: float, corr, common_sigma_rad: float) -> np.ndarray:
+        """Covariance of the diagonally weighted estimate under the full residual covariance
+        R = diag(sigma_i^2) + sigma_pos_i sigma_pos_j corr_ij (H_i . H_j) + sigma_c^2:
+        F^-1 (H' W R W H + prior information) F^-1, m^2.  ``w`` (N,) the weights; the terms
+        that do not depend on the solution are kept for the next solve (same ``corr``)."""
+        n = self.n
+        terms = self._sandwich_terms
+        if terms is None or terms[2] is not corr:
+            C = np.eye(n) if corr is None else np.asarray(corr, dtype=float)
+            if C.shape != (n, n):
+                raise ValueError("position_corr must be (N, N)")
+            sp = np.sqrt(self.sp2)
+            prior = None
+            if self.prior is not None:
+                l00, l01, l11 = self._problem.L
+                prior = np.array([[l00, l01], [l01, l11]])
+            D = np.diag(self.var0) if terms is None else terms[0]
+            terms = self._sandwich_terms = (D, prior, corr, np.outer(sp, sp) * C)
+        D, prior, _, SC = terms
+        if n <= FEW_BEARINGS:
+            rows = []
+            for sx, sy in self._sxy:
+                dx, dy = xa - sx, xb - sy
+                r2 = dx * dx + dy * dy
+                if r2 < MIN_RANGE2_M2:
+                    r2 = MIN_RANGE2_M2
+                rows.append((-dy / r2, dx / r2))
+            H = np.array(rows)
+        else:
+            dx = xa - self.sx
+            dy = xb - self.sy
+            r2 = np.maximum(dx * dx + dy * dy, MIN_RANGE2_M2)
+            H = np.stack([-dy / r2, dx / r2], axis=1)
+        R = D + SC * (H @ H.T) + common_sigma_rad ** 2
+        WH = w[:, None] * H
+        M = WH.T @ R @ WH
+        if prior is not None:
+            M = M + prior
+        out = cov @ M @ cov
+        return 0.5 * (out + out.T)
 
 
 def _message(status: str, it: int, max_iter: int, rank: int, near: int) -> str:
@@ -636,28 +747,6 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
                 status = STATUS_CONVERGED
                 break
     return xa, xb, J, F00, F01, F11, status, it
-
-
-def _sandwich(cov, prob: _Problem, xa: float, xb: float, var0, sp2, corr, common_sigma_rad: float) -> np.ndarray:
-    """Covariance of the diagonally weighted estimate under the full residual covariance
-    R = diag(sigma_i^2) + sigma_pos_i sigma_pos_j corr_ij (H_i . H_j) + sigma_c^2:
-    F^-1 (H' W R W H + prior information) F^-1, m^2."""
-    dx = xa - prob.sx
-    dy = xb - prob.sy
-    r2 = np.maximum(dx * dx + dy * dy, MIN_RANGE2_M2)
-    H = np.stack([-dy / r2, dx / r2], axis=1)
-    sp = np.sqrt(sp2)
-    C = np.eye(len(r2)) if corr is None else np.asarray(corr, dtype=float)
-    if C.shape != (len(r2), len(r2)):
-        raise ValueError("position_corr must be (N, N)")
-    R = np.diag(var0) + np.outer(sp, sp) * C * (H @ H.T) + common_sigma_rad ** 2
-    WH = prob.w[:, None] * H
-    M = WH.T @ R @ WH
-    if prob.prior is not None:
-        l00, l01, l11 = prob.L
-        M = M + np.array([[l00, l01], [l01, l11]])
-    out = cov @ M @ cov
-    return 0.5 * (out + out.T)
 
 
 class BatchEstimator:
