@@ -93,15 +93,15 @@ class _Prefixes:
 _PREFIXES = _Prefixes()
 
 
-def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key=None) -> np.ndarray:
+def _log_post(xs, ys, z, S, var0, sp2, amb, m0, L0, support=None, grid_key=None) -> np.ndarray:
     """log prior + log likelihood (Eq 5.1) at every cell, up to a constant, bearing by
     bearing (arrays of one grid stay in cache).  The residual z_i - atan2(ey, ex),
     wrapped to (-pi, pi], is atan2 of the cross and dot products of the bearing's
     direction with the cell's offset; an ambiguous bearing's nearer half is
     atan(|cross| / |dot|) in [0, pi/2], its far half's residual pi - near.  On a cell
     that is the sensor itself the bearing's angle is atan2(0, 0) = 0 (the residual z).
-    A bearing's offsets are a row (x) and a column (y) of the grid, combined once per
-    cell.  With ``grid_key`` (the grid and prior, no support) the prior and the bearings
+    A bearing's offsets, like the prior's, are a row (x) and a column (y) of the grid,
+    combined once per cell.  With ``grid_key`` (the grid and prior, no support) the prior and the bearings
     evaluated on that grid before, the same in the same order, are taken from
     ``_PREFIXES`` and what is evaluated here is kept there."""
     n = len(z)
@@ -110,12 +110,12 @@ def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key
     start, lp = _PREFIXES.start(grid_key, keys) if grid_key is not None else (0, None)
     if lp is None:
         if L0 is None:  # a uniform prior on the support
-            lp = np.zeros_like(X)
+            lp = np.zeros((len(ys), len(xs)))
         else:
-            dx, dy = X - m0[0], Y - m0[1]
+            dx, dy = xs[None, :] - m0[0], ys[:, None] - m0[1]
             lp = -0.5 * (L0[0, 0] * dx * dx + 2.0 * L0[0, 1] * dx * dy + L0[1, 1] * dy * dy)
         if support is not None:
-            lp = np.where(support(X, Y), lp, -np.inf)
+            lp = np.where(support(*np.meshgrid(xs, ys)), lp, -np.inf)
         if grid_key is not None:
             _PREFIXES.keep(grid_key, [], lp)
     cz, sz = np.cos(z), np.sin(z)
@@ -165,9 +165,13 @@ def _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support=None, grid_key
     return lp
 
 
-def _moments(X, Y, lp):
+def _moments(xs, ys, lp):
+    """The normalized weights of the log posterior ``lp`` on the grid ``xs`` x ``ys``, its
+    mean and covariance (the coordinates a row and a column: the same values cell by
+    cell as full grids)."""
     w = np.exp(lp - lp.max())
     w /= w.sum()
+    X, Y = xs[None, :], ys[:, None]
     mx, my = float(np.sum(w * X)), float(np.sum(w * Y))
     dx, dy = X - mx, Y - my
     wx = w * dx
@@ -214,14 +218,13 @@ def grid_posterior(z_rad, sensors_xy_m, sigma_rad, *, prior_mean=None, prior_cov
         lo, hi = m0 - half, m0 + half
     for k in range(passes):
         xs, ys = np.linspace(lo[0], hi[0], cells), np.linspace(lo[1], hi[1], cells)
-        X, Y = np.meshgrid(xs, ys)
         key = None
         if k == 0 and support is None and L0 is not None:  # the prior's grid: the same for the same prior
             key = np.concatenate([lo, hi, m0, L0.reshape(-1), [cells]]).tobytes()
-        lp = _log_post(xs, ys, X, Y, z, S, var0, sp2, amb, m0, L0, support, key)
+        lp = _log_post(xs, ys, z, S, var0, sp2, amb, m0, L0, support, key)
         if not np.isfinite(lp.max()):
             raise ValueError("no grid cell lies inside the support")
-        w, mean, cov = _moments(X, Y, lp)
+        w, mean, cov = _moments(xs, ys, lp)
         cell = max(xs[1] - xs[0], ys[1] - ys[0])
         held = w > 1e-9 * w.max()
         cols, rows = xs[held.any(axis=0)], ys[held.any(axis=1)]  # the held cells' x and y values
