@@ -401,6 +401,12 @@ def _degenerate_start(z, sx, sy, amb) -> tuple[float, float]:
     return cx + (far + spread) * dx, cy + (far + spread) * dy
 
 
+def per_bearing(v, n: int, dtype) -> np.ndarray:
+    """``v`` (a scalar or (n,)) as an (n,) array of ``dtype``; ValueError for another shape."""
+    a = np.asarray(v, dtype=dtype)
+    return np.full(n, a) if a.ndim == 0 else np.broadcast_to(a, (n,))
+
+
 class BatchProblem:
     """The bearings and prior of ``solve_batch``, checked once, to solve from several
     starts (``solve``): ``consistent_fix`` follows each mode of an ambiguous set from
@@ -415,11 +421,11 @@ class BatchProblem:
         if S.ndim != 2 or S.shape[1] != 2 or S.shape[0] != z.size:
             raise ValueError("sensors_xy_m must have shape (N, 2) matching z_rad (N,)")
         n = z.size
-        sig = np.broadcast_to(np.asarray(sigma_rad, dtype=float), (n,))
-        amb = np.broadcast_to(np.asarray(ambiguous, dtype=bool), (n,))
-        if not (np.all(np.isfinite(z)) and np.all(np.isfinite(S))):
+        sig = per_bearing(sigma_rad, n, float)
+        amb = per_bearing(ambiguous, n, bool)
+        if not (np.isfinite(z).all() and np.isfinite(S).all()):
             raise ValueError("bearings and sensor positions must be finite")
-        if n and not (np.all(sig > 0.0) and np.all(np.isfinite(sig))):
+        if n and not ((sig > 0.0).all() and np.isfinite(sig).all()):
             raise ValueError("sigma_rad must be positive and finite")
         self.prior = check_prior(prior_mean, prior_cov)
         self.n, self.z, self.amb = n, z, amb
@@ -427,15 +433,15 @@ class BatchProblem:
             return
         self.sx = np.ascontiguousarray(S[:, 0])
         self.sy = np.ascontiguousarray(S[:, 1])
-        sp = np.broadcast_to(np.asarray(position_sigma_m, dtype=float), (n,))
-        if not (np.all(sp >= 0.0) and np.all(np.isfinite(sp))):
+        sp = per_bearing(position_sigma_m, n, float)
+        if not ((sp >= 0.0).all() and np.isfinite(sp).all()):
             raise ValueError("position_sigma_m must be >= 0 and finite")
         self.var0 = sig * sig
-        self.with_pos = bool(np.any(sp > 0.0))
+        self.with_pos = bool((sp > 0.0).any())
         self.sp2 = sp * sp
         self.w0 = 1.0 / self.var0
-        self.cx, self.cy = float(np.mean(self.sx)), float(np.mean(self.sy))
-        self.spread = max(float(np.max(np.hypot(self.sx - self.cx, self.sy - self.cy))), 1.0)
+        self.cx, self.cy = float(self.sx.mean()), float(self.sy.mean())
+        self.spread = max(float(np.hypot(self.sx - self.cx, self.sy - self.cy).max()), 1.0)
         self._problem = (_FewProblem if n <= FEW_BEARINGS else _Problem)(z, self.sx, self.sy, self.w0, amb,
                                                                           self.prior)
         self._cands: list[tuple[float, float]] | None = None

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import chdtrc, erfc
 
-from .batch import BatchProblem, BatchResult, solve_batch
+from .batch import BatchProblem, BatchResult, per_bearing, solve_batch
 
 #: Starts evaluated per solve at most (the lowest-cost distinct crossings).
 MAX_STARTS = 6
@@ -105,9 +105,12 @@ def _starts(z, S, sig, prior_mean, prior_cov, x0s, sep_m: float) -> list[np.ndar
             if len(pts) >= MAX_STARTS + len(x0s) + 1:
                 break
     out: list[np.ndarray] = []
+    kept: list[tuple[float, float]] = []  # the same points as floats (math.dist of arrays converts each time)
     for p in pts:
-        if all(math.dist(p, q) >= sep_m for q in out):
+        q = (float(p[0]), float(p[1]))
+        if all(math.dist(q, o) >= sep_m for o in kept):
             out.append(p)
+            kept.append(q)
     return out
 
 
@@ -176,9 +179,9 @@ def consistent_fix(
     z = np.asarray(z_rad, dtype=float).reshape(-1)
     S = np.asarray(sensors_xy_m, dtype=float).reshape(-1, 2)
     n = len(z)
-    sig = np.broadcast_to(np.asarray(sigma_rad, dtype=float), (n,)).copy()
-    amb = np.broadcast_to(np.asarray(ambiguous, dtype=bool), (n,)).copy()
-    sp = np.broadcast_to(np.asarray(position_sigma_m, dtype=float), (n,)).copy()
+    sig = per_bearing(sigma_rad, n, float).copy()
+    amb = per_bearing(ambiguous, n, bool).copy()
+    sp = per_bearing(position_sigma_m, n, float).copy()
     corr = None
     if times_s is not None and position_tau_s:
         t = np.asarray(times_s, dtype=float).reshape(-1)
