@@ -223,7 +223,8 @@ def test_the_few_bearing_solve_is_the_numpy_one_to_rounding():
 def test_a_problem_solved_from_several_starts_is_each_solve_batch():
     """``BatchProblem`` checks the bearings once; each of its solves, one after the other
     on the same problem, is ``solve_batch`` from that start, bit for bit (few and many
-    bearings, with the sensor position error, correlated positions and a prior)."""
+    bearings, with the sensor position error, correlated positions, another correlation
+    after them, and a prior)."""
     from twin.estimation.batch import FEW_BEARINGS, BatchProblem
 
     rng = np.random.default_rng(8)
@@ -234,9 +235,12 @@ def test_a_problem_solved_from_several_starts_is_each_solve_batch():
         corr = np.exp(-np.abs(np.subtract.outer(np.arange(n), np.arange(n))) / 3.0)
         kw = dict(ambiguous=True, prior_mean=[0.0, 0.0], prior_cov=70.0**2 * np.eye(2), position_sigma_m=2.5)
         problem = BatchProblem(z, S, SIG, **kw)
-        starts = [None, (10.0, 10.0), (-40.0, 60.0), truth, (10.0, 10.0)]
-        for x0 in starts:
-            extra = dict(position_corr=corr, common_sigma_rad=math.radians(2.0)) if x0 is not None else {}
+        other = np.exp(-np.abs(np.subtract.outer(np.arange(n), np.arange(n))) / 1.5)
+        starts = [None, (10.0, 10.0), (-40.0, 60.0), truth, (10.0, 10.0), (-40.0, 60.0)]
+        for j, x0 in enumerate(starts):
+            # (the last start under another correlation: the sandwich's kept terms are that corr's)
+            extra = dict(position_corr=other if j == len(starts) - 1 else corr,
+                         common_sigma_rad=math.radians(2.0)) if x0 is not None else {}
             a = problem.solve(x0, start_at_x0=x0 is not None, **extra)
             b = solve_batch(z, S, SIG, x0=x0, start_at_x0=x0 is not None, **kw, **extra)
             for f in ("estimate_xy_m", "cov_m2", "information", "residuals_rad", "sigma_used_rad"):
