@@ -131,7 +131,7 @@ def _poly_peak(d: np.ndarray, r: np.ndarray, lobe: np.ndarray, degree: int, half
     the two ends of the loop's axis may differ by the front/back ratio). Returns the
     vertex offset, the polynomial's rise there, the intercept of each lobe, and a reason
     when there is no maximum."""
-    n_orient = np.unique(np.round(d, 6)).size
+    n_orient = len(set(np.round(d, 6).tolist()))  # distinct orientations (np.unique's count, without its overhead)
     if n_orient < degree + 1:
         return None, None, None, f"{n_orient} orientations in the fit window, need {degree + 1}"
     lobes = [k for k in (0, 1) if np.any(lobe == k)]
@@ -153,7 +153,10 @@ def _poly_peak(d: np.ndarray, r: np.ndarray, lobe: np.ndarray, degree: int, half
         if not cand:
             return None, None, None, "fitted polynomial has no maximum inside the fit window"
         v = max(cand, key=lambda x: np.polyval(c, x))
-    return float(v), float(np.polyval(c, v)), intercepts, ""
+    v, rise = float(v), 0.0
+    for ck in c.tolist():  # np.polyval's Horner steps, in floats
+        rise = rise * v + ck
+    return v, rise, intercepts, ""
 
 
 def fit_anchor(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) -> float | None:
