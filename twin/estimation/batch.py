@@ -112,25 +112,26 @@ def _sym_eig(a: float, b: float, c: float) -> tuple[float, float, float, float]:
 def information_rank(info: np.ndarray, rank_rtol: float = 1e-9) -> int:
     """Numerical rank (0, 1, 2) of a 2x2 symmetric PSD information matrix: eigenvalues
     at or below ``rank_rtol`` times the largest count as zero."""
-    lmax, lmin, _, _ = _sym_eig(float(info[0, 0]), float(info[0, 1]), float(info[1, 1]))
-    if not lmax > 0.0:
-        return 0
-    return 2 if lmin > rank_rtol * lmax else 1
+    return _rank_and_covariance(float(info[0, 0]), float(info[0, 1]), float(info[1, 1]), rank_rtol)[0]
 
 
 def covariance_from_information(info: np.ndarray, rank_rtol: float = 1e-9) -> np.ndarray:
     """Covariance = information^-1 (Eq 3.14, 3.17); on rank deficiency the pseudo-inverse
     plus ``UNOBSERVED_VAR_M2`` along the null direction (finite, never NaN)."""
-    a, b, c = float(info[0, 0]), float(info[0, 1]), float(info[1, 1])
+    return _rank_and_covariance(float(info[0, 0]), float(info[0, 1]), float(info[1, 1]), rank_rtol)[1]
+
+
+def _rank_and_covariance(a: float, b: float, c: float, rank_rtol: float) -> tuple[int, np.ndarray]:
+    """``information_rank`` and ``covariance_from_information`` of [[a, b], [b, c]]."""
     lmax, lmin, vx, vy = _sym_eig(a, b, c)
     if not lmax > 0.0:
-        return UNOBSERVED_VAR_M2 * np.eye(2)
+        return 0, UNOBSERVED_VAR_M2 * np.eye(2)
     if lmin > rank_rtol * lmax:
         det = a * c - b * b
-        return np.array([[c / det, -b / det], [-b / det, a / det]])
+        return 2, np.array([[c / det, -b / det], [-b / det, a / det]])
     v1 = np.array([vx, vy])
     v2 = np.array([-vy, vx])
-    return np.outer(v1, v1) / lmax + UNOBSERVED_VAR_M2 * np.outer(v2, v2)
+    return 1, np.outer(v1, v1) / lmax + UNOBSERVED_VAR_M2 * np.outer(v2, v2)
 
 
 class _Problem:
@@ -143,9 +144,10 @@ class _Problem:
         self.prior = prior
         if prior is not None:
             m0, P0 = prior
-            det = P0[0, 0] * P0[1, 1] - P0[0, 1] ** 2
+            a, b, c = float(P0[0, 0]), float(P0[0, 1]), float(P0[1, 1])
+            det = a * c - b ** 2
             self.m0 = (float(m0[0]), float(m0[1]))
-            self.L = (P0[1, 1] / det, -P0[0, 1] / det, P0[0, 0] / det)
+            self.L = (c / det, -b / det, a / det)  # Python floats: numpy scalars would make every iterate one
 
     def with_weights(self, w) -> "_Problem":
         """This problem under the weights ``w`` (N,)."""
@@ -230,9 +232,10 @@ class _FewProblem(_Problem):
         self._rows = list(zip(*self._lists[:3], w.tolist(), self._lists[3]))
 
     def with_weights(self, w) -> "_FewProblem":
+        """This problem under the weights ``w`` (a list of N floats, or an array)."""
         new = super().with_weights(w)
         z, sx, sy, a = self._lists
-        new._rows = list(zip(z, sx, sy, w.tolist(), a))
+        new._rows = list(zip(z, sx, sy, w if type(w) is list else w.tolist(), a))
         return new
 
     def _residual(self, z: float, a: bool, dy: float, dx: float) -> float:
@@ -265,22 +268,22 @@ class _FewProblem(_Problem):
         return J
 
     def linearize(self, x0: float, x1: float):
+        if not self.all_amb:
+            return self._linearize_mixed(x0, x1)
         J = F00 = F01 = F11 = g0 = g1 = T00 = T01 = 0.0
-        wrap_all = not self.all_amb
         pi, floor, atan2 = math.pi, math.floor, math.atan2
-        for z, sx, sy, w, a in self._rows:
-            dx, dy = x0 - sx, x1 - sy
+        for z, sx, sy, w, _ in self._rows:  # every bearing ambiguous: the axial residual
+            dx = x0 - sx
+            dy = x1 - sy
             r2 = dx * dx + dy * dy
             if r2 < MIN_RANGE2_M2:
                 r2 = MIN_RANGE2_M2
-            r = z - atan2(dy, dx)  # the residual, as _residual
-            if wrap_all:
-                r = r - TWO_PI * floor((r + pi) / TWO_PI)
-            if a:
-                r = 2.0 * r
-                r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
-            h0, h1 = -dy / r2, dx / r2
-            wh0, wh1 = w * h0, w * h1
+            r = 2.0 * (z - atan2(dy, dx))
+            r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
+            h0 = -dy / r2
+            h1 = dx / r2
+            wh0 = w * h0
+            wh1 = w * h1
             F00 += wh0 * h0
             F01 += wh0 * h1
             F11 += wh1 * h1
@@ -290,10 +293,47 @@ class _FewProblem(_Problem):
             wr = w * r
             T00 += wr * (h0 * h1)
             T01 += wr * (h0 * h0 - h1 * h1)
-        T00 *= -2.0
-        if self.prior is not None:
-            return self._with_prior(x0, x1, J, F00, F01, F11, g0, g1) + (T00, T01)
-        return J, F00, F01, F11, g0, g1, T00, T01
+        return self._finish(x0, x1, J, F00, F01, F11, g0, g1, T00, T01)
+
+    def _linearize_mixed(self, x0: float, x1: float):
+        J = F00 = F01 = F11 = g0 = g1 = T00 = T01 = 0.0
+        pi, floor, atan2 = math.pi, math.floor, math.atan2
+        for z, sx, sy, w, a in self._rows:
+            dx = x0 - sx
+            dy = x1 - sy
+            r2 = dx * dx + dy * dy
+            if r2 < MIN_RANGE2_M2:
+                r2 = MIN_RANGE2_M2
+            r = z - atan2(dy, dx)  # the residual, as _residual
+            r = r - TWO_PI * floor((r + pi) / TWO_PI)
+            if a:
+                r = 2.0 * r
+                r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
+            h0 = -dy / r2
+            h1 = dx / r2
+            wh0 = w * h0
+            wh1 = w * h1
+            F00 += wh0 * h0
+            F01 += wh0 * h1
+            F11 += wh1 * h1
+            g0 += wh0 * r
+            g1 += wh1 * r
+            J += w * (r * r)
+            wr = w * r
+            T00 += wr * (h0 * h1)
+            T01 += wr * (h0 * h0 - h1 * h1)
+        return self._finish(x0, x1, J, F00, F01, F11, g0, g1, T00, T01)
+
+    def _finish(self, x0, x1, J, F00, F01, F11, g0, g1, T00, T01):
+        """The sums with the prior's terms (``_with_prior``, written out), T00 scaled by -2."""
+        if self.prior is None:
+            return J, F00, F01, F11, g0, g1, -2.0 * T00, T01
+        m0, m1 = self.m0
+        l00, l01, l11 = self.L
+        e0 = x0 - m0
+        e1 = x1 - m1
+        return (J + (l00 * e0 * e0 + 2.0 * l01 * e0 * e1 + l11 * e1 * e1), F00 + l00, F01 + l01, F11 + l11,
+                g0 - (l00 * e0 + l01 * e1), g1 - (l01 * e0 + l11 * e1), -2.0 * T00, T01)
 
 
 def _start_candidates(z, sx, sy, w, amb) -> list[tuple[float, float]]:
@@ -361,6 +401,12 @@ def _degenerate_start(z, sx, sy, amb) -> tuple[float, float]:
     return cx + (far + spread) * dx, cy + (far + spread) * dy
 
 
+def per_bearing(v, n: int, dtype) -> np.ndarray:
+    """``v`` (a scalar or (n,)) as an (n,) array of ``dtype``; ValueError for another shape."""
+    a = np.asarray(v, dtype=dtype)
+    return np.full(n, a) if a.ndim == 0 else np.broadcast_to(a, (n,))
+
+
 class BatchProblem:
     """The bearings and prior of ``solve_batch``, checked once, to solve from several
     starts (``solve``): ``consistent_fix`` follows each mode of an ambiguous set from
@@ -375,11 +421,11 @@ class BatchProblem:
         if S.ndim != 2 or S.shape[1] != 2 or S.shape[0] != z.size:
             raise ValueError("sensors_xy_m must have shape (N, 2) matching z_rad (N,)")
         n = z.size
-        sig = np.broadcast_to(np.asarray(sigma_rad, dtype=float), (n,))
-        amb = np.broadcast_to(np.asarray(ambiguous, dtype=bool), (n,))
-        if not (np.all(np.isfinite(z)) and np.all(np.isfinite(S))):
+        sig = per_bearing(sigma_rad, n, float)
+        amb = per_bearing(ambiguous, n, bool)
+        if not (np.isfinite(z).all() and np.isfinite(S).all()):
             raise ValueError("bearings and sensor positions must be finite")
-        if n and not (np.all(sig > 0.0) and np.all(np.isfinite(sig))):
+        if n and not ((sig > 0.0).all() and np.isfinite(sig).all()):
             raise ValueError("sigma_rad must be positive and finite")
         self.prior = check_prior(prior_mean, prior_cov)
         self.n, self.z, self.amb = n, z, amb
@@ -387,34 +433,46 @@ class BatchProblem:
             return
         self.sx = np.ascontiguousarray(S[:, 0])
         self.sy = np.ascontiguousarray(S[:, 1])
-        sp = np.broadcast_to(np.asarray(position_sigma_m, dtype=float), (n,))
-        if not (np.all(sp >= 0.0) and np.all(np.isfinite(sp))):
+        sp = per_bearing(position_sigma_m, n, float)
+        if not ((sp >= 0.0).all() and np.isfinite(sp).all()):
             raise ValueError("position_sigma_m must be >= 0 and finite")
         self.var0 = sig * sig
-        self.with_pos = bool(np.any(sp > 0.0))
+        self.with_pos = bool((sp > 0.0).any())
         self.sp2 = sp * sp
         self.w0 = 1.0 / self.var0
-        self.cx, self.cy = float(np.mean(self.sx)), float(np.mean(self.sy))
-        self.spread = max(float(np.max(np.hypot(self.sx - self.cx, self.sy - self.cy))), 1.0)
+        self.cx, self.cy = float(self.sx.mean()), float(self.sy.mean())
+        self.spread = max(float(np.hypot(self.sx - self.cx, self.sy - self.cy).max()), 1.0)
         self._problem = (_FewProblem if n <= FEW_BEARINGS else _Problem)(z, self.sx, self.sy, self.w0, amb,
                                                                           self.prior)
         self._cands: list[tuple[float, float]] | None = None
-        if self.with_pos and n <= FEW_BEARINGS:
+        self._sandwich_terms = None  # diag(sigma^2), the prior's information, (corr, sp sp' corr)
+        if n <= FEW_BEARINGS:
+            self._sxy = list(zip(self.sx.tolist(), self.sy.tolist()))
+            self._w0_list = self.w0.tolist()
             self._rows = list(zip(self.sx.tolist(), self.sy.tolist(), self.var0.tolist(), self.sp2.tolist()))
 
     def weights_at(self, xa: float, xb: float) -> np.ndarray:
         """1 / (sigma_i^2 + sigma_pos_i^2 / r_i^2), r_i the range from sensor i to (xa, xb)."""
         if not self.with_pos:
             return self.w0
-        if self.n <= FEW_BEARINGS:  # the same arithmetic in Python floats
-            out = []
-            for sx, sy, v0, s2 in self._rows:
-                dx, dy = xa - sx, xb - sy
-                r2 = dx * dx + dy * dy
-                out.append(1.0 / (v0 + s2 / (r2 if r2 >= MIN_RANGE2_M2 else MIN_RANGE2_M2)))
-            return np.array(out)
-        r2 = np.maximum((xa - self.sx) ** 2 + (xb - self.sy) ** 2, MIN_RANGE2_M2)
-        return 1.0 / (self.var0 + self.sp2 / r2)
+        w = self._weights(xa, xb)
+        return np.array(w) if type(w) is list else w
+
+    def _weights(self, xa: float, xb: float):
+        """``weights_at``; for a few bearings a list of floats (the same arithmetic)."""
+        if self.n > FEW_BEARINGS:
+            if not self.with_pos:
+                return self.w0
+            r2 = np.maximum((xa - self.sx) ** 2 + (xb - self.sy) ** 2, MIN_RANGE2_M2)
+            return 1.0 / (self.var0 + self.sp2 / r2)
+        if not self.with_pos:
+            return self._w0_list
+        out = []
+        for sx, sy, v0, s2 in self._rows:
+            dx, dy = xa - sx, xb - sy
+            r2 = dx * dx + dy * dy
+            out.append(1.0 / (v0 + s2 / (r2 if r2 >= MIN_RANGE2_M2 else MIN_RANGE2_M2)))
+        return out
 
     def problem(self, w) -> _Problem:
         """Residuals, cost and linearization under the weights ``w``."""
@@ -438,14 +496,17 @@ class BatchProblem:
         max_range = max_range_factor * spread
         if prior is not None:
             max_range += math.hypot(prior[0][0] - cx, prior[0][1] - cy)
-        weights_at = self.weights_at
+        weights = self._weights  # for a few bearings, lists of floats
 
         cands: list[tuple[float, float]] = []
         if x0 is not None:
             p = np.asarray(x0, dtype=float).reshape(-1)
-            if p.shape != (2,) or not np.all(np.isfinite(p)):
+            if p.shape != (2,):
                 raise ValueError("x0 must be a finite point (x_m, y_m)")
-            cands.append((float(p[0]), float(p[1])))
+            p0, p1 = float(p[0]), float(p[1])
+            if not (math.isfinite(p0) and math.isfinite(p1)):
+                raise ValueError("x0 must be a finite point (x_m, y_m)")
+            cands.append((p0, p1))
         elif start_at_x0:
             raise ValueError("start_at_x0 needs x0")
         if not start_at_x0:
@@ -457,15 +518,21 @@ class BatchProblem:
         # keep starts within range and off the sensors (a bearing is undefined on its
         # own sensor: all rays from one spot "intersect" there)
         off = 1e-6 * spread
-        cands = [c for c in cands if math.hypot(c[0] - cx, c[1] - cy) <= max_range
-                 and float(np.min(np.hypot(c[0] - sx, c[1] - sy))) > off]
+        few = n <= FEW_BEARINGS
+        if few:
+            sxy = self._sxy
+            cands = [c for c in cands if math.hypot(c[0] - cx, c[1] - cy) <= max_range
+                     and min([math.hypot(c[0] - x, c[1] - y) for x, y in sxy]) > off]
+        else:
+            cands = [c for c in cands if math.hypot(c[0] - cx, c[1] - cy) <= max_range
+                     and float(np.min(np.hypot(c[0] - sx, c[1] - sy))) > off]
         if not cands:
             cands.append(_degenerate_start(z, sx, sy, amb))
         best = None
         if len(cands) == 1:  # nothing to choose from
             best = (None, cands[0])
         for c in cands if best is None else ():
-            J = self.problem(weights_at(*c)).cost(*c)
+            J = self.problem(weights(*c)).cost(*c)
             if best is None or J < best[0]:
                 best = (J, c)
         xa, xb = best[1]
@@ -473,7 +540,7 @@ class BatchProblem:
         it = 0
         w_new = None  # the weights at (xa, xb), once known
         for _ in range(_REWEIGHT_PASSES if self.with_pos else 1):
-            w = weights_at(xa, xb) if w_new is None else w_new
+            w = weights(xa, xb) if w_new is None else w_new
             prob = self.problem(w)
             xa0, xb0 = xa, xb
             xa, xb, J, F00, F01, F11, status, k = _gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range)
@@ -481,24 +548,34 @@ class BatchProblem:
             w_new = None
             if status != STATUS_CONVERGED or not self.with_pos:
                 break
-            w_new = weights_at(xa, xb)
-            if float(np.max(np.abs(w_new - w) / w)) < _REWEIGHT_RTOL and math.hypot(xa - xa0, xb - xb0) < 1e-2:
+            w_new = weights(xa, xb)
+            if few:
+                change = max([abs(a - b) / b for a, b in zip(w_new, w)])
+            else:
+                change = float(np.max(np.abs(w_new - w) / w))
+            if change < _REWEIGHT_RTOL and math.hypot(xa - xa0, xb - xb0) < 1e-2:
                 break
         # information and cost with the weights at the solution
-        w = weights_at(xa, xb) if w_new is None else w_new
+        w = weights(xa, xb) if w_new is None else w_new
         prob = self.problem(w)
         J, F00, F01, F11 = prob.linearize(xa, xb)[:4]
+        if few:
+            w = np.array(w)
 
         info = np.array([[F00, F01], [F01, F11]])
-        rank = information_rank(info, rank_rtol)
-        cov = covariance_from_information(info, rank_rtol)
+        rank, cov = _rank_and_covariance(F00, F01, F11, rank_rtol)
         if rank == 2 and (position_corr is not None or common_sigma_rad > 0.0):
-            cov = _sandwich(cov, prob, xa, xb, self.var0, self.sp2, position_corr, float(common_sigma_rad))
+            cov = self._sandwich(cov, w, xa, xb, position_corr, float(common_sigma_rad))
         ranges = np.hypot(xa - sx, xb - sy)
-        near = int(np.argmin(ranges))
+        if few:
+            rl = ranges.tolist()
+            r_near = min(rl)
+            near, r_far = rl.index(r_near), max(rl)
+        else:
+            near = int(np.argmin(ranges))
+            r_near, r_far = ranges[near], ranges.max()
         # (the median only when the nearest is that close to the farthest)
-        if n > 1 and ranges[near] < AT_SENSOR_RTOL * ranges.max() and \
-                ranges[near] < AT_SENSOR_RTOL * float(np.median(ranges)):
+        if n > 1 and r_near < AT_SENSOR_RTOL * r_far and r_near < AT_SENSOR_RTOL * float(np.median(ranges)):
             status = STATUS_AT_SENSOR
         elif rank < 2 and status != STATUS_DIVERGED:
             status = STATUS_DEGENERATE
@@ -516,6 +593,47 @@ class BatchProblem:
             sigma_used_rad=np.sqrt(1.0 / w),
             min_range_m=float(ranges[near]),
         )
+
+    def _sandwich(self, cov, w, xa: float, xb: float, corr, common_sigma_rad: float) -> np.ndarray:
+        """Covariance of the diagonally weighted estimate under the full residual covariance
+        R = diag(sigma_i^2) + sigma_pos_i sigma_pos_j corr_ij (H_i . H_j) + sigma_c^2:
+        F^-1 (H' W R W H + prior information) F^-1, m^2.  ``w`` (N,) the weights; the terms
+        that do not depend on the solution are kept for the next solve (same ``corr``)."""
+        n = self.n
+        terms = self._sandwich_terms
+        if terms is None or terms[2] is not corr:
+            C = np.eye(n) if corr is None else np.asarray(corr, dtype=float)
+            if C.shape != (n, n):
+                raise ValueError("position_corr must be (N, N)")
+            sp = np.sqrt(self.sp2)
+            prior = None
+            if self.prior is not None:
+                l00, l01, l11 = self._problem.L
+                prior = np.array([[l00, l01], [l01, l11]])
+            D = np.diag(self.var0) if terms is None else terms[0]
+            terms = self._sandwich_terms = (D, prior, corr, np.outer(sp, sp) * C)
+        D, prior, _, SC = terms
+        if n <= FEW_BEARINGS:
+            rows = []
+            for sx, sy in self._sxy:
+                dx, dy = xa - sx, xb - sy
+                r2 = dx * dx + dy * dy
+                if r2 < MIN_RANGE2_M2:
+                    r2 = MIN_RANGE2_M2
+                rows.append((-dy / r2, dx / r2))
+            H = np.array(rows)
+        else:
+            dx = xa - self.sx
+            dy = xb - self.sy
+            r2 = np.maximum(dx * dx + dy * dy, MIN_RANGE2_M2)
+            H = np.stack([-dy / r2, dx / r2], axis=1)
+        R = D + SC * (H @ H.T) + common_sigma_rad ** 2
+        WH = w[:, None] * H
+        M = WH.T @ R @ WH
+        if prior is not None:
+            M = M + prior
+        out = cov @ M @ cov
+        return 0.5 * (out + out.T)
 
 
 def _message(status: str, it: int, max_iter: int, rank: int, near: int) -> str:
@@ -635,28 +753,6 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
                 status = STATUS_CONVERGED
                 break
     return xa, xb, J, F00, F01, F11, status, it
-
-
-def _sandwich(cov, prob: _Problem, xa: float, xb: float, var0, sp2, corr, common_sigma_rad: float) -> np.ndarray:
-    """Covariance of the diagonally weighted estimate under the full residual covariance
-    R = diag(sigma_i^2) + sigma_pos_i sigma_pos_j corr_ij (H_i . H_j) + sigma_c^2:
-    F^-1 (H' W R W H + prior information) F^-1, m^2."""
-    dx = xa - prob.sx
-    dy = xb - prob.sy
-    r2 = np.maximum(dx * dx + dy * dy, MIN_RANGE2_M2)
-    H = np.stack([-dy / r2, dx / r2], axis=1)
-    sp = np.sqrt(sp2)
-    C = np.eye(len(r2)) if corr is None else np.asarray(corr, dtype=float)
-    if C.shape != (len(r2), len(r2)):
-        raise ValueError("position_corr must be (N, N)")
-    R = np.diag(var0) + np.outer(sp, sp) * C * (H @ H.T) + common_sigma_rad ** 2
-    WH = prob.w[:, None] * H
-    M = WH.T @ R @ WH
-    if prob.prior is not None:
-        l00, l01, l11 = prob.L
-        M = M + np.array([[l00, l01], [l01, l11]])
-    out = cov @ M @ cov
-    return 0.5 * (out + out.T)
 
 
 class BatchEstimator:
