@@ -142,3 +142,15 @@ def test_false_alarm_slots_are_those_of_their_seeded_generator():
             else:
                 assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
         assert 0 < empty < 200
+
+
+def test_the_empty_slot_shortcut_checks_itself_against_numpy(monkeypatch):
+    """The shortcut is on with this numpy, and a numpy whose first uniform differed would
+    turn it off (then every slot is drawn by its generator)."""
+    from twin.sim import pulses
+
+    monkeypatch.setattr(pulses, "_SHORTCUT", [])
+    assert pulses._empty_slot_shortcut()
+    monkeypatch.setattr(pulses, "_SHORTCUT", [])
+    monkeypatch.setattr(pulses, "first_uniform", lambda w: 0.5)
+    assert not pulses._empty_slot_shortcut()

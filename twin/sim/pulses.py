@@ -56,6 +56,27 @@ def first_uniform(words: np.ndarray) -> float:
     return ((((x >> rot) | (x << (64 - rot))) & _MASK) >> 11) * _U53
 
 
+_SHORTCUT: list[bool] = []  # [whether first_uniform predicts this numpy's empty slots], checked once
+
+
+def _empty_slot_shortcut() -> bool:
+    """Whether ``first_uniform(w) <= exp(-lam)`` is exactly this numpy's
+    ``default_rng(w).poisson(lam) == 0`` (its Poisson draw for lam < 10 multiplies
+    uniforms until the product is at most exp(-lam)): checked once per process on 48
+    seeds and rates, so that another numpy's seeding or Poisson method turns the
+    shortcut off rather than changing a slot."""
+    if not _SHORTCUT:
+        ok = True
+        for i in range(16):
+            w = np.array([i, 0xDEADBEEF, 48_000_000 + i, i * 7, 7], dtype=np.uint32)
+            u = first_uniform(w)
+            ok &= u == np.random.default_rng(w).random()
+            for lam in (0.05, 2.0, 9.5):
+                ok &= (u <= math.exp(-lam)) == (np.random.default_rng(w).poisson(lam) == 0)
+        _SHORTCUT.append(bool(ok))
+    return _SHORTCUT[0]
+
+
 def _ndtri(u: np.ndarray) -> np.ndarray:
     """``scipy.special.ndtri``, imported on the first draw (scipy.special costs ~0.15 s)."""
     global _ndtri
@@ -219,7 +240,7 @@ class KeyedListener:
         words = np.array([self.key & 0xFFFFFFFF, self.key >> 32, f_hz, slot & 0xFFFFFFFF, 7], dtype=np.uint32)
         t0, t1 = slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S
         lam = self.model.false_alarm_rate_hz * (t1 - t0)
-        if lam < 10.0 and first_uniform(words) <= math.exp(-lam):
+        if lam < 10.0 and _empty_slot_shortcut() and first_uniform(words) <= math.exp(-lam):
             got = None  # the generator's Poisson draw (numpy: by products of uniforms below 10) would be 0
         else:
             got = self.model.false_alarms(t0, t1, np.random.default_rng(words))
