@@ -106,6 +106,26 @@ def test_soft_disc_fit_recovers_a_fuzzy_disc():
     assert math.dist(f.center_xy_m, c) < 8.0 and abs(f.radius_m - r) < 8.0
 
 
+def test_soft_disc_gradient_and_hessian_are_the_likelihoods():
+    """``_disc_nll``'s gradient and Hessian are the central differences of its cost and
+    gradient (heard and unheard dwells, inside, on and outside the edge)."""
+    from twin.missions.circles import _disc_nll
+
+    rng = np.random.default_rng(4)
+    P = rng.uniform(-150, 150, (120, 2))
+    heard = rng.random(120) < 0.5
+    x = np.array([10.0, -5.0, 80.0])
+    f, g, H = _disc_nll(P, heard, *x, 8.0, 0.01, 0.96)
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = 1e-4
+        fp, gp, _ = _disc_nll(P, heard, *(x + e), 8.0, 0.01, 0.96)
+        fm, gm, _ = _disc_nll(P, heard, *(x - e), 8.0, 0.01, 0.96)
+        assert g[i] == pytest.approx((fp - fm) / 2e-4, rel=1e-6, abs=1e-9)
+        assert np.allclose(H[i], (gp - gm) / 2e-4, rtol=1e-5, atol=1e-8)
+    assert np.array_equal(H, H.T)
+
+
 # ------------------------------------------------------------------ energy
 def test_budget_learns_consumption_and_guards_the_reserve():
     wm = WaterMap(LAKE)
