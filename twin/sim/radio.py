@@ -58,8 +58,9 @@ class Network:
     def send(self, src: str, dst: str, payload: Any, size_bytes: int = 200, topic: str = "") -> bool:
         now = self.env.now
         delivered, latency, reason, d = self.fate(src, dst, size_bytes)
-        self.telemetry.emit("message", now, src=src, dst=dst, delivered=delivered, reason=reason,
-                            latency_s=latency if delivered else None, distance_m=d, topic=topic)
+        if self.telemetry.enabled:
+            self.telemetry.emit("message", now, src=src, dst=dst, delivered=delivered, reason=reason,
+                                latency_s=latency if delivered else None, distance_m=d, topic=topic)
         if delivered:
             msg = Message(src, dst, payload, now, now + latency)
             self.env.process(self._deliver(msg, latency))

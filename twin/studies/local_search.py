@@ -230,7 +230,7 @@ def physics_trial(strategy: str, agg_targets, depths, n_frequencies: int, seed: 
     inside the fitted circle), ``detected``."""
     from ..missions.local_search import LocalSearchParams, enter_circle, four_path, twelve_path
     from ..missions.scanning import drive_and_scan, scan_here
-    from ..physics.navigation import WaterMap
+    from ..physics.navigation import water_map
     from ..record.telemetry import Telemetry
     from ..runtime import MissionContext
     from ..world import World
@@ -240,7 +240,7 @@ def physics_trial(strategy: str, agg_targets, depths, n_frequencies: int, seed: 
     w = World(s, Telemetry())
     env, robot = w.env, w.robots[0]
     ctx = MissionContext(env, s, w.robots, w.telemetry)
-    water = WaterMap(ctx.water, clearance_m=13.0)
+    water = water_map(ctx.water, clearance_m=13.0)  # one map per lake in a process
     p = LocalSearchParams(strategy=strategy)
     c = (LAKE_M / 2, LAKE_M / 2)
     out = {"time_s": math.nan, "initialized": 0, "consistent": 0, "detected": False}

@@ -7,7 +7,8 @@ part of its result. Runs are seeded, so results are the same whatever the backen
 
 - ``LocalPool(n)``: ``concurrent.futures.ProcessPoolExecutor`` (forkserver), nothing to
   set up. A chunk whose worker dies is retried twice in a new pool, then reported lost.
-- ``DaskBackend(workers=n)``: a ``LocalCluster`` of n one-thread worker processes;
+- ``DaskBackend(workers=n)``: a ``LocalCluster`` of n one-thread worker processes, each
+  importing ``WARM_MODULES`` as it starts (Dask's worker ``preload``);
   ``DaskBackend(address=...)``: an existing scheduler; ``DaskBackend(slurm=SlurmOptions)``:
   a ``dask_jobqueue.SLURMCluster`` of ``jobs`` batch jobs, watched by ``slurm.SlurmWatch``
   (``map`` raises ``BackendError`` when no job can finish the sweep). A local scheduler
@@ -32,11 +33,15 @@ from twin.lifeline import pool_worker_init
 SINGLE_THREAD_ENV = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
+# what a worker imports before its first run: the sweep's worker side and what a run imports
+WARM_MODULES = ("twin.sweep.runner", "twin.warm")
+
+
 def _mp_context():
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
     if "forkserver" in methods:
-        ctx.set_forkserver_preload(["twin.sweep.forkserver_init", "twin.sweep.runner", "twin.warm"])
+        ctx.set_forkserver_preload(["twin.sweep.forkserver_init", *WARM_MODULES])
     return ctx
 
 
@@ -143,8 +148,10 @@ class DaskBackend:
             self.client = Client(self.cluster)
             self.workers = self.slurm.jobs * self.slurm.cores
         else:
+            # each worker imports what a run needs as it starts (``twin.warm``, as the local
+            # pool's forkserver does), not inside its first run
             self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        host=self.host, dashboard_address=None)
+                                        host=self.host, dashboard_address=None, preload=list(WARM_MODULES))
             self.client = Client(self.cluster)
 
     def __exit__(self, *exc: Any) -> None:
