@@ -5,7 +5,9 @@ times the rate on one, best of --repeat interleaved timings), and checks that ev
 worker count gave the same result table. Also printed: the time per run inside
 ``world.run`` and the share of worker time spent there; a per-run time that grows with
 the worker count means other processes are taking the cores (see the load average).
-A figure, not a pass/fail test.
+CPU time, which the load disturbs less: per run inside ``simulate``, all the workers'
+CPU per run (start-up included) and the sweep process's own, and the 1,000-run time
+these give on n idle cores. A figure, not a pass/fail test.
 
     python benchmarks/bench_sweep.py [--runs 1000] [--workers 1,2] [--repeat R] [--dask]
 """
@@ -24,6 +26,18 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from twin.sweep import DaskBackend, LocalPool, ResultStore, make_plan, run_sweep, without  # noqa: E402
+from twin.sweep.runner import simulate  # noqa: E402
+
+TIMED = ("wall_time_s", "cpu_s", "worker_cpu_s", "worker_pid")  # the table less these is compared
+
+
+def timed_simulate(text: str, file: str, overrides: list, seed: int) -> dict:
+    """``simulate``, with the run's CPU time (``cpu_s``) and the worker's CPU time so far
+    (``worker_cpu_s``: all it spent since it started, its imports included) in the summary."""
+    t0 = time.process_time()
+    summary = simulate(text, file, overrides, seed)
+    t1 = time.process_time()
+    return {**summary, "cpu_s": t1 - t0, "worker_cpu_s": t1, "worker_pid": os.getpid()}
 
 
 def _spin(_: int) -> float:
@@ -48,7 +62,17 @@ def machine_scaling(n: int) -> float:
 
 def _rows(table):
     return [{k: ("nan" if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
-            for r in without(table).to_pylist()]
+            for r in without(table, TIMED).to_pylist()]
+
+
+def cpu_figures(table) -> tuple[float, float]:
+    """CPU seconds per run: inside the runs (simulate), and all the workers spent (their
+    start-up imports, loading and flattening included), from the timed columns."""
+    runs = table.column("summary.cpu_s").to_pylist()
+    last: dict[int, float] = {}
+    for pid, cpu in zip(table.column("summary.worker_pid").to_pylist(), table.column("summary.worker_cpu_s").to_pylist()):
+        last[pid] = max(cpu, last.get(pid, 0.0))
+    return sum(runs) / len(runs), sum(last.values()) / len(runs)
 
 
 def main() -> int:
@@ -77,18 +101,24 @@ def main() -> int:
                 out = Path(tmp) / f"w{n}-{rep}"
                 backend = DaskBackend(workers=n) if args.dask else LocalPool(n)
                 load0 = os.getloadavg()[0]
-                t0 = time.perf_counter()
-                outcome = run_sweep(plan, out, backend, progress=args.progress)
-                wall = time.perf_counter() - t0
+                t0, c0 = time.perf_counter(), time.process_time()
+                outcome = run_sweep(plan, out, backend, progress=args.progress, run_fn=timed_simulate)
+                wall, parent_cpu = time.perf_counter() - t0, time.process_time() - c0
                 table = ResultStore(out).read()
                 if outcome.failed:
                     print(f"  {outcome.failed} run(s) failed, e.g. {outcome.failures[0]['error']}")
                 walls = table.column("summary.wall_time_s").to_pylist() if "summary.wall_time_s" in table.column_names else []
                 inside = sum(x or 0.0 for x in walls)
                 busy = inside / (n * wall)
-                print(f"  {n} worker(s): {wall:7.1f} s wall, {outcome.ran / wall:6.2f} runs/s, {outcome.failed} failed; "
+                print(f"  {n} worker(s): {wall:7.1f} s wall, {outcome.ran / wall:6.2f} runs/s (1,000 runs: "
+                      f"{1000 / outcome.ran * wall / 60:.1f} min), {outcome.failed} failed; "
                       f"{inside / max(1, outcome.ran):.3f} s per run in world.run, workers {100 * busy:.0f}% in world.run; "
                       f"load average {load0:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
+                run_cpu, worker_cpu = cpu_figures(table)
+                print(f"    CPU per run: {run_cpu:.3f} s in simulate, {worker_cpu:.3f} s of worker CPU in all "
+                      f"({100 * run_cpu / worker_cpu:.0f}% in runs), {parent_cpu / outcome.ran:.3f} s in the sweep "
+                      f"process; 1,000 runs on {n} idle core(s) at this CPU: {1000 * worker_cpu / n / 60:.1f} min",
+                      flush=True)
                 if n not in results or wall < results[n][0]:
                     results[n] = (wall, outcome, _rows(table))
     base_wall = results[counts[0]][0] * counts[0]
