@@ -58,6 +58,19 @@ def test_dask_local_cluster_gives_the_same_table(pool_result, tmp_path):
     assert dask_table.column("summary.wall_time_s") != pool_table.column("summary.wall_time_s")
 
 
+def _warm_modules_loaded() -> bool:
+    import sys
+
+    from twin.sweep.backends import WARM_MODULES
+
+    return all(m in sys.modules for m in (*WARM_MODULES, "twin.world"))
+
+
+def test_local_cluster_workers_import_the_run_before_any_task():
+    with DaskBackend(workers=1) as backend:
+        assert set(backend.client.run(_warm_modules_loaded).values()) == {True}
+
+
 def test_an_existing_scheduler_gives_the_same_table(pool_result, tmp_path):
     from distributed import LocalCluster
 
