@@ -120,11 +120,15 @@ def main() -> int:
                       f"process; 1,000 runs on {n} idle core(s) at this CPU: {1000 * worker_cpu / n / 60:.1f} min",
                       flush=True)
                 if n not in results or wall < results[n][0]:
-                    results[n] = (wall, outcome, _rows(table))
+                    results[n] = (wall, outcome, _rows(table), worker_cpu, worker_cpu * outcome.ran / (n * wall))
     base_wall = results[counts[0]][0] * counts[0]
     for n in counts[1:]:
         eff = base_wall / (results[n][0] * n)
-        print(f"  scaling efficiency {counts[0]} -> {n} workers: {100 * eff:.1f}% (best wall times)")
+        print(f"  scaling efficiency {counts[0]} -> {n} workers: {100 * eff:.1f}% (best wall times) = "
+              f"{100 * results[counts[0]][3] / results[n][3]:.0f}% (a run's CPU on {counts[0]} over on {n} workers: "
+              f"the machine's share, as its ceiling) x {100 * results[n][4] / results[counts[0]][4]:.0f}% (workers' "
+              f"CPU over workers x wall, {100 * results[n][4]:.0f}% on {n}, {100 * results[counts[0]][4]:.0f}% on "
+              f"{counts[0]}: start-up, the tail and other processes on the cores)")
     print("  (the load average shows other processes competing for the cores during a timing)")
     if top > 1:
         print(f"  machine afterwards: {100 * machine_scaling(top):.0f}% of its speed alone in {top} processes")
