@@ -70,7 +70,8 @@ def cpu_figures(table) -> tuple[float, float]:
     start-up imports, loading and flattening included), from the timed columns."""
     runs = table.column("summary.cpu_s").to_pylist()
     last: dict[int, float] = {}
-    for pid, cpu in zip(table.column("summary.worker_pid").to_pylist(), table.column("summary.worker_cpu_s").to_pylist()):
+    pids, cpus = (table.column(f"summary.{c}").to_pylist() for c in ("worker_pid", "worker_cpu_s"))
+    for pid, cpu in zip(pids, cpus):
         last[pid] = max(cpu, last.get(pid, 0.0))
     return sum(runs) / len(runs), sum(last.values()) / len(runs)
 
