@@ -268,35 +268,8 @@ class _FewProblem(_Problem):
         return J
 
     def linearize(self, x0: float, x1: float):
-        if not self.all_amb:
-            return self._linearize_mixed(x0, x1)
         J = F00 = F01 = F11 = g0 = g1 = T00 = T01 = 0.0
-        pi, floor, atan2 = math.pi, math.floor, math.atan2
-        for z, sx, sy, w, _ in self._rows:  # every bearing ambiguous: the axial residual
-            dx = x0 - sx
-            dy = x1 - sy
-            r2 = dx * dx + dy * dy
-            if r2 < MIN_RANGE2_M2:
-                r2 = MIN_RANGE2_M2
-            r = 2.0 * (z - atan2(dy, dx))
-            r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
-            h0 = -dy / r2
-            h1 = dx / r2
-            wh0 = w * h0
-            wh1 = w * h1
-            F00 += wh0 * h0
-            F01 += wh0 * h1
-            F11 += wh1 * h1
-            g0 += wh0 * r
-            g1 += wh1 * r
-            J += w * (r * r)
-            wr = w * r
-            T00 += wr * (h0 * h1)
-            T01 += wr * (h0 * h0 - h1 * h1)
-        return self._finish(x0, x1, J, F00, F01, F11, g0, g1, T00, T01)
-
-    def _linearize_mixed(self, x0: float, x1: float):
-        J = F00 = F01 = F11 = g0 = g1 = T00 = T01 = 0.0
+        wrap_all = not self.all_amb
         pi, floor, atan2 = math.pi, math.floor, math.atan2
         for z, sx, sy, w, a in self._rows:
             dx = x0 - sx
@@ -305,7 +278,8 @@ class _FewProblem(_Problem):
             if r2 < MIN_RANGE2_M2:
                 r2 = MIN_RANGE2_M2
             r = z - atan2(dy, dx)  # the residual, as _residual
-            r = r - TWO_PI * floor((r + pi) / TWO_PI)
+            if wrap_all:
+                r = r - TWO_PI * floor((r + pi) / TWO_PI)
             if a:
                 r = 2.0 * r
                 r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
