@@ -316,6 +316,7 @@ def test_hil_gather_plans_as_the_simulation_and_fixes_every_tag_from_its_bearing
     consistent batch fix of exactly the bearings the drivers delivered."""
     from twin.estimation import make_estimator
     from twin.missions.gather import GatherParams, final_fix, uncertainty_area_m2
+    from twin.missions.scripted import feed_bearing
 
     sim_sink, hil_sink = ListSink(), ListSink()
     sim = run_sim(load_scenario(GATHER), telemetry=Telemetry([sim_sink]))
@@ -340,9 +341,8 @@ def test_hil_gather_plans_as_the_simulation_and_fixes_every_tag_from_its_bearing
         assert len(ok) >= 2  # (a HIL fit may fail, 1 in 15 seen)
         est = make_estimator("batch", sigma_rad=math.radians(params.sigma_deg), position_sigma_m=params.position_sigma_m)
         times = []
-        for b in ok:  # as a resume feeds the journaled bearings
-            if est.update(b["z_rad"], tuple(b["sensor_xy_m"]), ambiguous=True).accepted:
-                times.append(b["t_s"] - b["duration_s"])
+        for b in ok:  # as a resume feeds the journaled bearings (the fix depends on when it was asked)
+            feed_bearing(est, times, b["z_rad"], tuple(b["sensor_xy_m"]), b["t_s"] - b["duration_s"])
         fix = final_fix(est, times, params)
         t, tg = hil["tags"][name], g["tags"][name]
         assert tg["bearings"] == len(ok) and tg["rejected"] == len(fix.rejected)

@@ -127,6 +127,19 @@ def _goto(env, robot, ctx, params: VisitParams, x: float, y: float, what: str):
     return GotoResult(False, "link lost")
 
 
+def feed_bearing(est, times_s: list[float], z_rad: float, sensor_xy_m, t_start_s: float):
+    """One ok bearing into its tag's estimator, as the mission feeds it and a resume (or a
+    test) replays it from the journal: the update, the bearing's start time (s) appended
+    to ``times_s`` when accepted, and ``est.ready`` asked then. Asked after every bearing,
+    live and replayed alike: the batch estimator warm-starts each solve from the one asked
+    before, so with several modes its fix depends on when it was asked. Value:
+    (UpdateResult, ready)."""
+    upd = est.update(z_rad, sensor_xy_m, ambiguous=True)
+    if upd.accepted:
+        times_s.append(t_start_s)
+    return upd, est.ready
+
+
 @dataclass(frozen=True)
 class Visited:
     estimators: dict  # tag name -> its estimator
@@ -172,9 +185,8 @@ def visit(env, robot, ctx, params: VisitParams, waypoints, laps: int, label: str
             if rec.get("step") is not None:
                 done.add((rec["step"], rec["tag"]))
             if rec.get("ok"):
-                upd = estimators[rec["tag"]].update(rec["z_rad"], tuple(rec["sensor_xy_m"]), ambiguous=True)
-                if upd.accepted:
-                    times[rec["tag"]].append(float(rec["t_s"]) - float(rec.get("duration_s") or 0.0))
+                feed_bearing(estimators[rec["tag"]], times[rec["tag"]], rec["z_rad"], tuple(rec["sensor_xy_m"]),
+                             float(rec["t_s"]) - float(rec.get("duration_s") or 0.0))
         for name, est in estimators.items():  # an estimate the crash kept from the journal
             if est.ready and ctx.outcomes[name].n_bearings < len(est.measurements):
                 ctx.record_estimate(tags[name], est.estimate(), est.covariance(), len(est.measurements), est.name,
@@ -228,19 +240,19 @@ def visit(env, robot, ctx, params: VisitParams, waypoints, laps: int, label: str
             sweep, on_sample = ctx.begin_sweep(robot, tag)
             result = yield env.process(measure_bearing(env, robot, tag.frequency_mhz, bparams, on_sample=on_sample))
             est = estimators[tag.name]
-            used = None
-            if result.ok:
-                upd = est.update(result.z_rad, (result.sensor_pose.x_m, result.sensor_pose.y_m), ambiguous=True)
+            used = ready = None
+            if result.ok:  # the start time as a resume computes it from the bearing record (t_s, duration_s)
+                upd, ready = feed_bearing(est, times[tag.name], result.z_rad,
+                                          (result.sensor_pose.x_m, result.sensor_pose.y_m),
+                                          float(env.now) - float(result.duration_s))
                 used = upd.z_used_rad
-                if upd.accepted:  # as a resume computes it from the bearing record (t_s, duration_s)
-                    times[tag.name].append(float(env.now) - float(result.duration_s))
                 if not upd.accepted:
                     ctx.log(f"{tag.name}: bearing gated ({upd.reason})", level="warn", robot=robot.name)
             else:
                 ctx.log(f"{robot.name}: bearing on {tag.name} failed: {result.reason}", level="warn", robot=robot.name)
             ctx.record_bearing(robot, tag, result, used_rad=used, sweep_id=sweep, step=i,
                                checkpoint={"step": i, "pending": pending[k + 1:]})
-            if result.ok and est.ready:
+            if ready:
                 ctx.record_estimate(tag, est.estimate(), est.covariance(), len(est.measurements), est.name,
                                     untrusted=provisional)
             done.add((i, name))
