@@ -313,7 +313,10 @@ def test_hil_gather_plans_as_the_simulation_and_fixes_every_tag_from_its_bearing
     """``mission.controller: gather`` through the real drivers: the same plan as the
     simulation (one covering point, its three locations, the same tour), a bearing on both
     tags at each location, and each tag's reported fix and uncertainty area are the
-    consistent batch fix of exactly the bearings the drivers delivered."""
+    consistent batch fix of exactly the bearings the drivers delivered, fed to the
+    estimator as the mission fed them (``feed_bearing``: its fix depends on when it was
+    asked); a tag whose bearings give the estimator no fix (seen once at load 8: the
+    mission then reports none for it) has none reported, and at least one tag is fixed."""
     from twin.estimation import make_estimator
     from twin.missions.gather import GatherParams, final_fix, uncertainty_area_m2
     from twin.missions.scripted import feed_bearing
@@ -336,6 +339,7 @@ def test_hil_gather_plans_as_the_simulation_and_fixes_every_tag_from_its_bearing
     # miss a tag: the dwell catches other pulses than in the simulation)
     assert len(set(taken)) == len(taken) >= 5 and set(taken) <= {(s, t) for s in range(3) for t in ("a", "b")}
     params = GatherParams(**load_scenario(GATHER).mission.params)
+    fixed = []
     for name in ("a", "b"):
         ok = [b for b in bearings if b["tag"] == name and b["ok"]]
         assert len(ok) >= 2  # (a HIL fit may fail, 1 in 15 seen)
@@ -343,6 +347,10 @@ def test_hil_gather_plans_as_the_simulation_and_fixes_every_tag_from_its_bearing
         times = []
         for b in ok:  # as a resume feeds the journaled bearings (the fix depends on when it was asked)
             feed_bearing(est, times, b["z_rad"], tuple(b["sensor_xy_m"]), b["t_s"] - b["duration_s"])
+        assert (name in g["tags"]) == est.ready, (name, est.result().status, [b["z_rad"] for b in ok])
+        if not est.ready:
+            continue
+        fixed.append(name)
         fix = final_fix(est, times, params)
         t, tg = hil["tags"][name], g["tags"][name]
         assert tg["bearings"] == len(ok) and tg["rejected"] == len(fix.rejected)
@@ -354,3 +362,4 @@ def test_hil_gather_plans_as_the_simulation_and_fixes_every_tag_from_its_bearing
         assert t["estimate_xy_m"] == pytest.approx(
             (fix.result.estimate_xy_m if fix.resolved or not fix.result.ok else fix.mixture_mean_xy_m).tolist(), abs=1e-9)
         assert 0.0 < area < 1e4
+    assert fixed, [(b["tag"], b["ok"], b["z_rad"]) for b in bearings]
