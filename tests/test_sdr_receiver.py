@@ -241,6 +241,34 @@ def test_rig_sdr_receiver_replays_a_recording(tmp_path, recorded):
         ReceiverRig(transport="sdr", sdr_source="sigmf").validate()
 
 
+def fit_disagreement_deg(angles, levels, noise_db: float, bp: BearingParams, q: float = 0.999, n: int = 1000) -> float:
+    """How far (deg, the ``q`` quantile) a sweep's fit moves when its levels (dB) move by
+    ``noise_db`` rms, independently per angle, over the draws whose fit keeps its anchor
+    (seeded: the same sweep, the same answer). Two chains whose levels differ by that much
+    disagree by less on this sweep, but 1 time in 1/(1 - q): on a flat or ragged sweep far
+    more than the bearing noise (a sweep of a HIL run: 28 deg at 1.4 dB)."""
+    rng = np.random.default_rng(0)
+    angles, levels = np.asarray(angles, dtype=float), np.asarray(levels, dtype=float)
+    heard = np.isfinite(levels)
+    z0, a0 = fit_bearing(angles, levels, bp).z_rad, fit_anchor(angles[heard], levels[heard], bp)
+    moved = []
+    for _ in range(n):
+        v = levels + rng.normal(0.0, noise_db, len(levels))
+        z = fit_bearing(angles, v, bp).z_rad
+        if z is not None and axial_deg(fit_anchor(angles[heard], v[heard], bp), a0) <= bp.step_deg + 1e-6:
+            moved.append(axial_deg(z, z0))
+    return float(np.quantile(moved, q)) if moved else 90.0
+
+
+def test_fit_disagreement_is_small_on_a_clean_sweep_and_large_on_a_flat_one():
+    bp = BearingParams()
+    angles = np.radians(np.arange(-180.0, 166.0, 15.0))
+    clean = -100.0 + 10.0 * np.cos(angles - 0.3) ** 2
+    assert fit_disagreement_deg(angles, clean, 1.0, bp) < 10.0
+    flat = -100.0 + 1.5 * np.cos(angles - 0.3) ** 2
+    assert fit_disagreement_deg(angles, flat, 1.0, bp) > 15.0
+
+
 @pytest.mark.skipif(__import__("shutil").which("gpsd") is None, reason="Debian's gpsd is not installed")
 def test_hil_bearing_through_the_sdr_chain_agrees_with_the_analytic_chain():
     """``twin hil`` with ``hardware/rigs/emulators_sdr.yaml``: the rig's SDR receiver and
@@ -248,10 +276,13 @@ def test_hil_bearing_through_the_sdr_chain_agrees_with_the_analytic_chain():
     two waypoints. The analytic receiver's pulses over the same windows (the same keyed
     pulses with its level noise and misses, kept by the emulated SDR) give each angle's
     level within the analytic model's level noise, and, fitted the same way, the same
-    bearing within the bearing noise (15 deg) where both chains' levels centre the fit on
-    the same peak (their fit anchors, the strongest orientations, at most a step apart: on
-    a nearly flat sweep the ~1 dB level noise moves the strongest orientation, and the two
-    fits are then of different windows). A fit may fail on either chain (a peak outside
+    bearing where both chains' levels centre the fit on the same peak (their fit anchors,
+    the strongest orientations, at most a step apart: on a nearly flat sweep the ~1 dB
+    level noise moves the strongest orientation, and the two fits are then of different
+    windows): within the bearing noise (15 deg), or on a sweep whose fit that ~1 dB moves
+    farther, within how far it moves it 1 time in 1000 (``fit_disagreement_deg``; the
+    wall-clock timing picks each run's pulses, and 1 sweep in a few dozen was that
+    ragged: 24 deg apart seen under load). A fit may fail on either chain (a peak outside
     the fit window: about 1 sweep in 15 over the wire, whose timing picks the pulses), so
     of the two sweeps at least one must be compared."""
     from hardware.rig import load_rig
@@ -294,13 +325,16 @@ def test_hil_bearing_through_the_sdr_chain_agrees_with_the_analytic_chain():
         iq_levels = np.array([math.nan if r["rssi_dbm"] is None else r["rssi_dbm"] for r in sweep])
         anchors = [fit_anchor(angles[np.isfinite(v)], v[np.isfinite(v)], bp) for v in (iq_levels, np.array(levels))]
         same_peak = None not in anchors and axial_deg(*anchors) <= bp.step_deg + 1e-6
+        bound = None
         if b["ok"] and fit.z_rad is not None and same_peak:
             dz = axial_deg(fit.z_rad, b["z_rad"])
-            assert dz < 15.0, (dz, levels, [r["rssi_dbm"] for r in sweep])
+            bound = max(15.0, fit_disagreement_deg(angles, iq_levels, float(np.std(diffs)), bp))
+            assert dz < bound, (dz, bound, levels, [r["rssi_dbm"] for r in sweep])
             compared.append(dz)
         iq = b["reason"] if not b["ok"] else f"{math.degrees(b['z_rad']):.1f} deg"
         an = fit.reason if fit.z_rad is None else f"{math.degrees(fit.z_rad):.1f} deg"
         print(f"\nHIL SDR bearing {iq}, analytic chain on the same windows {an}; per-angle level IQ - analytic "
               f"{np.mean(diffs):+.2f} +- {np.std(diffs):.2f} dB; fit anchors "
-              f"{', '.join('-' if x is None else f'{math.degrees(x):.0f}' for x in anchors)} deg")
+              f"{', '.join('-' if x is None else f'{math.degrees(x):.0f}' for x in anchors)} deg"
+              + ("" if bound is None else f"; bound {bound:.1f} deg"))
     assert compared, [(b["ok"], b["reason"]) for b in bearings]
