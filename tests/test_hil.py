@@ -19,6 +19,7 @@ samples are compared exactly, bearings and estimates within those noises.
 
 from __future__ import annotations
 
+import itertools
 import math
 import shutil
 import signal
@@ -82,18 +83,18 @@ def test_hil_samples_are_the_emulated_receivers_pulses(sim_and_hil):
     r = np.array([p[2] for p in sent])
     samples = hil_sink.of("sample")
     assert len(samples) == 72
-    checked = 0
     for s in samples:
         w0 = s["t_s"] - offset
         edges = np.array([w0 - PULSE_WIDTH_S, w0 + dwell])
-        if np.min(np.abs(t[:, None] - edges[None, :])) < 1e-3:
-            continue  # a pulse within 1 ms of a window edge: its side is float rounding
-        mine = (np.abs(f - s["frequency_mhz"]) < 0.0025) & (t > edges[0]) & (t < edges[1])
-        assert s["n_pulses"] == int(mine.sum()), (s, t[mine])
-        if s["rssi_dbm"] is not None:  # (None: fewer pulses than the bearing procedure's min_pulses)
-            assert s["rssi_dbm"] == pytest.approx(float(r[mine].mean()), abs=1e-9)
-        checked += 1
-    assert checked >= 70
+        tuned = np.abs(f - s["frequency_mhz"]) < 0.0025  # the other tags' pulses are never counted
+        near = tuned & (np.min(np.abs(t[:, None] - edges[None, :]), axis=1) < 1e-3)
+        inside = tuned & ~near & (t > edges[0]) & (t < edges[1])
+        # a pulse within 1 ms of a window edge may fall on either side (float rounding; a
+        # loaded driver's dwells tend to start as a pulse arrives): any of those may count
+        sides = [inside | np.isin(np.arange(t.size), list(c))
+                 for k in range(int(near.sum()) + 1) for c in itertools.combinations(np.flatnonzero(near), k)]
+        assert any(s["n_pulses"] == int(m.sum()) and (s["rssi_dbm"] is None or s["rssi_dbm"] == pytest.approx(
+            float(r[m].mean()), abs=1e-9)) for m in sides), (s, t[inside | near])
 
 
 @needs_gpsd
