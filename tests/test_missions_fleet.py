@@ -306,12 +306,12 @@ def test_the_tail_of_the_queue_goes_to_the_asker_while_it_would_start_each_tag_s
     a = _team("a", LANES, ["a"] * 6)
     q = [(f"t{k}", (100.0 + k, 0.0)) for k in range(1, 6)]  # five queued behind the one being localized
     # beside the tags: the last three (k = 5, 4, 3 start at 5T, 4T, 3T; the asker at ~0, T, 2T); it keeps two
-    assert a.tag_split(q, (100.0, 0.0), (100.0, 10.0), 1.0, 600.0) == ["t5", "t4", "t3"]
+    assert a.tag_split(q, (100.0, 10.0), 1.0, 600.0) == ["t5", "t4", "t3"]
     # 700 s away: d/v + jT < kT for j = 0, 1 only
-    assert a.tag_split(q, (100.0, 0.0), (800.0, 0.0), 1.0, 600.0) == ["t5", "t4"]
-    assert a.tag_split(q[:1], (100.0, 0.0), (100.0, 10.0), 1.0, 600.0) == ["t1"]  # all but the one it is on
-    assert a.tag_split(q[:1], (100.0, 0.0), (800.0, 0.0), 1.0, 600.0) == []  # it gets there first itself
-    assert a.tag_split([], (100.0, 0.0), (100.0, 10.0), 1.0, 600.0) == []
+    assert a.tag_split(q, (800.0, 0.0), 1.0, 600.0) == ["t5", "t4"]
+    assert a.tag_split(q[:1], (100.0, 10.0), 1.0, 600.0) == ["t1"]  # all but the one it is on
+    assert a.tag_split(q[:1], (800.0, 0.0), 1.0, 600.0) == []  # it gets there first itself
+    assert a.tag_split([], (100.0, 10.0), 1.0, 600.0) == []
 
 
 def test_detected_tags_change_hands_with_their_prior_only_by_a_grant_that_was_acknowledged():

@@ -223,7 +223,7 @@ class Teammate:
                 if e["owner"] == self.name and e["stage"] == CLAIMED and e.get("prior") is not None
                 and n not in self.tried_tags]
 
-    def tag_split(self, queue: list, here, asker_xy, asker_speed_mps: float, tag_s: float) -> list[str]:
+    def tag_split(self, queue: list, asker_xy, asker_speed_mps: float, tag_s: float) -> list[str]:
         """The tail of this robot's ``queue`` ((name, prior mean) in the order it would
         localize them) for an asker at ``asker_xy``: the last tag while the asker would
         start it sooner than this robot, d / v + j T < k T (k: its place in the queue,
@@ -304,7 +304,7 @@ class Teammate:
             if not granted and queue is not None and rec.get("xy") is not None:
                 here, items, tag_s = queue
                 items = [(n, st) for n, st in items if self.tag_mine(n) and not L.tag_closed(n)]
-                tags = self.tag_split([(n, tuple(st["prior_mean"])) for n, st in items], here, tuple(rec["xy"]),
+                tags = self.tag_split([(n, tuple(st["prior_mean"])) for n, st in items], tuple(rec["xy"]),
                                       float(rec.get("speed") or 1.0), tag_s)
                 for n, st in items:
                     if n in tags:
