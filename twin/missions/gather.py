@@ -139,10 +139,10 @@ def plan_gather(params: GatherParams, lake, home_xy, speed_mps: float, measureme
     ``home_xy``; Eq 9.5 with ``measurement_s`` per location at ``speed_mps``."""
     from twin.gather.placement import place_sensors
     from twin.gather.tour import plan_tour, route_length_m, tsp_lower_bound_m
-    from twin.physics.navigation import CLEARANCE_M, WaterMap
+    from twin.physics.navigation import CLEARANCE_M, water_map
 
-    water = WaterMap(lake)
-    goals = WaterMap(lake, clearance_m=CLEARANCE_M + params.shore_margin_m)
+    water = water_map(lake)
+    goals = water_map(lake, clearance_m=CLEARANCE_M + params.shore_margin_m)
     placement = place_sensors(region_polygon(params.regions), params.u_star_m2, math.radians(params.sigma_deg),
                               water=goals, start_xy=home_xy)
     if len(placement.locations_xy_m) > params.max_locations:

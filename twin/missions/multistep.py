@@ -284,13 +284,13 @@ def run(env, robots, ctx):
     """SimPy process: every robot's MULTI-STEP loop and its measurement exchange."""
     from twin.bearing import BearingParams
     from twin.multirobot.sync import Knowledge, exchange
-    from twin.physics.navigation import WaterMap
+    from twin.physics.navigation import water_map
 
     params: MultiStepParams = ctx.settings
     names = sorted(r.name for r in robots)
     by_name = {r.name: r for r in robots}
     tag = next(t for t in ctx.tags if params.tag in (None, t.name))
-    water = WaterMap(ctx.water)
+    water = water_map(ctx.water)
     r_c = _comm_range(ctx, params)
     shared = _Shared()
     ctx.report["multistep"] = shared

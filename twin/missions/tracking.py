@@ -229,12 +229,12 @@ def _track(env, robot, ctx, params: TrackingParams, tag, water, report: _Report)
 def run(env, robots, ctx):
     """SimPy process: track the tag, hand over to beta-cautious when it stops, come home."""
     from twin.missions.beta_cautious import localize
-    from twin.physics.navigation import WaterMap
+    from twin.physics.navigation import water_map
 
     params: TrackingParams = ctx.settings
     robot = robots[0]
     tag = next(t for t in ctx.tags if params.tag in (None, t.name))
-    water = WaterMap(ctx.water)
+    water = water_map(ctx.water)
     report = _Report(tag.name, params.mode)
     ctx.report["tracking"] = report
     speed = float(ctx.scenario.robot(robot.name).speed_mps)
