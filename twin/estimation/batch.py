@@ -381,6 +381,28 @@ def per_bearing(v, n: int, dtype) -> np.ndarray:
     return np.full(n, a) if a.ndim == 0 else np.broadcast_to(a, (n,))
 
 
+@dataclass(slots=True)
+class Converged:
+    """Where ``BatchProblem.converge`` stopped: the point (m), its cost J, status and rank, the
+    information F and its inverse, the weights and problem of the last pass, the iterations."""
+
+    xa: float
+    xb: float
+    cost: float
+    status: str
+    rank: int
+    F00: float
+    F01: float
+    F11: float
+    cov: np.ndarray
+    w: object  # (N,) array, or a list of N floats for a few bearings
+    prob: _Problem
+    iterations: int
+    max_iter: int
+    near: int  # the nearest sensor's index
+    min_range_m: float
+
+
 class BatchProblem:
     """The bearings and prior of ``solve_batch``, checked once, to solve from several
     starts (``solve``): ``consistent_fix`` follows each mode of an ambiguous set from
@@ -465,6 +487,16 @@ class BatchProblem:
                                    "no bearings: the prior is the estimate")
             return BatchResult(np.zeros(2), UNOBSERVED_VAR_M2 * np.eye(2), np.zeros((2, 2)),
                                STATUS_NO_MEASUREMENTS, 0, 0, 0.0, 0, "no bearings")
+        return self.result(self.converge(x0, start_at_x0=start_at_x0, max_iter=max_iter, tol_sigma=tol_sigma,
+                                         rank_rtol=rank_rtol, max_range_factor=max_range_factor),
+                           position_corr=position_corr, common_sigma_rad=common_sigma_rad)
+
+    def converge(self, x0=None, *, start_at_x0: bool = False, max_iter: int = 50, tol_sigma: float = 1e-6,
+                 rank_rtol: float = 1e-9, max_range_factor: float = 1e4) -> "Converged":
+        """The iteration of ``solve`` (N >= 1 bearings), stopped before its result is built: the
+        point, cost, rank and status decide whether a start found a new mode (``consistent_fix``),
+        ``result`` builds the ``BatchResult`` (the sandwich covariance, residuals) of those kept."""
+        n, prior = self.n, self.prior
         z, amb, sx, sy = self.z, self.amb, self.sx, self.sy
         cx, cy, spread = self.cx, self.cy, self.spread
         max_range = max_range_factor * spread
@@ -533,13 +565,7 @@ class BatchProblem:
         w = weights(xa, xb) if w_new is None else w_new
         prob = self.problem(w)
         J, F00, F01, F11 = prob.linearize(xa, xb)[:4]
-        if few:
-            w = np.array(w)
-
-        info = np.array([[F00, F01], [F01, F11]])
         rank, cov = _rank_and_covariance(F00, F01, F11, rank_rtol)
-        if rank == 2 and (position_corr is not None or common_sigma_rad > 0.0):
-            cov = self._sandwich(cov, w, xa, xb, position_corr, float(common_sigma_rad))
         ranges = np.hypot(xa - sx, xb - sy)
         if few:
             rl = ranges.tolist()
@@ -553,19 +579,31 @@ class BatchProblem:
             status = STATUS_AT_SENSOR
         elif rank < 2 and status != STATUS_DIVERGED:
             status = STATUS_DEGENERATE
+        return Converged(xa, xb, J, status, rank, F00, F01, F11, cov, w, prob, it, max_iter,
+                         near, float(ranges[near]))
+
+    def result(self, c: "Converged", *, position_corr=None, common_sigma_rad: float = 0.0) -> BatchResult:
+        """The ``BatchResult`` of a ``converge``d solve (with the sandwich covariance under
+        ``position_corr`` / ``common_sigma_rad``, as ``solve``)."""
+        xa, xb, w = c.xa, c.xb, c.w
+        if type(w) is list:
+            w = np.array(w)
+        cov = c.cov
+        if c.rank == 2 and (position_corr is not None or common_sigma_rad > 0.0):
+            cov = self._sandwich(cov, w, xa, xb, position_corr, float(common_sigma_rad))
         return BatchResult(
             estimate_xy_m=np.array([xa, xb]),
             cov_m2=cov,
-            information=info,
-            status=status,
-            rank=rank,
-            iterations=it,
-            cost=J,
-            n=n,
-            message=_message(status, it, max_iter, rank, near),
-            residuals_rad=prob.residuals(xa, xb),
+            information=np.array([[c.F00, c.F01], [c.F01, c.F11]]),
+            status=c.status,
+            rank=c.rank,
+            iterations=c.iterations,
+            cost=c.cost,
+            n=self.n,
+            message=_message(c.status, c.iterations, c.max_iter, c.rank, c.near),
+            residuals_rad=c.prob.residuals(xa, xb),
             sigma_used_rad=np.sqrt(1.0 / w),
-            min_range_m=float(ranges[near]),
+            min_range_m=c.min_range_m,
         )
 
     def _sandwich(self, cov, w, xa: float, xb: float, corr, common_sigma_rad: float) -> np.ndarray:

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import chdtrc, erfc
 
-from .batch import BatchProblem, BatchResult, per_bearing, solve_batch
+from .batch import BatchProblem, BatchResult, Converged, per_bearing, solve_batch
 
 #: Starts evaluated per solve at most (the lowest-cost distinct crossings).
 MAX_STARTS = 6
@@ -115,23 +115,27 @@ def _starts(z, S, sig, prior_mean, prior_cov, x0s, sep_m: float) -> list[np.ndar
 
 
 def _modes(z, S, sig, amb, prior_mean, prior_cov, x0s, sp, corr, common, sep_m) -> list[Mode]:
-    sols: list[BatchResult] = []
     problem = BatchProblem(z, S, sig, ambiguous=amb, prior_mean=prior_mean, prior_cov=prior_cov, position_sigma_m=sp)
-    for x0 in _starts(z, S, sig, prior_mean, prior_cov, x0s, sep_m):
-        r = problem.solve(x0, start_at_x0=True, position_corr=corr, common_sigma_rad=common)
-        if r.rank < 2 or r.status not in ("converged", "max_iterations"):
-            continue
-        dup = False
-        for k, q in enumerate(sols):
-            if math.dist(r.estimate_xy_m, q.estimate_xy_m) < max(sep_m, 1e-6):
-                dup = True
-                if r.cost < q.cost:
-                    sols[k] = r
-                break
-        if not dup:
-            sols.append(r)
-    if not sols:  # nothing converged: the plain multi-start solve, whatever its status
+    if problem.n == 0:  # no bearings: the prior (or nothing) is the one mode
         sols = [problem.solve(position_corr=corr, common_sigma_rad=common)]
+    else:
+        found: list[Converged] = []  # the distinct solutions; a BatchResult is built for these only
+        for x0 in _starts(z, S, sig, prior_mean, prior_cov, x0s, sep_m):
+            c = problem.converge(x0, start_at_x0=True)
+            if c.rank < 2 or c.status not in ("converged", "max_iterations"):
+                continue
+            dup = False
+            for k, q in enumerate(found):
+                if math.hypot(c.xa - q.xa, c.xb - q.xb) < max(sep_m, 1e-6):
+                    dup = True
+                    if c.cost < q.cost:
+                        found[k] = c
+                    break
+            if not dup:
+                found.append(c)
+        sols = [problem.result(c, position_corr=corr, common_sigma_rad=common) for c in found]
+        if not sols:  # nothing converged: the plain multi-start solve, whatever its status
+            sols = [problem.solve(position_corr=corr, common_sigma_rad=common)]
     logw = np.array([-0.5 * r.cost + 0.5 * math.log(max(np.linalg.det(r.cov_m2), 1e-300)) for r in sols])
     w = np.exp(logw - logw.max())
     w /= w.sum()
