@@ -70,19 +70,24 @@ class _Prefixes:
         self._held: dict[tuple[bytes, ...], np.ndarray] = {}
 
     def start(self, grid: bytes, keys: list[bytes]) -> tuple[int, np.ndarray | None]:
-        """(k, lp): the log posterior after the prior and the first k of these bearings (a
-        copy), the largest k held, or (0, None) when not even the prior is held."""
+        """(k, lp): the log posterior after the prior and the first k of these bearings (the
+        held array, read-only: copy it to add bearings), the largest k held, or (0, None)
+        when not even the prior is held."""
         for k in range(len(keys), -1, -1):
             lp = self._held.pop((grid, *keys[:k]), None)
             if lp is not None:
                 self._held[(grid, *keys[:k])] = lp  # most recently used last
-                return k, lp.copy()
+                return k, lp
         return 0, None
 
-    def keep(self, grid: bytes, keys: list[bytes], lp: np.ndarray) -> None:
-        """Hold ``lp``, the log posterior after the prior and these bearings."""
+    def keep(self, grid: bytes, keys: list[bytes], lp: np.ndarray, copy: bool = True) -> None:
+        """Hold ``lp``, the log posterior after the prior and these bearings (itself, made
+        read-only, with ``copy=False``: the caller adds nothing more to it)."""
         held = self._held
-        held[(grid, *keys)] = lp.copy()
+        if copy:
+            lp = lp.copy()
+        lp.flags.writeable = False
+        held[(grid, *keys)] = lp
         try:
             while len(held) > self.SIZE:
                 del held[next(iter(held))]
@@ -108,6 +113,8 @@ def _log_post(xs, ys, z, S, var0, sp2, amb, m0, L0, support=None, grid_key=None)
     keys = [np.array([z[i], S[i, 0], S[i, 1], var0[i], sp2[i], amb[i]], dtype=float).tobytes() for i in range(n)] \
         if grid_key is not None else []
     start, lp = _PREFIXES.start(grid_key, keys) if grid_key is not None else (0, None)
+    if lp is not None and start < n:
+        lp = lp.copy()  # the held prefix stays as it is
     if lp is None:
         if L0 is None:  # a uniform prior on the support
             lp = np.zeros((len(ys), len(xs)))
@@ -117,7 +124,7 @@ def _log_post(xs, ys, z, S, var0, sp2, amb, m0, L0, support=None, grid_key=None)
         if support is not None:
             lp = np.where(support(*np.meshgrid(xs, ys)), lp, -np.inf)
         if grid_key is not None:
-            _PREFIXES.keep(grid_key, [], lp)
+            _PREFIXES.keep(grid_key, [], lp, copy=n > 0)
     cz, sz = np.cos(z), np.sin(z)
     for i in range(start, n):
         ex, ey = xs - S[i, 0], ys - S[i, 1]  # a row and a column of the cells' offsets
@@ -161,15 +168,15 @@ def _log_post(xs, ys, z, S, var0, sp2, amb, m0, L0, support=None, grid_key=None)
         d *= 0.5
         lp -= d
         if grid_key is not None:
-            _PREFIXES.keep(grid_key, keys[: i + 1], lp)
+            _PREFIXES.keep(grid_key, keys[: i + 1], lp, copy=i + 1 < n)
     return lp
 
 
-def _moments(xs, ys, lp):
-    """The normalized weights of the log posterior ``lp`` on the grid ``xs`` x ``ys``, its
-    mean and covariance (the coordinates a row and a column: the same values cell by
-    cell as full grids)."""
-    w = np.exp(lp - lp.max())
+def _moments(xs, ys, lp, lp_max):
+    """The normalized weights of the log posterior ``lp`` (its maximum ``lp_max``) on the
+    grid ``xs`` x ``ys``, its mean and covariance (the coordinates a row and a column: the
+    same values cell by cell as full grids)."""
+    w = np.exp(lp - lp_max)
     w /= w.sum()
     X, Y = xs[None, :], ys[:, None]
     mx, my = float(np.sum(w * X)), float(np.sum(w * Y))
@@ -178,6 +185,35 @@ def _moments(xs, ys, lp):
     cxy = np.sum(wx * dy)
     cov = np.array([[np.sum(wx * dx), cxy], [cxy, np.sum(w * dy * dy)]])
     return w, np.array([mx, my]), cov
+
+
+_PRIOR_GRIDS: dict[bytes, tuple] = {}  # _prior_grid's, by prior and grid
+_PRIOR_GRIDS_SIZE = 64
+
+
+def _prior_grid(m0: np.ndarray, P0: np.ndarray, extent_sigma: float, cells: int) -> tuple:
+    """(L0, lo, hi, xs, ys, key) of a Gaussian prior (mean ``m0``, covariance ``P0``, m, m^2):
+    its information, the first grid's corners (``extent_sigma`` of its major sd each side of
+    the mean), coordinates and ``_PREFIXES`` key; kept (read-only) for the next call with
+    the same prior, which a controller makes after each bearing."""
+    k = m0.tobytes() + P0.tobytes() + np.array([extent_sigma, cells], dtype=float).tobytes()
+    out = _PRIOR_GRIDS.get(k)
+    if out is None:
+        L0 = np.linalg.inv(0.5 * (P0 + P0.T))
+        half = extent_sigma * math.sqrt(max(float(np.linalg.eigvalsh(P0)[-1]), 1e-12))
+        lo, hi = m0 - half, m0 + half
+        xs, ys = np.linspace(lo[0], hi[0], cells), np.linspace(lo[1], hi[1], cells)
+        key = np.concatenate([lo, hi, m0, L0.reshape(-1), [cells]]).tobytes()
+        for a in (L0, lo, hi, xs, ys):
+            a.flags.writeable = False
+        out = (L0, lo, hi, xs, ys, key)
+        try:
+            while len(_PRIOR_GRIDS) >= _PRIOR_GRIDS_SIZE:
+                del _PRIOR_GRIDS[next(iter(_PRIOR_GRIDS))]
+        except (RuntimeError, KeyError, StopIteration):  # another thread changed it meanwhile
+            pass
+        _PRIOR_GRIDS[k] = out
+    return out
 
 
 def grid_posterior(z_rad, sensors_xy_m, sigma_rad, *, prior_mean=None, prior_cov=None, ambiguous=True,
@@ -213,18 +249,20 @@ def grid_posterior(z_rad, sensors_xy_m, sigma_rad, *, prior_mean=None, prior_cov
     else:
         m0 = np.asarray(prior_mean, dtype=float).reshape(2)
         P0 = np.asarray(prior_cov, dtype=float).reshape(2, 2)
-        L0 = np.linalg.inv(0.5 * (P0 + P0.T))
-        half = extent_sigma * math.sqrt(max(float(np.linalg.eigvalsh(P0)[-1]), 1e-12))
-        lo, hi = m0 - half, m0 + half
+        L0, lo, hi, xs0, ys0, key0 = _prior_grid(m0, P0, float(extent_sigma), int(cells))
     for k in range(passes):
-        xs, ys = np.linspace(lo[0], hi[0], cells), np.linspace(lo[1], hi[1], cells)
         key = None
-        if k == 0 and support is None and L0 is not None:  # the prior's grid: the same for the same prior
-            key = np.concatenate([lo, hi, m0, L0.reshape(-1), [cells]]).tobytes()
+        if k == 0 and L0 is not None:  # the prior's grid: the same for the same prior
+            xs, ys = xs0, ys0
+            if support is None:
+                key = key0
+        else:
+            xs, ys = np.linspace(lo[0], hi[0], cells), np.linspace(lo[1], hi[1], cells)
         lp = _log_post(xs, ys, z, S, var0, sp2, amb, m0, L0, support, key)
-        if not np.isfinite(lp.max()):
+        lp_max = lp.max()
+        if not np.isfinite(lp_max):
             raise ValueError("no grid cell lies inside the support")
-        w, mean, cov = _moments(xs, ys, lp)
+        w, mean, cov = _moments(xs, ys, lp, lp_max)
         cell = max(xs[1] - xs[0], ys[1] - ys[0])
         held = w > 1e-9 * w.max()
         cols, rows = xs[held.any(axis=0)], ys[held.any(axis=1)]  # the held cells' x and y values
