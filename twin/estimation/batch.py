@@ -378,6 +378,8 @@ def _degenerate_start(z, sx, sy, amb) -> tuple[float, float]:
 def per_bearing(v, n: int, dtype) -> np.ndarray:
     """``v`` (a scalar or (n,)) as an (n,) array of ``dtype``; ValueError for another shape."""
     a = np.asarray(v, dtype=dtype)
+    if a.shape == (n,):  # already one a bearing (broadcast_to costs 3 us)
+        return a
     return np.full(n, a) if a.ndim == 0 else np.broadcast_to(a, (n,))
 
 

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .batch import per_bearing
+
 
 @dataclass
 class GridPosterior:
@@ -176,14 +178,20 @@ def _moments(xs, ys, lp, lp_max):
     """The normalized weights of the log posterior ``lp`` (its maximum ``lp_max``) on the
     grid ``xs`` x ``ys``, its mean and covariance (the coordinates a row and a column: the
     same values cell by cell as full grids)."""
-    w = np.exp(lp - lp_max)
+    w = np.subtract(lp, lp_max)
+    np.exp(w, out=w)
     w /= w.sum()
     X, Y = xs[None, :], ys[:, None]
-    mx, my = float(np.sum(w * X)), float(np.sum(w * Y))
+    t = np.multiply(w, X)  # one scratch array for the products summed (the same values)
+    mx = float(t.sum())
+    my = float(np.multiply(w, Y, out=t).sum())
     dx, dy = X - mx, Y - my
     wx = w * dx
-    cxy = np.sum(wx * dy)
-    cov = np.array([[np.sum(wx * dx), cxy], [cxy, np.sum(w * dy * dy)]])
+    cxy = np.multiply(wx, dy, out=t).sum()
+    cxx = np.multiply(wx, dx, out=t).sum()
+    np.multiply(w, dy, out=t)
+    cyy = np.multiply(t, dy, out=t).sum()
+    cov = np.array([[cxx, cxy], [cxy, cyy]])
     return w, np.array([mx, my]), cov
 
 
@@ -230,11 +238,11 @@ def grid_posterior(z_rad, sensors_xy_m, sigma_rad, *, prior_mean=None, prior_cov
     z = np.asarray(z_rad, dtype=float).reshape(-1)
     n = len(z)
     S = np.asarray(sensors_xy_m, dtype=float).reshape(n, 2)
-    sig = np.broadcast_to(np.asarray(sigma_rad, dtype=float), (n,))
+    sig = per_bearing(sigma_rad, n, float)
     var0 = sig * sig + float(common_sigma_rad) ** 2
-    sp = np.broadcast_to(np.asarray(position_sigma_m, dtype=float), (n,))
+    sp = per_bearing(position_sigma_m, n, float)
     sp2 = sp * sp
-    amb = np.broadcast_to(np.asarray(ambiguous, dtype=bool), (n,))
+    amb = per_bearing(ambiguous, n, bool)
     if not (np.all(np.isfinite(z)) and np.all(np.isfinite(S)) and np.all(sig > 0)):
         raise ValueError("bearings, sensors and sigma_rad must be finite (sigma > 0)")
     if prior_cov is None:
