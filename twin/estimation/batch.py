@@ -728,6 +728,8 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
     status = STATUS_MAX_ITER
     it = 0
     tol2 = tol_sigma * tol_sigma
+    ra = rb = math.nan  # the last rejected trial point (never 0.0, whose sign the comparison ignores)
+    rejected = None
     while it < max_iter:
         it += 1
         tr = F00 + F11
@@ -747,7 +749,10 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
         d1 = (a * g1 - b * g0) / det
         step2 = F00 * d0 * d0 + 2.0 * F01 * d0 * d1 + F11 * d1 * d1
         na, nb = xa + d0, xb + d1
-        lin = prob.linearize(na, nb)
+        if na == ra and nb == rb and na != 0.0 and nb != 0.0:
+            lin = rejected  # the larger damping moved the step by less than rounding: that point again
+        else:
+            lin = prob.linearize(na, nb)
         Jn = lin[0]
         if Jn <= J:
             xa, xb = na, nb
@@ -761,6 +766,7 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
                 status = STATUS_CONVERGED
                 break
         else:
+            ra, rb, rejected = na, nb, lin
             mu *= 10.0
             if mu > 1e12:
                 # no descent step exists: a stationary point (or numerically flat)

@@ -73,15 +73,16 @@ def _line_crossings(z, S) -> np.ndarray:
     """All pairwise crossings of the bearing lines (either half), (k, 2) m."""
     n = len(z)
     out = []
-    c, s = np.cos(z), np.sin(z)
+    c, s = np.cos(z).tolist(), np.sin(z).tolist()  # Python floats: the same arithmetic, no numpy scalars
+    sx, sy = S[:, 0].tolist(), S[:, 1].tolist()
     for i in range(n):
         for j in range(i + 1, n):
             cross = c[i] * s[j] - s[i] * c[j]
             if abs(cross) < 0.035:  # lines within 2 deg of parallel
                 continue
-            ex, ey = S[j, 0] - S[i, 0], S[j, 1] - S[i, 1]
+            ex, ey = sx[j] - sx[i], sy[j] - sy[i]
             t = (ex * s[j] - ey * c[j]) / cross
-            out.append((S[i, 0] + t * c[i], S[i, 1] + t * s[i]))
+            out.append((sx[i] + t * c[i], sy[i] + t * s[i]))
     return np.array(out).reshape(-1, 2)
 
 
