@@ -131,42 +131,52 @@ class World:
             pose = robot.vehicle.pose()
             robot.radio.send("base", {"pose": (pose.x_m, pose.y_m), "soc": robot.battery.state().soc}, topic="status")
 
-    def _recorder(self, period_s: float):
+    def _recorder(self, period_s: float) -> None:
         """Poses, battery and moving tags' truth for the recording (only with a telemetry sink
-        attached). A pose evaluates the motion plan once: the true position, and the GPS's
-        error on it for the estimate (``SimVehicle.pose``), which the links' distances use too."""
-        tel, positions = self.telemetry, self.network.positions
+        attached), every ``period_s`` from now. A pose evaluates the motion plan once: the true
+        position, and the GPS's error on it for the estimate (``SimVehicle.pose``), which the
+        links' distances use too. One event per pass, scheduled as a process's start and
+        timeouts would be (the same order among equal times), but a bare callback: no
+        process to resume. The summary's ``events`` leaves them out (``recorder_events``), so
+        it is the same with or without a sink."""
+        env, tel, positions = self.env, self.telemetry, self.network.positions
+        write = tel.write
         link_up: dict = {}
+        links = [(a, b, link, link.model.range_m) for (a, b), link in self.network.links.items()]
         moving = [(t.name, fish) for t, _, fish in self.tags if fish.model != "fixed"]
-        next_step = {name: max(1, math.ceil(self.env.now / fish.step_s)) for name, fish in moving}
-        robots = [(r.name, self.bodies[r.name], r.gps, r.battery) for r in self.robots]
-        while True:
-            # one event processed per pass (the process's start, then each timeout): the
-            # summary's ``events`` leaves them out, so it is the same with or without a sink
+        next_step = {name: max(1, math.ceil(env.now / fish.step_s)) for name, fish in moving}
+        robots = [(r.name, self.bodies[r.name], r.gps.error_at) for r in self.robots]
+        tick = _Tick(env)
+
+        def sample(_event) -> None:
             self.recorder_events += 1
-            now = self.env.now
-            poses = [(name, body.pose_at(now), gps.error_at(now), battery) for name, body, gps, battery in robots]
-            xy = {name: (x, y) for name, (x, y, _), _, _ in poses}
-            for (a, b), link in self.network.links.items():  # comm links, drawn while up
-                pa = xy[a] if a in xy else positions[a]()
-                pb = xy[b] if b in xy else positions[b]()
-                d = math.hypot(pa[0] - pb[0], pa[1] - pb[1])  # Network.distance
-                up = d <= link.model.range_m and link.up_at(now)
-                if link_up.get((a, b)) != up:
-                    link_up[(a, b)] = up
-                    tel.emit("link", now, a=a, b=b, up=up, distance_m=d)
+            now = env.now
+            t = float(now)
+            poses = [(name, body, body.pose_at(now), error_at(now)) for name, body, error_at in robots]
+            if links:
+                xy = {name: (x, y) for name, _, (x, y, _), _ in poses}
+                for a, b, link, range_m in links:  # comm links, drawn while up
+                    pa = xy[a] if a in xy else positions[a]()
+                    pb = xy[b] if b in xy else positions[b]()
+                    d = math.hypot(pa[0] - pb[0], pa[1] - pb[1])  # Network.distance
+                    up = d <= range_m and link.up_at(now)
+                    if link_up.get((a, b)) != up:
+                        link_up[(a, b)] = up
+                        tel.emit("link", now, a=a, b=b, up=up, distance_m=d)
             for name, fish in moving:  # a moving tag's truth at each motion step passed
                 while next_step[name] * fish.step_s <= now:
                     k_t = next_step[name] * fish.step_s
                     tel.emit("tag", k_t, tag=name, true_xy_m=fish.position_at(k_t).tolist())
                     next_step[name] += 1
-            for name, (x, y, h), (ex, ey, fix, eh), battery in poses:
-                tel.emit("pose", now, robot=name, true_xy_m=[x, y], est_xy_m=[x + ex, y + ey], heading_rad=h + eh,
-                         fix=fix)
-                b = battery.state()
-                tel.emit("battery", now, robot=name, soc=b.soc, voltage_v=b.voltage_v, power_w=b.power_w,
-                         energy_used_wh=b.energy_used_wh)
-            yield self.env.timeout(period_s)
+            for name, body, (x, y, h), (ex, ey, fix, eh) in poses:
+                write({"kind": "pose", "t_s": t, "robot": name, "true_xy_m": [x, y], "est_xy_m": [x + ex, y + ey],
+                       "heading_rad": h + eh, "fix": fix})
+                soc, v, p, used, _ = body.battery_reading()
+                write({"kind": "battery", "t_s": t, "robot": name, "soc": soc, "voltage_v": v, "power_w": p,
+                       "energy_used_wh": used})
+            tick.again(sample, period_s)
+
+        tick.again(sample, 0, simpy.events.URGENT)
 
     def run(self, until_s: float | None = None, resume=None) -> dict:
         """Run the mission; ``resume`` (``twin.record.resume.ResumePoint``): continue that
@@ -186,7 +196,7 @@ class World:
                 tel.emit("run_start", 0.0, **self._run_start())
             else:
                 tel.emit("resume", env.now, **resume.record())
-            env.process(self._recorder(5.0))
+            self._recorder(5.0)
         for robot in self.robots:
             if self.network.link(robot.name, "base") is not None:
                 self._reporters[robot.name] = env.process(self._reporter(robot, s.comms.report_period_s))
@@ -309,6 +319,19 @@ class World:
             "log": ctx.events[-50:],
             **({} if extra is None else extra(ctx, truth_xy=self._tag_xy)),
         }
+
+
+class _Tick(simpy.Event):
+    """One event object scheduled again and again, each time with one callback (an event
+    from ``schedule``: one eid, as a ``Timeout`` or a process's start would take)."""
+
+    def __init__(self, env) -> None:
+        super().__init__(env)
+        self._ok, self._value = True, None
+
+    def again(self, callback, delay: float, priority=simpy.events.NORMAL) -> None:
+        self.callbacks = [callback]
+        self.env.schedule(self, priority, delay)
 
 
 def _nees(error_xy_m: np.ndarray, cov_m2) -> float | None:

@@ -100,17 +100,22 @@ class Body:
             return 0.0
         return float(self.battery.time_to_cutoff(self.total_power_w + extra_w))
 
-    def battery_state(self):
+    def battery_state(self) -> BatteryState:
         """Battery reading at ``env.now`` without integrating (see ``SimBattery.state``)."""
-        b, p = self.battery, self.total_power_w
+        return BatteryState(*self.battery_reading())
+
+    def battery_reading(self) -> tuple[float, float, float, float, bool]:
+        """``battery_state``'s fields as a tuple: (soc, voltage_v, power_w, energy_used_wh,
+        empty); the draw since the last change, ``total_power_w`` (piecewise constant), is
+        charged up to ``env.now`` or the cut-off, whichever comes first."""
+        b, p = self.battery, sum(self.loads.values())
         if b.empty:
-            return BatteryState(float(b.soc), float(b.voltage(p)), p, float(b.energy_used_wh), True)
+            return float(b.soc), float(b.voltage(p)), p, float(b.energy_used_wh), True
         pending_s = float(self.env.now) - self._t_power
         dt = min(pending_s, b.time_to_cutoff(p)) if p > 0 else 0.0
         used_wh = p * dt / 3600.0
         soc = b.soc - used_wh / b.capacity_wh
-        empty = dt < pending_s
-        return BatteryState(float(soc), float(b.voltage(p, soc=soc)), p, float(b.energy_used_wh + used_wh), empty)
+        return float(soc), float(b.voltage(p, soc=soc)), p, float(b.energy_used_wh + used_wh), dt < pending_s
 
     @property
     def empty(self) -> bool:
