@@ -85,10 +85,10 @@ _FAST = json.JSONEncoder(separators=(",", ":"), default=_numpy_default, check_ci
 _STRICT = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
 _STR = json.encoder.encode_basestring_ascii  # how the encoders above write a text (ensure_ascii), in C
 
-# The recorder's pose and battery records (three quarters of a simulated journal) by one
-# %-format each: the bytes the encoder writes, at half its cost (``repr`` of a float is
-# what it writes too). Any other shape (numpy or non-finite values, a hardware record's
-# None or wall_time, other keys) is the encoder's.
+# The recorder's pose and battery records (three quarters of a simulated journal) and the
+# receiver's samples by one %-format each: the bytes the encoder writes, at half its cost
+# (``repr`` of a float is what it writes too). Any other shape (numpy or non-finite values,
+# a hardware record's None or wall_time, other keys) is the encoder's.
 _POSE_KEYS = ("kind", "t_s", "robot", "true_xy_m", "est_xy_m", "heading_rad", "fix")
 _POSE = '{"kind":"pose","t_s":%r,"robot":%s,"true_xy_m":[%r,%r],"est_xy_m":[%r,%r],"heading_rad":%r,"fix":%s'
 _BATTERY_KEYS = ("kind", "t_s", "robot", "soc", "voltage_v", "power_w", "energy_used_wh")
@@ -118,7 +118,29 @@ def _battery_head(r: dict[str, Any]) -> str | None:
     return _BATTERY % (t, _STR(robot), soc, v, p, e)
 
 
-_HEADS = {"pose": _pose_head, "battery": _battery_head}
+_SAMPLE_KEYS = ("kind", "t_s", "robot", "sweep_id", "frequency_mhz", "servo_rad", "bearing_world_rad", "rssi_dbm",
+                "n_pulses")
+_SAMPLE = ('{"kind":"sample","t_s":%r,"robot":%s,"sweep_id":%s,"frequency_mhz":%r,"servo_rad":%r,'
+           '"bearing_world_rad":%r,"rssi_dbm":%s,"n_pulses":%s')
+
+
+def _sample_head(r: dict[str, Any]) -> str | None:
+    if tuple(r) != _SAMPLE_KEYS:
+        return None
+    _, t, robot, sweep, f, servo, bearing, rssi, n = r.values()
+    s = t + f + servo + bearing if float is type(t) is type(f) is type(servo) is type(bearing) else None
+    if s is None or s - s != 0.0 or type(robot) is not str or type(sweep) is not int or type(n) is not int:
+        return None
+    if rssi is None:
+        rssi = "null"
+    elif type(rssi) is float and rssi - rssi == 0.0:
+        rssi = repr(rssi)
+    else:
+        return None
+    return _SAMPLE % (t, _STR(robot), sweep, f, servo, bearing, rssi, n)
+
+
+_HEADS = {"pose": _pose_head, "battery": _battery_head, "sample": _sample_head}
 
 
 def _head(record: dict[str, Any]) -> str:
