@@ -13,7 +13,6 @@ import time
 
 import numpy as np
 import simpy
-import simpy.rt
 
 from twin import rng as rngs
 from twin.devices import Robot
@@ -134,15 +133,12 @@ class World:
 
     def _recorder(self, period_s: float) -> None:
         """Poses, battery and moving tags' truth for the recording (only with a telemetry sink
-        attached), every ``period_s`` from now. A pass is one event, scheduled as a process's
-        start and timeouts would be (the same order among equal times) but a bare callback;
-        the summary's ``events`` leaves them out (``recorder_events``), so it is the same with
-        or without a sink. A pass takes what changes (the true pose, links, moving tags, the
-        battery's ``power_segment``); its records are written in a batch with the passes
-        before it, before any other record goes out (``Telemetry.hold``), in the order they
-        were taken: the estimate adds the GPS's error (``SimVehicle.pose``: a function of the
-        time), the battery reading is ``Body.reading_at`` the pass. A live (real-time) run
-        writes each pass as it is taken."""
+        attached), every ``period_s`` from now. A pose evaluates the motion plan once: the true
+        position, and the GPS's error on it for the estimate (``SimVehicle.pose``), which the
+        links' distances use too. One event per pass, scheduled as a process's start and
+        timeouts would be (the same order among equal times), but a bare callback: no
+        process to resume. The summary's ``events`` leaves them out (``recorder_events``), so
+        it is the same with or without a sink."""
         env, tel, positions = self.env, self.telemetry, self.network.positions
         write = tel.write
         link_up: dict = {}
@@ -150,17 +146,15 @@ class World:
         moving = [(t.name, fish) for t, _, fish in self.tags if fish.model != "fixed"]
         next_step = {name: max(1, math.ceil(env.now / fish.step_s)) for name, fish in moving}
         robots = [(r.name, self.bodies[r.name], r.gps.error_at) for r in self.robots]
-        held = 1 if isinstance(env, simpy.rt.RealtimeEnvironment) else 64  # passes held at most
-        passes: list = []  # (t_s, records taken at it, [(name, body, error_at, pose, power_segment)])
         tick = _Tick(env)
 
         def sample(_event) -> None:
             self.recorder_events += 1
             now = env.now
-            taken = [(name, body, error_at, body.pose_at(now), body.power_segment()) for name, body, error_at in robots]
-            records = []
+            t = float(now)
+            poses = [(name, body, body.pose_at(now), error_at(now)) for name, body, error_at in robots]
             if links:
-                xy = {name: (x, y) for name, _, _, (x, y, _), _ in taken}
+                xy = {name: (x, y) for name, _, (x, y, _), _ in poses}
                 for a, b, link, range_m in links:  # comm links, drawn while up
                     pa = xy[a] if a in xy else positions[a]()
                     pb = xy[b] if b in xy else positions[b]()
@@ -168,32 +162,20 @@ class World:
                     up = d <= range_m and link.up_at(now)
                     if link_up.get((a, b)) != up:
                         link_up[(a, b)] = up
-                        records.append({"kind": "link", "t_s": float(now), "a": a, "b": b, "up": up, "distance_m": d})
+                        tel.emit("link", now, a=a, b=b, up=up, distance_m=d)
             for name, fish in moving:  # a moving tag's truth at each motion step passed
                 while next_step[name] * fish.step_s <= now:
                     k_t = next_step[name] * fish.step_s
-                    records.append({"kind": "tag", "t_s": float(k_t), "tag": name,
-                                    "true_xy_m": fish.position_at(k_t).tolist()})
+                    tel.emit("tag", k_t, tag=name, true_xy_m=fish.position_at(k_t).tolist())
                     next_step[name] += 1
-            passes.append((float(now), records, taken))
-            if len(passes) >= held:
-                flush()
+            for name, body, (x, y, h), (ex, ey, fix, eh) in poses:
+                write({"kind": "pose", "t_s": t, "robot": name, "true_xy_m": [x, y], "est_xy_m": [x + ex, y + ey],
+                       "heading_rad": h + eh, "fix": fix})
+                soc, v, p, used, _ = body.battery_reading()
+                write({"kind": "battery", "t_s": t, "robot": name, "soc": soc, "voltage_v": v, "power_w": p,
+                       "energy_used_wh": used})
             tick.again(sample, period_s)
 
-        def flush() -> None:
-            for t, records, taken in passes:
-                for rec in records:
-                    write(rec)
-                for name, body, error_at, (x, y, h), segment in taken:
-                    ex, ey, fix, eh = error_at(t)
-                    write({"kind": "pose", "t_s": t, "robot": name, "true_xy_m": [x, y], "est_xy_m": [x + ex, y + ey],
-                           "heading_rad": h + eh, "fix": fix})
-                    soc, v, p, used, _ = body.reading_at(segment, t)
-                    write({"kind": "battery", "t_s": t, "robot": name, "soc": soc, "voltage_v": v, "power_w": p,
-                           "energy_used_wh": used})
-            passes.clear()
-
-        tel.hold(flush)
         tick.again(sample, 0, simpy.events.URGENT)
 
     def run(self, until_s: float | None = None, resume=None) -> dict:

@@ -77,7 +77,6 @@ class Telemetry:
     def __init__(self, sinks: list[Sink] | None = None, wall_clock: Callable[[], float] | None = None) -> None:
         self.sinks: list[Sink] = list(sinks or [])
         self.wall_clock = wall_clock
-        self._flush: Callable[[], None] | None = None
 
     @property
     def enabled(self) -> bool:
@@ -91,29 +90,17 @@ class Telemetry:
             return
         if kind not in KINDS:
             raise ValueError(f"unknown telemetry kind {kind!r}")
-        if self._flush is not None:
-            self._flush()
         self.write({"kind": kind, "t_s": float(t_s), **fields})
 
-    def hold(self, flush: Callable[[], None]) -> None:
-        """Records held back by their producer (the world's recorder: its samples, written
-        in batches): ``flush()`` writes them (by ``write``), and is called before any other
-        record goes out and at close, so the sinks see every record in the order taken."""
-        if self._flush is not None:
-            self._flush()
-        self._flush = flush
-
     def write(self, record: dict[str, Any]) -> None:
-        """A record built by its producer (``kind`` one of ``KINDS``, ``t_s`` a float, the
-        kind's fields) to every sink, as ``emit`` would, but before anything held back."""
+        """A record built by its emitter (``kind`` one of ``KINDS``, ``t_s`` a float, the
+        kind's fields; the world's recorder) to every sink, as ``emit`` would."""
         if self.wall_clock is not None:
             record["wall_time"] = self.wall_clock()
         for sink in self.sinks:
             sink.write(record)
 
     def close(self) -> None:
-        if self._flush is not None:
-            self._flush()
         for sink in self.sinks:
             sink.close()
 

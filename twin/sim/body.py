@@ -106,30 +106,16 @@ class Body:
 
     def battery_reading(self) -> tuple[float, float, float, float, bool]:
         """``battery_state``'s fields as a tuple: (soc, voltage_v, power_w, energy_used_wh,
-        empty)."""
-        return self.reading_at(self.power_segment(), self.env.now)
-
-    def power_segment(self) -> tuple:
-        """The battery since the last change of draw, which lasts until the next one
-        (``integrate``): (from_s, power_w = ``total_power_w``, soc, energy_used_wh, empty,
-        seconds to cut-off at that draw). ``reading_at`` reads it at any time in it."""
+        empty); the draw since the last change, ``total_power_w`` (piecewise constant), is
+        charged up to ``env.now`` or the cut-off, whichever comes first."""
         b, p = self.battery, sum(self.loads.values())
         if b.empty:
-            return self._t_power, p, b.soc, b.energy_used_wh, True, 0.0
-        return self._t_power, p, b.soc, b.energy_used_wh, False, b.time_to_cutoff(p) if p > 0 else 0.0
-
-    def reading_at(self, segment: tuple, t_s: float) -> tuple[float, float, float, float, bool]:
-        """The battery reading (``battery_reading``) at ``t_s`` in a ``power_segment``: its
-        draw charged up to ``t_s`` or the cut-off, whichever comes first."""
-        t0, p, soc, used_wh, empty, cutoff_s = segment
-        b = self.battery
-        if empty:
-            return float(soc), float(b.voltage(p, soc=soc)), p, float(used_wh), True
-        pending_s = float(t_s) - t0
-        dt = min(pending_s, cutoff_s) if p > 0 else 0.0
-        more_wh = p * dt / 3600.0
-        soc = soc - more_wh / b.capacity_wh
-        return float(soc), float(b.voltage(p, soc=soc)), p, float(used_wh + more_wh), dt < pending_s
+            return float(b.soc), float(b.voltage(p)), p, float(b.energy_used_wh), True
+        pending_s = float(self.env.now) - self._t_power
+        dt = min(pending_s, b.time_to_cutoff(p)) if p > 0 else 0.0
+        used_wh = p * dt / 3600.0
+        soc = b.soc - used_wh / b.capacity_wh
+        return float(soc), float(b.voltage(p, soc=soc)), p, float(b.energy_used_wh + used_wh), dt < pending_s
 
     @property
     def empty(self) -> bool:
