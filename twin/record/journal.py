@@ -143,16 +143,20 @@ def _sample_head(r: dict[str, Any]) -> str | None:
 _HEADS = {"pose": _pose_head, "battery": _battery_head, "sample": _sample_head}
 
 
+def _encoded_head(record: dict[str, Any]) -> str:
+    """``dumps(record)`` without its closing brace, by the encoder."""
+    text = _FAST(record)[:-1]  # numpy values by the encoder's hook, in C
+    if "NaN" in text or "Infinity" in text:  # a non-finite float somewhere (or the word in a text)
+        text = _STRICT(_jsonable(record))[:-1]
+    return text
+
+
 def _head(record: dict[str, Any]) -> str:
     """``dumps(record)`` without its closing brace."""
     kind = record.get("kind")
     fast = _HEADS.get(kind) if type(kind) is str else None
     text = None if fast is None else fast(record)
-    if text is None:
-        text = _FAST(record)[:-1]  # numpy values by the encoder's hook, in C
-        if "NaN" in text or "Infinity" in text:  # a non-finite float somewhere (or the word in a text)
-            text = _STRICT(_jsonable(record))[:-1]
-    return text
+    return _encoded_head(record) if text is None else text
 
 
 def dumps(record: dict[str, Any]) -> str:
@@ -241,18 +245,25 @@ class JournalWriter:
             self._syncer.start()
 
     def write(self, record: dict[str, Any]) -> None:
-        if "crc" in record:
-            raise ValueError("a journal record may not have a field named 'crc' (the journal's seal)")
-        line, self._crc = _seal_head(_head(record), self._crc)
+        kind = record["kind"]
+        fast = _HEADS.get(kind) if type(kind) is str else None
+        head = None if fast is None else fast(record)  # (a shape it knows has no crc)
+        if head is None:
+            if "crc" in record:
+                raise ValueError("a journal record may not have a field named 'crc' (the journal's seal)")
+            head = _encoded_head(record)
+        data = head.encode()  # _seal_head, inline
+        crc = self._crc = zlib.crc32(data, self._crc)
+        line = data + b',"crc":"%08x"}\n' % crc
         if self.fsync:
             self._write_all(line)
             self._dirty = True
-            if record["kind"] in DURABLE_KINDS:
+            if kind in DURABLE_KINDS:
                 self._sync()
             return
         self._buf.append(line)
         self._size += len(line)
-        if record["kind"] in DURABLE_KINDS or self._size >= _BUFFER_BYTES:
+        if kind in DURABLE_KINDS or self._size >= _BUFFER_BYTES:
             self._drain()
 
     def _write_all(self, data: bytes) -> None:

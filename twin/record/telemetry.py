@@ -90,7 +90,11 @@ class Telemetry:
             return
         if kind not in KINDS:
             raise ValueError(f"unknown telemetry kind {kind!r}")
-        self.write({"kind": kind, "t_s": float(t_s), **fields})
+        record = {"kind": kind, "t_s": float(t_s), **fields}
+        if self.wall_clock is not None:
+            record["wall_time"] = self.wall_clock()
+        for sink in self.sinks:
+            sink.write(record)
 
     def write(self, record: dict[str, Any]) -> None:
         """A record built by its emitter (``kind`` one of ``KINDS``, ``t_s`` a float, the

@@ -104,18 +104,31 @@ class Body:
         """Battery reading at ``env.now`` without integrating (see ``SimBattery.state``)."""
         return BatteryState(*self.battery_reading())
 
+    _segment: tuple = ()  # battery_reading's last (key, draw state), see there
+
     def battery_reading(self) -> tuple[float, float, float, float, bool]:
         """``battery_state``'s fields as a tuple: (soc, voltage_v, power_w, energy_used_wh,
         empty); the draw since the last change, ``total_power_w`` (piecewise constant), is
-        charged up to ``env.now`` or the cut-off, whichever comes first."""
+        charged up to ``env.now`` or the cut-off, whichever comes first. What does not
+        change until the next ``integrate`` (the state at the last one, the time to cut-off
+        at this draw) is kept from the last reading with the same (time, draw, energy)."""
         b, p = self.battery, sum(self.loads.values())
-        if b.empty:
-            return float(b.soc), float(b.voltage(p)), p, float(b.energy_used_wh), True
-        pending_s = float(self.env.now) - self._t_power
-        dt = min(pending_s, b.time_to_cutoff(p)) if p > 0 else 0.0
-        used_wh = p * dt / 3600.0
-        soc = b.soc - used_wh / b.capacity_wh
-        return float(soc), float(b.voltage(p, soc=soc)), p, float(b.energy_used_wh + used_wh), dt < pending_s
+        key = (self._t_power, p, b._e_j, b.empty)
+        seg = self._segment
+        if not seg or seg[0] != key:
+            if b.empty:
+                seg = (key, float(b.soc), float(b.voltage(p)), float(b.energy_used_wh), 0.0)
+            else:
+                seg = (key, b.soc, 0.0, b.energy_used_wh, b.time_to_cutoff(p) if p > 0 else 0.0)
+            self._segment = seg
+        _, soc, v, used_wh, cutoff_s = seg
+        if key[3]:
+            return soc, v, p, used_wh, True
+        pending_s = float(self.env.now) - key[0]
+        dt = min(pending_s, cutoff_s) if p > 0 else 0.0
+        more_wh = p * dt / 3600.0
+        soc = soc - more_wh / b.capacity_wh
+        return float(soc), float(b.voltage(p, soc=soc)), p, float(used_wh + more_wh), dt < pending_s
 
     @property
     def empty(self) -> bool:
