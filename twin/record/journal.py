@@ -85,10 +85,10 @@ _FAST = json.JSONEncoder(separators=(",", ":"), default=_numpy_default, check_ci
 _STRICT = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
 _STR = json.encoder.encode_basestring_ascii  # how the encoders above write a text (ensure_ascii), in C
 
-# The recorder's pose and battery records (three quarters of a simulated journal) by one
-# %-format each: the bytes the encoder writes, at half its cost (``repr`` of a float is
-# what it writes too). Any other shape (numpy or non-finite values, a hardware record's
-# None or wall_time, other keys) is the encoder's.
+# The recorder's pose and battery records (three quarters of a simulated journal) and the
+# receiver's samples by one %-format each: the bytes the encoder writes, at half its cost
+# (``repr`` of a float is what it writes too). Any other shape (numpy or non-finite values,
+# a hardware record's None or wall_time, other keys) is the encoder's.
 _POSE_KEYS = ("kind", "t_s", "robot", "true_xy_m", "est_xy_m", "heading_rad", "fix")
 _POSE = '{"kind":"pose","t_s":%r,"robot":%s,"true_xy_m":[%r,%r],"est_xy_m":[%r,%r],"heading_rad":%r,"fix":%s'
 _BATTERY_KEYS = ("kind", "t_s", "robot", "soc", "voltage_v", "power_w", "energy_used_wh")
@@ -118,7 +118,37 @@ def _battery_head(r: dict[str, Any]) -> str | None:
     return _BATTERY % (t, _STR(robot), soc, v, p, e)
 
 
-_HEADS = {"pose": _pose_head, "battery": _battery_head}
+_SAMPLE_KEYS = ("kind", "t_s", "robot", "sweep_id", "frequency_mhz", "servo_rad", "bearing_world_rad", "rssi_dbm",
+                "n_pulses")
+_SAMPLE = ('{"kind":"sample","t_s":%r,"robot":%s,"sweep_id":%s,"frequency_mhz":%r,"servo_rad":%r,'
+           '"bearing_world_rad":%r,"rssi_dbm":%s,"n_pulses":%s')
+
+
+def _sample_head(r: dict[str, Any]) -> str | None:
+    if tuple(r) != _SAMPLE_KEYS:
+        return None
+    _, t, robot, sweep, f, servo, bearing, rssi, n = r.values()
+    s = t + f + servo + bearing if float is type(t) is type(f) is type(servo) is type(bearing) else None
+    if s is None or s - s != 0.0 or type(robot) is not str or type(sweep) is not int or type(n) is not int:
+        return None
+    if rssi is None:
+        rssi = "null"
+    elif type(rssi) is float and rssi - rssi == 0.0:
+        rssi = repr(rssi)
+    else:
+        return None
+    return _SAMPLE % (t, _STR(robot), sweep, f, servo, bearing, rssi, n)
+
+
+_HEADS = {"pose": _pose_head, "battery": _battery_head, "sample": _sample_head}
+
+
+def _encoded_head(record: dict[str, Any]) -> str:
+    """``dumps(record)`` without its closing brace, by the encoder."""
+    text = _FAST(record)[:-1]  # numpy values by the encoder's hook, in C
+    if "NaN" in text or "Infinity" in text:  # a non-finite float somewhere (or the word in a text)
+        text = _STRICT(_jsonable(record))[:-1]
+    return text
 
 
 def _head(record: dict[str, Any]) -> str:
@@ -126,11 +156,7 @@ def _head(record: dict[str, Any]) -> str:
     kind = record.get("kind")
     fast = _HEADS.get(kind) if type(kind) is str else None
     text = None if fast is None else fast(record)
-    if text is None:
-        text = _FAST(record)[:-1]  # numpy values by the encoder's hook, in C
-        if "NaN" in text or "Infinity" in text:  # a non-finite float somewhere (or the word in a text)
-            text = _STRICT(_jsonable(record))[:-1]
-    return text
+    return _encoded_head(record) if text is None else text
 
 
 def dumps(record: dict[str, Any]) -> str:
@@ -219,18 +245,25 @@ class JournalWriter:
             self._syncer.start()
 
     def write(self, record: dict[str, Any]) -> None:
-        if "crc" in record:
-            raise ValueError("a journal record may not have a field named 'crc' (the journal's seal)")
-        line, self._crc = _seal_head(_head(record), self._crc)
+        kind = record["kind"]
+        fast = _HEADS.get(kind) if type(kind) is str else None
+        head = None if fast is None else fast(record)  # (a shape it knows has no crc)
+        if head is None:
+            if "crc" in record:
+                raise ValueError("a journal record may not have a field named 'crc' (the journal's seal)")
+            head = _encoded_head(record)
+        data = head.encode()  # _seal_head, inline
+        crc = self._crc = zlib.crc32(data, self._crc)
+        line = data + b',"crc":"%08x"}\n' % crc
         if self.fsync:
             self._write_all(line)
             self._dirty = True
-            if record["kind"] in DURABLE_KINDS:
+            if kind in DURABLE_KINDS:
                 self._sync()
             return
         self._buf.append(line)
         self._size += len(line)
-        if record["kind"] in DURABLE_KINDS or self._size >= _BUFFER_BYTES:
+        if kind in DURABLE_KINDS or self._size >= _BUFFER_BYTES:
             self._drain()
 
     def _write_all(self, data: bytes) -> None:

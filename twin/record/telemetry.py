@@ -96,6 +96,14 @@ class Telemetry:
         for sink in self.sinks:
             sink.write(record)
 
+    def write(self, record: dict[str, Any]) -> None:
+        """A record built by its emitter (``kind`` one of ``KINDS``, ``t_s`` a float, the
+        kind's fields; the world's recorder) to every sink, as ``emit`` would."""
+        if self.wall_clock is not None:
+            record["wall_time"] = self.wall_clock()
+        for sink in self.sinks:
+            sink.write(record)
+
     def close(self) -> None:
         for sink in self.sinks:
             sink.close()
