@@ -96,11 +96,8 @@ class MotionPlan:
         if not rows:  # at rest: one empty turn phase
             rows = [(self.t0, 0.0, TURN, 0.0, 0.0, 0.0, heading0_rad, 0.0,
                      self.start[0], self.start[1], 0.0, 0.0, 0.0)]
-        cols = list(zip(*rows))  # rows hold Python floats (kind: int)
-        for name, col in zip(self._FIELDS, cols):
-            setattr(self, "_" + name, np.array(col, dtype=int if name == "kind" else float))
-        self._tl = self._t.tolist()  # for scalar bisect
-        self._rows = rows
+        self._rows = rows  # Python floats (kind: int); the columns as arrays on first vector use
+        self._tl = [float(r[0]) for r in rows]  # for scalar bisect
         last = rows[-1]
         self.t_end = float(last[0] + last[1])
         x, y, h, _, s = self._eval_scalar(len(rows) - 1, last[1])
@@ -113,6 +110,17 @@ class MotionPlan:
         """Pin the end state to exact values (removes float round-off of the last leg)."""
         self.end = (float(end_xy[0]), float(end_xy[1]))
         self.distance_m = float(distance_m)
+
+    def __getattr__(self, name: str):
+        """The phase table's columns (``_t``, ``_dur``, ... of ``_FIELDS``) as arrays, built
+        on first use: most plans (a dwell's truncation, a short leg) are only ever queried
+        one time at a time."""
+        rows = self.__dict__.get("_rows")
+        if rows is None or name[1:] not in self._FIELDS or name[:1] != "_":
+            raise AttributeError(name)
+        for field, col in zip(self._FIELDS, zip(*rows)):
+            setattr(self, "_" + field, np.array(col, dtype=int if field == "kind" else float))
+        return self.__dict__[name]
 
     # ------------------------------------------------------------------ scalar queries
     def _eval_scalar(self, k: int, dt: float):
@@ -222,9 +230,29 @@ class MotionPlan:
     def speed_integrals(self, t_from_s: float | None = None, t_to_s: float | None = None):
         """Exact integrals over [t_from, t_to] (default: the whole plan) for power models:
         ``np.array([turning_s, moving_s, int v dt (m), int v^2 dt (m^2/s),
-        int v^3 dt (m^3/s^2)])``. ``moving_s`` counts drive phases (speed > 0 inside)."""
+        int v^3 dt (m^3/s^2)])``. ``moving_s`` counts drive phases (speed > 0 inside).
+        A plan of a few phases (a leg: four) is integrated row by row in floats and summed
+        as numpy sums (``_np_sum``): the same values as the array code, without its overhead."""
         ta = self.t0 if t_from_s is None else float(t_from_s)
         tb = self.t_end if t_to_s is None else float(t_to_s)
+        if len(self._rows) > 16:
+            return self._speed_integrals(ta, tb)
+        turn, td, i1, i2, i3 = [], [], [], [], []
+        for t, dur, kind, _, v0, a, _, _, _, _, _, _, _ in self._rows:
+            end = t + dur
+            lo, hi = min(max(ta, t), end), min(max(tb, t), end)
+            T = max(hi - lo, 0.0)
+            if kind != DRIVE:
+                turn.append(T)
+                T = 0.0
+            va, vb = v0 + a * (lo - t), v0 + a * (hi - t)
+            td.append(T)
+            i1.append(T * (va + vb) / 2)
+            i2.append(T * (va * va + va * vb + vb * vb) / 3)
+            i3.append(T * (va + vb) * (va * va + vb * vb) / 4)
+        return np.array([_np_sum(turn), _np_sum(td), _np_sum(i1), _np_sum(i2), _np_sum(i3)])
+
+    def _speed_integrals(self, ta: float, tb: float) -> np.ndarray:
         ends = self._t + self._dur
         lo = np.minimum(np.maximum(ta, self._t), ends)  # np.clip, which is slow on small arrays
         hi = np.minimum(np.maximum(tb, self._t), ends)
@@ -280,6 +308,31 @@ class MotionPlan:
                              -self.accel_mps2) + row[6:])
         return MotionPlan(rows, self.t0, self.start, self.heading0, self.accel_mps2,
                           self.waypoints)
+
+
+def _np_sum(x: list, lo: int = 0, n: int | None = None) -> float:
+    """``float(np.sum(np.array(x)))`` bit for bit: numpy's pairwise summation of a float64
+    array (sequential below 8 terms, eight partial sums up to 128, halves above), from 0."""
+    if n is None:
+        return 0.0 + _np_sum(x, 0, len(x))
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += x[i]
+        return res
+    if n <= 128:
+        r = x[lo:lo + 8]
+        m = n - n % 8
+        for i in range(lo + 8, lo + m, 8):
+            for j in range(8):
+                r[j] += x[i + j]
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        for i in range(lo + m, lo + n):
+            res += x[i]
+        return res
+    n2 = n // 2
+    n2 -= n2 % 8
+    return _np_sum(x, lo, n2) + _np_sum(x, lo + n2, n - n2)
 
 
 def plan_motion(points: Sequence[Sequence[float]], heading0_rad: float | None = None,
