@@ -123,7 +123,7 @@ class Battery:
         self.r_ohm = float(internal_resistance_ohm)
         self._e_j = soc0 * self.capacity_wh * 3600.0  # remaining, joules
         self._e0_j = self._e_j
-        self._cutoff: dict[float, float] = {}  # draw (W) -> cut-off SOC
+        self._cutoff: dict[float, tuple[float, float]] = {}  # draw (W) -> (cut-off SOC, its energy J)
         self.empty = self.soc <= self.cutoff_soc
 
     # ------------------------------------------------------------------ state
@@ -165,11 +165,16 @@ class Battery:
     def cutoff_soc_at(self, power_w: float) -> float:
         """SOC at which the pack reaches cut-off while delivering ``power_w`` (a function
         of the draw alone: the last few draws' values are kept)."""
+        return self._cutoff_at(power_w)[0]
+
+    def _cutoff_at(self, power_w: float) -> tuple[float, float]:
+        """(cut-off SOC, remaining energy at cut-off J) at ``power_w``, kept per draw."""
         got = self._cutoff.get(power_w)
         if got is None:
             if len(self._cutoff) > 64:
                 self._cutoff.clear()
-            got = self._cutoff[power_w] = self._cutoff_soc_at(power_w)
+            s = self._cutoff_soc_at(power_w)
+            got = self._cutoff[power_w] = (s, s * self.capacity_wh * 3600.0)
         return got
 
     def _cutoff_soc_at(self, power_w: float) -> float:
@@ -186,8 +191,8 @@ class Battery:
             return 0.0
         if power_w <= 0:
             return math.inf
-        e_cut = self.cutoff_soc_at(power_w) * self.capacity_wh * 3600.0
-        return max(self._e_j - e_cut, 0.0) / power_w
+        got = self._cutoff.get(power_w) or self._cutoff_at(power_w)
+        return max(self._e_j - got[1], 0.0) / power_w
 
     def draw(self, power_w: float, dt_s: float) -> float:
         """Deliver ``power_w`` for ``dt_s``; returns the seconds actually delivered
@@ -200,7 +205,8 @@ class Battery:
             return float(dt_s)
         if self.empty:
             return 0.0
-        t_cut = self.time_to_cutoff(power_w)
+        got = self._cutoff.get(power_w) or self._cutoff_at(power_w)  # time_to_cutoff, inlined
+        t_cut = max(self._e_j - got[1], 0.0) / power_w
         if t_cut <= dt_s + CUTOFF_TOL_S:
             self._e_j -= power_w * t_cut
             self.empty = True

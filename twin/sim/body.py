@@ -80,7 +80,7 @@ class Body:
         dt = now - self._t_power
         if dt > 0:
             b = self.battery
-            b.draw(self.total_power_w, dt)
+            b.draw(sum(self.loads.values()), dt)  # total_power_w
             if b.empty and self.empty_at_s is None:
                 self.empty_at_s = now
         self._t_power = now
