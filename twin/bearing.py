@@ -134,11 +134,16 @@ def _poly_peak(d: np.ndarray, r: np.ndarray, lobe: np.ndarray, degree: int, half
     n_orient = len(set(np.round(d, 6).tolist()))  # distinct orientations (np.unique's count, without its overhead)
     if n_orient < degree + 1:
         return None, None, None, f"{n_orient} orientations in the fit window, need {degree + 1}"
-    lobes = [k for k in (0, 1) if np.any(lobe == k)]
-    cols = [d**k for k in range(degree, 0, -1)] + [(lobe == k).astype(float) for k in lobes]
-    coef = np.linalg.lstsq(np.stack(cols, axis=1), r, rcond=None)[0]
-    c = np.append(coef[:degree], 0.0)  # highest power first, no constant
-    intercepts = dict(zip(lobes, coef[degree:].tolist()))
+    on = set(lobe.tolist())
+    lobes = [k for k in (0, 1) if k in on]
+    A = np.empty((len(d), degree + len(lobes)))
+    for j, k in enumerate(range(degree, 0, -1)):
+        A[:, j] = d**k
+    for j, k in enumerate(lobes, degree):
+        A[:, j] = lobe == k
+    coef = np.linalg.lstsq(A, r, rcond=None)[0].tolist()
+    c = coef[:degree] + [0.0]  # highest power first, no constant
+    intercepts = dict(zip(lobes, coef[degree:]))
     if degree == 2:
         if c[0] > -1e-9:
             return None, None, None, "fitted polynomial has no maximum (flat or convex peak)"
@@ -154,7 +159,7 @@ def _poly_peak(d: np.ndarray, r: np.ndarray, lobe: np.ndarray, degree: int, half
             return None, None, None, "fitted polynomial has no maximum inside the fit window"
         v = max(cand, key=lambda x: np.polyval(c, x))
     v, rise = float(v), 0.0
-    for ck in c.tolist():  # np.polyval's Horner steps, in floats
+    for ck in c:  # np.polyval's Horner steps, in floats
         rise = rise * v + ck
     return v, rise, intercepts, ""
 
