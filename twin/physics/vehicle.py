@@ -78,6 +78,20 @@ def _merge_collinear(keep: list) -> list[tuple[float, float]]:
     return out
 
 
+class _Column:
+    """A column of a ``MotionPlan``'s phase table as an array, built (all of them) on first
+    use: most plans (a truncation, a short leg) are only ever queried one time at a time."""
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, plan, owner=None):
+        if plan is None:
+            return self
+        plan._columns()
+        return plan.__dict__[self.name]
+
+
 class MotionPlan:
     """Closed-form trajectory: a table of constant-acceleration, constant-turn-rate phases.
 
@@ -86,6 +100,7 @@ class MotionPlan:
     """
 
     _FIELDS = ("t", "dur", "kind", "s0", "v0", "a", "h0", "w", "ox", "oy", "ux", "uy", "sl")
+    _t, _dur, _kind, _s0, _v0, _a, _h0, _w, _ox, _oy, _ux, _uy, _sl = (_Column() for _ in _FIELDS)
 
     def __init__(self, rows: list[tuple], t0_s: float, start_xy, heading0_rad: float,
                  accel_mps2: float, waypoints: np.ndarray):
@@ -111,16 +126,10 @@ class MotionPlan:
         self.end = (float(end_xy[0]), float(end_xy[1]))
         self.distance_m = float(distance_m)
 
-    def __getattr__(self, name: str):
-        """The phase table's columns (``_t``, ``_dur``, ... of ``_FIELDS``) as arrays, built
-        on first use: most plans (a dwell's truncation, a short leg) are only ever queried
-        one time at a time."""
-        rows = self.__dict__.get("_rows")
-        if rows is None or name[1:] not in self._FIELDS or name[:1] != "_":
-            raise AttributeError(name)
-        for field, col in zip(self._FIELDS, zip(*rows)):
-            setattr(self, "_" + field, np.array(col, dtype=int if field == "kind" else float))
-        return self.__dict__[name]
+    def _columns(self) -> None:
+        """The phase table's columns as arrays (``_t``, ``_dur``, ... of ``_FIELDS``)."""
+        for field, col in zip(self._FIELDS, zip(*self._rows)):
+            self.__dict__["_" + field] = np.array(col, dtype=int if field == "kind" else float)
 
     # ------------------------------------------------------------------ scalar queries
     def _eval_scalar(self, k: int, dt: float):
@@ -135,12 +144,19 @@ class MotionPlan:
         return k, max(t - self._tl[k], 0.0)
 
     def _at(self, t: float):
+        """(x, y, heading, speed, distance) at ``t``: ``_eval_scalar`` of its phase, inline."""
         if t >= self.t_end:
             return self.end[0], self.end[1], self.end_heading, 0.0, self.distance_m
-        k = bisect_right(self._tl, t) - 1
+        tl = self._tl
+        k = bisect_right(tl, t) - 1
         if k < 0:
-            return self._eval_scalar(0, 0.0)
-        return self._eval_scalar(k, t - self._tl[k])
+            k, dt = 0, 0.0
+        else:
+            dt = t - tl[k]
+        _, _, _, s0, v0, a, h0, w, ox, oy, ux, uy, sl = self._rows[k]
+        s = s0 + v0 * dt + 0.5 * a * dt * dt
+        return (ox + ux * (s - sl), oy + uy * (s - sl),
+                (h0 + w * dt + math.pi) % (2 * math.pi) - math.pi, v0 + a * dt, s)
 
     def state_at(self, t_s: float) -> tuple[float, float, float, float]:
         """(x_m, y_m, heading_rad, speed_mps) at time ``t_s``."""

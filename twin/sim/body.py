@@ -50,7 +50,7 @@ class Body:
         ``heading_at`` from one evaluation of the plan."""
         plan = self.plan
         if plan is not None and t_s >= plan.t0:
-            x, y, h, _ = plan.state_at(t_s)
+            x, y, h, _, _ = plan._at(float(t_s))  # state_at
             return x, y, h
         return float(self._rest_xy[0]), float(self._rest_xy[1]), self._rest_heading
 
