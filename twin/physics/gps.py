@@ -177,27 +177,42 @@ class GpsErrorModel:
         htau, hsig, wsig = self.heading_bias_tau_s, self.heading_bias_sigma_rad, self.heading_sigma_rad
         dt_p = dt_h = None
         phi = q = hphi = hq = 0.0
-        for t in times_s:
-            t = float(t)
-            buf, i = n._buf, n._i
-            if self._fix and self._t < t < self._next_switch and self._th < t and i + 4 <= len(buf):
-                # the common knot (a fix, both steps > 0, four normals left in the block): the
-                # same arithmetic as below, the draws read from the block in the same order
-                dt = t - self._t
-                if dt != dt_p:
-                    dt_p, phi = dt, math.exp(-dt / tau)
-                    q = sig * math.sqrt(-math.expm1(-2.0 * dt / tau))
-                dt = t - self._th
-                if dt != dt_h:
-                    dt_h, hphi = dt, math.exp(-dt / htau)
-                    hq = hsig * math.sqrt(-math.expm1(-2.0 * dt / htau))
-                ex = self._ex = phi * self._ex + q * buf[i]
-                ey = self._ey = phi * self._ey + q * buf[i + 1]
-                bias = self._bias = hphi * self._bias + hq * buf[i + 2]
-                self._t = self._th = t
-                n._i = i + 4
-                out.append((ex, ey, True, bias + wsig * buf[i + 3]))
-                continue
+        times = [float(t) for t in times_s]
+        j, m = 0, len(times)
+        while j < m:
+            if self._fix:
+                # a run of common knots (a fix, both steps > 0, four normals left in the block):
+                # the same arithmetic as below, the draws read from the block in the same order,
+                # the state in locals until the run ends
+                buf, i = n._buf, n._i
+                stop = min(m, j + (len(buf) - i) // 4)
+                ex, ey, bias, tp, th, nxt = self._ex, self._ey, self._bias, self._t, self._th, self._next_switch
+                j0 = j
+                while j < stop:
+                    t = times[j]
+                    if not (tp < t < nxt and th < t):
+                        break
+                    dt = t - tp
+                    if dt != dt_p:
+                        dt_p, phi = dt, math.exp(-dt / tau)
+                        q = sig * math.sqrt(-math.expm1(-2.0 * dt / tau))
+                    dt = t - th
+                    if dt != dt_h:
+                        dt_h, hphi = dt, math.exp(-dt / htau)
+                        hq = hsig * math.sqrt(-math.expm1(-2.0 * dt / htau))
+                    ex = phi * ex + q * buf[i]
+                    ey = phi * ey + q * buf[i + 1]
+                    bias = hphi * bias + hq * buf[i + 2]
+                    out.append((ex, ey, True, bias + wsig * buf[i + 3]))
+                    tp = th = t
+                    i += 4
+                    j += 1
+                if j > j0:
+                    self._ex, self._ey, self._bias, self._t, self._th = ex, ey, bias, tp, th
+                    n._i = i
+                    continue
+            t = times[j]
+            j += 1
             if t < self._t or t < self._th or self._next_switch <= t:
                 ex, ey, fix = self.sample(t)  # a fix lost or regained (or a bad time): the general path
             else:
