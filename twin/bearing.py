@@ -87,8 +87,8 @@ class BearingParams:
         return cls(step_deg=robot_config.servo.step_deg, dwell_s=cls.dwell_s if dwell is None else dwell)
 
 
-@dataclass(frozen=True)
-class BearingSample:
+@dataclass(slots=True)
+class BearingSample:  # a plain record (24 a sweep): a frozen init costs twice as much
     angle_world_rad: float  # loop-plane world angle (heading + servo)
     servo_rad: float
     rssi_dbm: float  # nan when the angle heard fewer than min_pulses

@@ -22,9 +22,10 @@ from typing import Callable, Sequence
 from twin.devices import GotoResult, Robot
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Dwell:
-    """One listen while scanning: what was heard, and the pose estimate mid-dwell."""
+    """One listen while scanning: what was heard, and the pose estimate mid-dwell (a plain
+    record, not frozen: a search builds thousands, and a frozen init costs twice as much)."""
 
     frequency_mhz: float
     t_s: float  # middle of the dwell
@@ -59,7 +60,7 @@ def drive_and_scan(env, robot: Robot, goal_xy, frequencies: Callable[[], Sequenc
 
     Returns a ``DriveScan``; the vehicle is stopped when ``on_listen`` returns a reason
     (a string). With an empty list the drive is a plain ``goto``."""
-    servo = robot.servo
+    servo, pose, listen = robot.servo, robot.vehicle.pose, robot.receiver.listen
     move = robot.vehicle.goto(float(goal_xy[0]), float(goal_xy[1]))
     dwells: list[Dwell] = []
     reason = None
@@ -80,12 +81,12 @@ def drive_and_scan(env, robot: Robot, goal_xy, frequencies: Callable[[], Sequenc
         for f in freqs:
             if move.triggered:
                 break
-            p0 = last if last is not None and last.t_s == env.now else robot.vehicle.pose()
-            heard = yield robot.receiver.listen(f, dwell_s)
-            p1 = last = robot.vehicle.pose()
+            p0 = last if last is not None and last.t_s == env.now else pose()
+            heard = yield listen(f, dwell_s)
+            p1 = last = pose()
             pulses = heard.pulses
             d = Dwell(float(f), 0.5 * (p0.t_s + p1.t_s), (0.5 * (p0.x_m + p1.x_m), 0.5 * (p0.y_m + p1.y_m)),
-                      len(pulses), max((p.rssi_dbm for p in pulses), default=None), servo.angle(),
+                      len(pulses), max([p.rssi_dbm for p in pulses]) if pulses else None, servo.angle(),
                       heard.noise_floor_dbm)
             if keep_dwells:
                 dwells.append(d)
@@ -95,8 +96,8 @@ def drive_and_scan(env, robot: Robot, goal_xy, frequencies: Callable[[], Sequenc
     if reason is not None and not move.triggered:
         yield robot.vehicle.stop()
     res = yield move
-    pose = robot.vehicle.pose()
-    return DriveScan(res, reason, dwells, (pose.x_m, pose.y_m))
+    end = pose()
+    return DriveScan(res, reason, dwells, (end.x_m, end.y_m))
 
 
 def scan_here(env, robot: Robot, frequencies: Sequence[float], dwell_s: float,
