@@ -8,8 +8,6 @@ never changes its outcome.
 
 from __future__ import annotations
 
-import math
-
 from twin.devices import GpsFix
 
 
@@ -30,9 +28,10 @@ class GridGps:
     def error_at(self, t_s: float) -> tuple[float, float, bool, float]:
         """(east error m, north error m, fix, heading error rad) at ``t_s``."""
         u = max(t_s, 0.0) / self.grid_s
-        k = int(math.floor(u))
-        if k + 1 < len(self._knots):
-            a, b = self._knots[k], self._knots[k + 1]
+        k = int(u)  # floor: u >= 0
+        knots = self._knots
+        if k + 1 < len(knots):
+            a, b = knots[k], knots[k + 1]
         else:
             a, b = self._knot(k), self._knot(k + 1)
         f = u - k
