@@ -26,9 +26,10 @@ class DeviceTimeout(DeviceError):
     """No answer from the device within the call's timeout."""
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Pose:
-    """The robot's own estimate of where it is (GPS + compass/encoders), at ``t_s``."""
+    """The robot's own estimate of where it is (GPS + compass/encoders), at ``t_s``. (A
+    plain record, not frozen: a run asks for ~6,000, and a frozen init costs 4x as much.)"""
 
     x_m: float
     y_m: float
