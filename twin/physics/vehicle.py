@@ -207,8 +207,14 @@ class MotionPlan:
         a few times (a dwell's pulses) are evaluated one by one in plain floats, faster
         than the array code on tiny arrays."""
         t = np.asarray(t_s, dtype=float)
-        if t.size > 8:
-            return self.positions_at(t), self.headings_at(t)
+        if t.size > 8:  # positions_at and headings_at on one evaluation of the phases
+            k, dt, s = self._eval(t)
+            d = s - self._sl[k]
+            after = t >= self.t_end
+            x = np.where(after, self.end[0], self._ox[k] + self._ux[k] * d)
+            y = np.where(after, self.end[1], self._oy[k] + self._uy[k] * d)
+            h = (self._h0[k] + self._w[k] * dt + math.pi) % (2 * math.pi) - math.pi
+            return np.stack([x, y], axis=-1), np.where(after, self.end_heading, h)
         states = [self._at(x) for x in t.tolist()]
         return (np.array([(s[0], s[1]) for s in states], dtype=float).reshape(-1, 2),
                 np.array([s[2] for s in states], dtype=float))
