@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from twin.physics.vehicle import BOAT, ROVER, KinematicLimits, plan_motion
+from twin.physics.vehicle import BOAT, ROVER, KinematicLimits, _np_sum, plan_motion
 
 LIM = KinematicLimits(max_speed_mps=1.5, accel_mps2=0.25, turn_rate_rad_s=math.radians(20))
 
@@ -25,6 +25,32 @@ def test_trapezoid_on_a_straight_leg():
     assert p.position_at(0.0) == (0.0, 0.0) and p.position_at(1e6) == (100.0, 0.0)
     assert p.speed_at(1e6) == 0.0 and p.distance_m == 100.0
     assert p.moving_time_s == pytest.approx(104.0) and p.turning_time_s == 0.0
+
+
+def test_np_sum_is_numpys_sum_bit_for_bit():
+    rng = np.random.default_rng(3)
+    for n in list(range(0, 40)) + [127, 128, 129, 255, 256, 300, 1000]:
+        x = (rng.uniform(-1, 1, n) * 10.0 ** rng.integers(-8, 8, n)).tolist()
+        assert _np_sum(x) == float(np.sum(np.array(x, dtype=float))), n
+
+
+def test_short_plans_integrate_and_pose_as_the_array_code():
+    """A plan of few phases is integrated row by row and posed from one evaluation: the
+    same floats as the array expressions (``_speed_integrals``, positions_at/headings_at)."""
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        pts = rng.uniform(-300, 300, (int(rng.integers(2, 5)), 2))
+        p = plan_motion(pts, float(rng.uniform(-4, 4)), limits=[BOAT, ROVER][int(rng.integers(2))], t0_s=7.5)
+        p = p.truncate(float(rng.uniform(p.t0, p.t_end + 5)), brake=bool(rng.integers(2)))
+        assert len(p._rows) <= 16
+        a, b = sorted(rng.uniform(p.t0 - 5, p.t_end + 5, 2).tolist())
+        for ta, tb in ((None, None), (a, b)):
+            got = p.speed_integrals(ta, tb)
+            want = p._speed_integrals(p.t0 if ta is None else ta, p.t_end if tb is None else tb)
+            assert got.tobytes() == want.tobytes()
+        ts = np.sort(rng.uniform(p.t0 - 5, p.t_end + 5, 20))
+        xy, h = p.poses_at(ts)
+        assert xy.tobytes() == p.positions_at(ts).tobytes() and h.tobytes() == p.headings_at(ts).tobytes()
 
 
 def test_triangle_on_a_short_leg():
