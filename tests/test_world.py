@@ -39,6 +39,29 @@ def test_recording_does_not_change_the_outcome():
     assert len(sink.of("bearing")) == plain["robots"]["boat1"]["bearings"] + plain["robots"]["boat1"]["failed_bearings"]
 
 
+def test_the_event_count_is_the_events_simpy_processed(monkeypatch):
+    """``CountingEnvironment`` reads SimPy's own counters (4.x internals, hence the pin in
+    pyproject): the count must equal one taken step by step, with and without a recording
+    (whose own events are left out)."""
+    import twin.world as world_module
+
+    stepped = {}
+
+    class Stepping(world_module.CountingEnvironment):
+        def step(self):
+            stepped[id(self)] = stepped.get(id(self), 0) + 1
+            super().step()
+
+    monkeypatch.setattr(world_module, "CountingEnvironment", Stepping)
+    for telemetry in (None, Telemetry([ListSink()])):
+        stepped.clear()
+        w = World(load_scenario(SMALL), telemetry=telemetry)
+        summary = w.run()
+        (steps,) = stepped.values()
+        assert summary["events"] == steps - w.recorder_events > 100
+        assert (w.recorder_events > 0) == (telemetry is not None)
+
+
 def test_summary_fields(tmp_path):
     out = tmp_path / "s.json"
     with pytest.raises(SystemExit) as e:
