@@ -33,6 +33,13 @@ from twin.sim.servo import SimServo
 from twin.sim.vehicle import SimVehicle
 
 
+# The recording's pose and battery cadence in simulation, s of simulated time: a 1 m/s boat's
+# track points 10 m apart, six times finer than the base station's reports (comms
+# report_period_s, 60 s). It was 5 s; at 10 s the two records are a third of a journal
+# instead of three quarters, and ``--journal`` costs about half as much (README "Performance").
+RECORD_PERIOD_S = 10.0
+
+
 class CountingEnvironment(simpy.Environment):
     """A SimPy environment that counts the events it processes: those it scheduled (SimPy
     numbers each, ``_eid``) less those still queued, so counting costs nothing per event
@@ -200,7 +207,7 @@ class World:
                 tel.emit("run_start", 0.0, **self._run_start())
             else:
                 tel.emit("resume", env.now, **resume.record())
-            self._recorder(5.0)
+            self._recorder(RECORD_PERIOD_S)
         for robot in self.robots:
             if self.network.link(robot.name, "base") is not None:
                 self._reporters[robot.name] = env.process(self._reporter(robot, s.comms.report_period_s))

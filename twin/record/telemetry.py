@@ -13,6 +13,8 @@ Record kinds and their fields (all positions local ENU metres, angles rad CCW fr
                frequency_mhz, true_xy_m (None on hardware)}]), robots ([{name, kind,
                home_xy_m}]), precision_m (target), duration_s
 ``pose``       robot, true_xy_m (None on hardware), est_xy_m, heading_rad, fix (bool)
+               (in simulation every 10 s of simulated time, ``twin.world.RECORD_PERIOD_S``,
+               with a ``battery`` record)
 ``tag``        tag, true_xy_m: a moving tag's true position at one of its motion steps
                (t_s = the step's time; simulation only, not for fixed tags)
 ``battery``    robot, soc, voltage_v, power_w, energy_used_wh
