@@ -149,6 +149,43 @@ def test_the_gain_bound_at_a_loop_angle_is_never_below_the_gain(ant):
     assert np.allclose(ant.gain_bound_db(alpha, theta, 0.0, 0.0), alone, atol=1e-8)
 
 
+@pytest.mark.parametrize("ant", [LoopAntenna(), LoopAntenna(front_back_db=6.0, peak_gain_dbi=2.0, multipath=0.6)])
+def test_the_gain_bound_from_the_float32_fields_is_never_below_the_gain(ant):
+    """``TagFields.multipath_near``: each float32 field within its stated error of the float64
+    one; ``gain_bound_near_db`` from them never below ``gain_multipath_db`` (on a 2 km lake
+    ten times nearer it than ``gain_bound_db``: the error grows with the coordinates), also
+    with fields at 0 (no direction or phase known: a slack of 2)."""
+    from twin.physics.radio import TagFields, TagRadio, _scale
+
+    tags = [TagRadio.build(48.0 + 0.01 * i, 40 + i) for i in range(3)]
+    fields = TagFields()
+    rows = fields.rows(tags, ant)
+    rng = np.random.default_rng(5)
+    n = 3000
+    xy = rng.uniform(-3000.0, 3000.0, (n, 2))
+    ti = rows[rng.integers(0, 3, n)]
+    alpha, theta = rng.uniform(-7.0, 7.0, n), rng.uniform(-4.0, 4.0, n)
+    near, err = fields.multipath_near(xy, ti)
+    g, d = fields.multipath_at(xy, ti)
+    exact = np.concatenate([g, d], axis=1) / math.sqrt(2.0 / 48)
+    assert np.all(np.abs(near - exact) <= err[:, None])
+    assert np.median(err) < 0.05  # of sums of 48 cosines (rms 4.9), at up to 4 km
+    gain, k = np.empty(n), tags[0].multipath.n_paths
+    for r in set(ti.tolist()):
+        s = ti == r
+        amps, th = tags[r].multipath.at_many(xy[s])
+        gain[s] = ant.gain_multipath_db(alpha[s], theta[s], amps * _scale(tags[r], ant), th)
+    bound = ant.gain_bound_near_db(alpha, theta, fields.amp[ti], near, err, fields.amp_power[ti])
+    loose = ant.gain_bound_db(alpha, theta, fields.amp_sum[ti], fields.amp_power[ti])
+    lake = np.abs(xy).max(axis=1) < 1000.0
+    assert np.all(gain <= bound) and np.median((bound - gain)[lake]) < 0.1 * np.median((loose - gain)[lake])
+    near[:5, k:2 * k] = near[:5, :k] = 0.0  # phases unknown
+    near[5:10, 3 * k:] = near[5:10, 2 * k:3 * k] = 0.0  # directions unknown
+    blind = ant.gain_bound_near_db(alpha[:10], theta[:10], fields.amp[ti[:10]], near[:10], err[:10],
+                                   fields.amp_power[ti[:10]])
+    assert np.all(gain[:10] <= blind) and np.all(np.isfinite(blind))
+
+
 def test_multipath_keeps_the_pi_symmetry_but_moves_the_peak():
     ant = LoopAntenna()
     mp = SiteMultipath(seed=11)

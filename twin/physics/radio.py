@@ -228,6 +228,9 @@ def hear_tag_at_rest(tag: TagRadio, windows, antenna: LoopAntenna, propagation: 
     return out
 
 
+COS32_ERR = 2.0**-16  # bound of a float32 cosine's error (numpy's SIMD cosine: < 2 ulp, 2^-23)
+
+
 def _shape_key(tag: TagRadio, antenna: LoopAntenna):
     """What must agree for tags' fields to be evaluated in one stacked call (shadowing and
     scattered waves of the same shapes: every tag of a scenario); None when the tag has
@@ -282,6 +285,19 @@ class TagFields:
         c = np.cos(xy[:, :1] * self.mw0[rows] + xy[:, 1:] * self.mw1[rows] + self.mphi[rows])
         return self._split(c)
 
+    def multipath_near(self, xy: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``multipath_at``'s fields before their scaling (sums of n cosines), all banks side
+        by side (N, F), in float32 (several times cheaper), and a bound of their error (N,):
+        with u = 2^-24, a float32 argument is within 6u (|x||w0| + |y||w1| + |phi|) of the
+        float64 one (its inputs and three operations rounded, in any order), 8u here; a
+        float32 cosine within ``COS32_ERR`` of the true one; a float32 sum within n^2 u."""
+        x = np.ones((len(xy), 3), dtype=np.float32)
+        x[:, :2] = xy
+        r0 = rows[0]
+        arg = x @ self.w32[r0] if (rows == r0).all() else np.matmul(x[:, None, :], self.w32[rows])[:, 0]
+        near = np.cos(arg).reshape(len(xy), -1, self._n).sum(axis=2).astype(float)
+        return near, np.abs(xy[:, 0]) * self.err_x[rows] + np.abs(xy[:, 1]) * self.err_y[rows] + self.err_1[rows]
+
     def _stack(self) -> None:
         antenna, tags = self._antenna, self._tags
         self._keys = keys = [_shape_key(t, antenna) for t in tags]
@@ -298,10 +314,19 @@ class TagFields:
         self.sw0, self.sw1, self.sphi = (np.stack([getattr(b, k) for b in sh]) for k in ("_w0", "_w1", "_phi"))
         self.mw0, self.mw1, self.mphi = (np.stack([getattr(b, k) for b in mp]) for k in ("_w0", "_w1", "_phi"))
         self._split = first.multipath._both._split
+        self.w32 = np.stack([self.mw0, self.mw1, self.mphi], axis=1).astype(np.float32)  # (rows, 3, F n)
+        self._n = n = ref[4][0][1]  # features per field, of every bank (SiteMultipath's two)
+        if any(b[1] != n for b in ref[4]):
+            raise ValueError("the scattering banks differ in features per field")
+        u = 2.0**-24  # ``multipath_near``'s error: 8u (sum_i |w0_i| |x| + ...) + n (COS32_ERR + n u), its worst field
+        self.err_x, self.err_y, self.err_1 = (np.abs(a).reshape(len(tags), -1, n).sum(axis=2).max(axis=1) * (8.0 * u)
+                                              for a in (self.mw0, self.mw1, self.mphi))
+        self.err_1 = self.err_1 + n * (COS32_ERR + n * u) + 1e-9
         self.rho = np.array([t.multipath._rho for t in like])
         n = first.multipath.n_paths
         self.amp_sum = n * self.rho * self.scale  # sum_k |a_k|, for ``LoopAntenna.gain_bound_db``
         self.amp_power = n * (self.rho * self.scale) ** 2  # sum_k |a_k|^2
+        self.amp = self.rho * self.scale  # each |a_k|
 
 
 def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, propagation: Propagation,
@@ -364,10 +389,16 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
         bound = antenna.gain_bound_db(alpha, theta, fields.amp_sum[ti_on], fields.amp_power[ti_on])
         may = receiver.may_detect(base[on] + bound + fading[on], None if e is None else e[on],
                                   None if u is None else u[on])
+        k = tags[0].multipath.n_paths
+        if antenna._cos_law and np.count_nonzero(may) >= 8:  # a tighter bound from the fields in float32 (pays from ~8)
+            on, alpha, theta, ti_on = on[may], alpha[may], theta[may], ti_on[may]
+            near, err = fields.multipath_near(xy[on], ti_on)
+            bound = antenna.gain_bound_near_db(alpha, theta, fields.amp[ti_on], near, err, fields.amp_power[ti_on])
+            may = receiver.may_detect(base[on] + bound + fading[on], None if e is None else e[on],
+                                      None if u is None else u[on])
         if may.any():
             on, alpha, theta, ti_on = on[may], alpha[may], theta[may], ti_on[may]
             g, d = fields.multipath_at(xy[on], ti_on)
-            k = tags[0].multipath.n_paths
             amps = fields.rho[ti_on][:, None] * np.exp(1j * np.arctan2(g[:, k:], g[:, :k]))
             level[on] = base[on] + antenna.gain_multipath_db(alpha, theta, amps * fields.scale[ti_on][:, None],
                                                              np.arctan2(d[:, k:], d[:, :k]))
