@@ -255,8 +255,7 @@ class TagFields:
         self._index: dict[int, int] = {}
         self._tags: list[TagRadio] = []  # kept: their ids stay theirs
         self._antenna = None
-        self._keys: list = []  # each row's ``_shape_key``
-        self._ref = None  # the stacked shape
+        self._like = np.zeros(0, dtype=bool)  # whether each row's fields are of the stacked shape
         self.sw0 = self.sw1 = self.sphi = self.rho = None
         self.mw0 = self.mw1 = self.mphi = self._split = None
         self.tx = self.top = self.scale = self.amp_sum = self.amp_power = None
@@ -265,18 +264,17 @@ class TagFields:
         """Each tag's row, or None when a tag's fields are not of the stacked shape (that of
         the first tag seen with shadowing and scattered waves) or it has none."""
         index = self._index
-        if antenna is not self._antenna or any(id(t) not in index for t in tags):
+        rows = [index.get(id(t)) for t in tags]
+        if antenna is not self._antenna or None in rows:
             for t in tags:
                 if id(t) not in index:
                     index[id(t)] = len(self._tags)
                     self._tags.append(t)
             self._antenna = antenna
             self._stack()
-        rows = [index[id(t)] for t in tags]
-        keys = self._keys
-        if self._ref is None or any(keys[r] != self._ref for r in set(rows)):
-            return None
-        return np.array(rows)
+            rows = [index[id(t)] for t in tags]
+        rows = np.array(rows)
+        return rows if self._like[rows].all() else None
 
     def multipath_at(self, xy: np.ndarray, rows: np.ndarray) -> list[np.ndarray]:
         """The scattering fields (phases', directions') at points ``xy`` (N, 2), point ``i``
@@ -300,8 +298,9 @@ class TagFields:
 
     def _stack(self) -> None:
         antenna, tags = self._antenna, self._tags
-        self._keys = keys = [_shape_key(t, antenna) for t in tags]
-        self._ref = ref = next((k for k in keys if k is not None), None)
+        keys = [_shape_key(t, antenna) for t in tags]
+        ref = next((k for k in keys if k is not None), None)
+        self._like = np.array([k is not None and k == ref for k in keys], dtype=bool)  # rows of the stacked shape
         self.tx = np.array([t.tx_power_dbm for t in tags])
         self.top = np.array([_max_gain_db(t, antenna) for t in tags])
         if ref is None:
@@ -330,8 +329,7 @@ class TagFields:
 
 
 def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, propagation: Propagation,
-                     receiver: ReceiverModel, noise, audible_dbm: float, fading_max_db: float,
-                     fields: TagFields) -> list | None:
+                     receiver: ReceiverModel, noise, audible_dbm: float, fields: TagFields) -> list | None:
     """``hear_tag`` for the windows of several tags heard from one moving robot, in one
     vectorized evaluation: ``hits`` is a list of ``(tag, t, tag_xy, depth_m)`` (pulse
     starts, non-empty), ``poses(t_all)`` the robot's ``(positions (N, 2), headings (N,))``
@@ -341,10 +339,12 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
     index). Each tag's shadowing and scattering fields are evaluated on its own pulses
     (weights from ``fields``) with the same elementwise operations as
     ``GaussianFieldBank.at_many``, so every window gets what ``hear_tag`` gives it
-    alone, bit for bit (tested). The measurement's draws are taken before the loop's gain
-    (the same numbers: keyed per pulse), so that the gain, the costly part (a 1,152-term
-    random field per pulse), is evaluated only for pulses that are not missed and that
-    the bound of the gain at the pulse's own loop angle (``LoopAntenna.gain_bound_db``)
+    alone, bit for bit (tested); a hit that its fading and the best gain cannot lift to
+    ``audible_dbm`` is not measured (its draws, keyed, are its own). The measurement's
+    draws are taken before the loop's gain (the same numbers: keyed per pulse), so that
+    the gain, the costly part (a 1,152-term random field per pulse), is evaluated only for
+    pulses that are not missed and that a bound of the gain at the pulse's own loop angle
+    (``LoopAntenna.gain_bound_db``, then ``gain_bound_near_db`` from the fields in float32)
     could lift to the threshold (``ReceiverModel.may_detect``): any other is not kept
     whatever its gain. Returns the per-hit results, or None when the
     tags' fields differ in shape (then hear each)."""
@@ -354,36 +354,26 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
         return None
     sizes = np.array([h[1].size for h in hits])
     row = np.repeat(np.arange(len(hits)), sizes)  # hit index of each pulse
-    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    starts = np.cumsum(sizes) - sizes
     t_all = np.concatenate([h[1] for h in hits])
     xy, heading = poses(t_all)
     ti = rows[row]  # each pulse's row in the stacked fields
-    txy = np.array([(float(h[2][0]), float(h[2][1])) for h in hits])[row]
-    dx, dy = txy[:, 0] - xy[:, 0], txy[:, 1] - xy[:, 1]
-    cover = np.array([propagation.cover_db(h[3]) for h in hits])[row]
-    tx = fields.tx[ti]
-    base = tx - (path_loss_db(np.hypot(dx, dy), propagation.frequency_mhz, propagation.exponent,
-                              propagation.breakpoint_m) + cover)
+    d = np.array([h[2] for h in hits], dtype=float)[row] - xy  # to the tag
+    dx, dy = d[:, 0], d[:, 1]
+    cover_db = propagation.cover_db
+    cover = np.array([cover_db(h[3]) for h in hits])[row]
+    base = fields.tx[ti] - (path_loss_db(np.hypot(dx, dy), propagation.frequency_mhz, propagation.exponent,
+                                         propagation.breakpoint_m) + cover)
     b0 = tags[0].shadowing._field
     arg = xy[:, :1] * fields.sw0[ti] + xy[:, 1:] * fields.sw1[ti] + fields.sphi[ti]
     base = base + (np.cos(arg).reshape(len(xy), b0.n_fields, b0.n_features).sum(axis=2) * b0._scale)[:, 0] \
         * tags[0].shadowing.sigma_db
-    top_gain = fields.top[rows]  # per hit
-    live = np.maximum.reduceat(base, starts) + fading_max_db + top_gain >= audible_dbm
-    out: list = [None] * len(hits)
-    if not live.any():
-        return out
-    keep = live[row]  # the pulses of the hits the largest draw could lift: drawn and measured
-    rows_live = np.flatnonzero(live)
-    t_all, xy, heading, dx, dy, base, ti, row = (a[keep] for a in (t_all, xy, heading, dx, dy, base, ti, row))
-    sizes = sizes[rows_live]
-    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
     rng = noise(t_all, row)
     fading = fading_db(rng, t_all.size, propagation.fading_sigma_db)
-    heard = np.maximum.reduceat(base + fading, starts) + top_gain[rows_live] >= audible_dbm
+    heard = np.maximum.reduceat(base + fading, starts) + fields.top[rows] >= audible_dbm
     level = np.full(t_all.size, -math.inf)  # a dropped hit is measured only to keep the draws aligned
     e, u = receiver.draws(rng, t_all.size)  # the measurement's draws, taken now: the same numbers
-    on = np.flatnonzero(heard[np.repeat(np.arange(rows_live.size), sizes)])
+    on = np.flatnonzero(heard[row])
     if on.size:  # the gain only where its bound at the pulse's own loop angle could lift it to the threshold
         alpha, theta, ti_on = heading[on] + servo_rad[row[on]], np.arctan2(dy[on], dx[on]), ti[on]
         bound = antenna.gain_bound_db(alpha, theta, fields.amp_sum[ti_on], fields.amp_power[ti_on])
@@ -403,10 +393,13 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
             level[on] = base[on] + antenna.gain_multipath_db(alpha, theta, amps * fields.scale[ti_on][:, None],
                                                              np.arctan2(d[:, k:], d[:, :k]))
     r, kept = receiver.measure_drawn(level + fading, e, u)
-    t_kept = t_all[kept]
-    i = 0
-    for j, c in zip(rows_live.tolist(), np.add.reduceat(kept, starts, dtype=int).tolist()):
-        if c:
+    out: list = [None] * len(hits)
+    if r.size:
+        t_kept = t_all[kept]
+        counts = np.add.reduceat(kept, starts, dtype=int)
+        some = np.flatnonzero(counts)
+        i = 0
+        for j, c in zip(some.tolist(), counts[some].tolist()):
             out[j] = (t_kept[i:i + c], r[i:i + c])
             i += c
     return out

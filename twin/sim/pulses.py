@@ -314,34 +314,32 @@ class KeyedListener:
         vectorized evaluation (``radio.hear_tags_moving``), the same as one ``listen`` per
         window, bit for bit (tested). None when the tags' fields differ in shape (then
         listen to each)."""
-        model = self.model
-        fading_max = NORMAL_MAX * propagation.fading_sigma_db if propagation.fading_sigma_db > 0 else 0.0
+        hears = self.model.hears
         per_window = not isinstance(servo_rad, (int, float))
-        hits, where, servos = [], [], []  # (tag, pulse starts, tag_xy, depth), (window, source), servo angle
+        hits, where, servos = [], [], []  # (tag, pulse starts, tag_xy, depth), window, servo angle
         for i, (f, t0, t1, sources) in enumerate(windows):
-            for k, (tag, tag_xy, depth) in enumerate(sources):
-                if model.hears(f, tag.frequency_mhz):
+            for tag, tag_xy, depth in sources:
+                if hears(f, tag.frequency_mhz):
                     ids = tag.schedule.pulse_times(t0, t1)
                     if ids.size:
                         hits.append((tag, ids, tag_xy, depth))
-                        where.append((i, k))
+                        where.append(i)
                         servos.append(servo_rad[i] if per_window else servo_rad)
-        heard: list[dict] = [{} for _ in windows]
+        heard: list[list] = [[] for _ in windows]  # each window's tags' pulses, in the sources' order
         if hits:
             keys = np.array([self._tag_key(h[0].frequency_mhz) for h in hits], dtype=np.uint64)
             got = radio.hear_tags_moving(hits, plan.poses_at, np.array(servos, dtype=float), antenna, propagation,
-                                         self._quiet,
-                                         lambda t, rows: PulseNoise(keys[rows], t), self._audible, fading_max,
+                                         self._quiet, lambda t, rows: PulseNoise(keys[rows], t), self._audible,
                                          self._fields)
             if got is None:
                 return None
-            for (i, k), g in zip(where, got):
+            for i, g in zip(where, got):
                 if g is not None:
-                    heard[i][k] = g
+                    heard[i].append(g)
         out = []
         for (f, t0, t1, _), h in zip(windows, heard):
             fa_t, fa_r = self.false_alarms(f, t0, t1)
-            out.append(radio.merge_pulses([h[k][0] for k in sorted(h)], [h[k][1] for k in sorted(h)], fa_t, fa_r))
+            out.append(radio.merge_pulses([g[0] for g in h], [g[1] for g in h], fa_t, fa_r))
         return out
 
     def true_pulses(self, t0: float, t1: float, sources, rx_xy, antenna_world_rad, antenna, propagation):
