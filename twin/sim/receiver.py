@@ -25,32 +25,30 @@ class _Foreseen:
 
     def __init__(self, freqs, dwell_s: float, repeat: bool, t_s: float, tuned, tune_s: float,
                  servo=None, angles=()) -> None:
-        self.freqs, self.dwell_s, self.repeat = freqs, dwell_s, repeat
-        self._now, self._tuned, self._tune_s, self._i = t_s, tuned, tune_s, 0
-        self._servo = servo.model if servo is not None else None
-        self._angle = servo.angle() if servo is not None else 0.0
-        self._angles = tuple(angles) if servo is not None else ()
+        self.freqs, self.dwell_s = freqs, dwell_s
+        self._it = self._windows(repeat, t_s, tuned, tune_s, servo.model if servo is not None else None,
+                                 servo.angle() if servo is not None else 0.0,
+                                 tuple(angles) if servo is not None else ())
 
     def __iter__(self):
-        return self
+        return self._it  # one generator: a loop that breaks off leaves the rest to the next
 
-    def __next__(self) -> tuple[float, float, float, float]:
-        n = len(self.freqs)
-        if n == 0 or (self._i >= n and not self.repeat):
-            raise StopIteration
-        i = self._i
-        if i and i % n == 0 and len(self._angles) > 1:  # a new pass: the servo turns first
-            want = self._angles[(i // n) % len(self._angles)]
-            if abs(self._angle - want) > 1e-3:
-                target = self._servo.clamp(float(want))
-                self._now = self._now + self._servo.move_time(self._angle, target)
-                self._angle = target
-        f = self.freqs[i % n]
-        self._i += 1
-        tune = self._tune_s if self._tuned != f else 0.0
-        self._tuned = f
-        t0, self._now = self._now + tune, self._now + (tune + self.dwell_s)
-        return f, t0, self._now, self._angle
+    def _windows(self, repeat, now, tuned, tune_s, servo, angle, angles):
+        freqs, dwell_s, n = self.freqs, self.dwell_s, len(self.freqs)
+        i = 0
+        while n and (repeat or i < n):
+            if i and i % n == 0 and len(angles) > 1:  # a new pass: the servo turns first
+                want = angles[(i // n) % len(angles)]
+                if abs(angle - want) > 1e-3:
+                    target = servo.clamp(float(want))
+                    now = now + servo.move_time(angle, target)
+                    angle = target
+            f = freqs[i % n]
+            i += 1
+            tune = tune_s if tuned != f else 0.0
+            tuned = f
+            t0, now = now + tune, now + (tune + dwell_s)
+            yield f, t0, now, angle
 
 
 class SimReceiver:
@@ -116,23 +114,25 @@ class SimReceiver:
         if w != (f, t0, t1, servo) or dwell_s != foreseen.dwell_s:
             self._foreseen = None
             return None
-        windows = [(f, t0, t1, self._sources(f, t0, t1), servo)]
+        windows, servos = [(f, t0, t1, self._sources(f, t0, t1))], [servo]
         used = self._used[1] if self._used[0] is plan else 0
         size = min(self.AHEAD, max(self.FIRST, len(foreseen.freqs), used))
-        for w in foreseen:
-            if len(windows) >= size or w[1] >= plan.t_end:
+        t_end = plan.t_end
+        for fw, a, b, sv in foreseen:
+            if len(windows) >= size or a >= t_end:
                 break
-            windows.append((w[0], w[1], w[2], self._sources(*w[:3]), w[3]))
+            windows.append((fw, a, b, self._sources(fw, a, b)))
+            servos.append(sv)
         if len(windows) < 2:  # a drive about to end: one window costs less alone
             return None
-        got = self.keyed.listen_moving([w[:4] for w in windows], plan, [w[4] for w in windows],
-                                       self.antenna, self.propagation)
+        got = self.keyed.listen_moving(windows, plan, servos, self.antenna, self.propagation)
         if got is None:
             self._foreseen = None
             return None
-        for (fw, a, b, _, sv), (t, rssi) in zip(windows, got):
-            self._ahead[(fw, a, b)] = (plan, sv, dwell_s, t, rssi)
-        return self._ahead.pop((f, t0, t1))
+        ahead = self._ahead
+        for (fw, a, b, _), sv, (t, rssi) in zip(windows, servos, got):
+            ahead[(fw, a, b)] = (plan, sv, dwell_s, t, rssi)
+        return ahead.pop((f, t0, t1))
 
     def _dwell(self, frequency_mhz: float, dwell_s: float):
         """``(f, dwell_s, t0, event)``: the timeout of one listen, tuning first if the
@@ -156,19 +156,21 @@ class SimReceiver:
 
     def _heard(self, f: float, t0: float, dwell_s: float, t1: float) -> Listening:
         body = self.body
+        plan = body.plan
         servo_angle = self.servo.angle()
-        if body.plan is not None and (self._ahead or self._foreseen is not None):
+        if plan is not None and (self._ahead or self._foreseen is not None):
             got = self._ahead.pop((f, t0, t1), None)
-            if got is None or got[0] is not body.plan or got[1] != servo_angle or got[2] != dwell_s:
-                got = self._compute_ahead(f, t0, t1, dwell_s, body.plan, servo_angle)
+            if got is None or got[0] is not plan or got[1] != servo_angle or got[2] != dwell_s:
+                got = self._compute_ahead(f, t0, t1, dwell_s, plan, servo_angle)
             if got is not None:
-                self._used = (body.plan, self._used[1] + 1 if self._used[0] is body.plan else 1)
+                used = self._used
+                self._used = (plan, used[1] + 1 if used[0] is plan else 1)
                 return self._listening(f, t0, dwell_s, got[3], got[4])
-        if body.plan is None:  # at rest: one position and heading for the whole window
+        if plan is None:  # at rest: one position and heading for the whole window
             rx = body.position_at(t0)
             alpha = body.heading_at(t0) + servo_angle
         else:
-            track = _Track(body.plan, servo_angle)
+            track = _Track(plan, servo_angle)
             rx, alpha = track.positions, track.angles
         t, rssi = self.keyed.listen(f, t0, t1, self._sources(f, t0, t1), rx, alpha, self.antenna, self.propagation)
         return self._listening(f, t0, dwell_s, t, rssi)
