@@ -358,8 +358,8 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
     t_all = np.concatenate([h[1] for h in hits])
     xy, heading = poses(t_all)
     ti = rows[row]  # each pulse's row in the stacked fields
-    d = np.array([h[2] for h in hits], dtype=float)[row] - xy  # to the tag
-    dx, dy = d[:, 0], d[:, 1]
+    to_tag = np.array([h[2] for h in hits], dtype=float)[row] - xy
+    dx, dy = to_tag[:, 0], to_tag[:, 1]
     cover_db = propagation.cover_db
     cover = np.array([cover_db(h[3]) for h in hits])[row]
     base = fields.tx[ti] - (path_loss_db(np.hypot(dx, dy), propagation.frequency_mhz, propagation.exponent,
