@@ -52,8 +52,7 @@ class _Foreseen:
 
 
 class SimReceiver:
-    AHEAD = 32  # windows computed together at most (two passes of 15 tags, or a drive on one frequency)
-    FIRST = 16  # ... and at least, but at the plan's end (a batch's own cost is that of about 10 windows)
+    AHEAD = 32  # windows computed together (but at the plan's end): two passes of 15 tags, or a drive on one
 
     def __init__(self, env, body, servo, sources, antenna, propagation, model, rng, frequencies_mhz) -> None:
         self.env, self.body, self.servo = env, body, servo
@@ -66,7 +65,6 @@ class SimReceiver:
         self.keyed = KeyedListener(stream_key(rng), model)
         self._ahead: dict = {}  # (f, t0, t1) -> (plan, servo angle, dwell, t, rssi): see ``expect``
         self._foreseen = None  # the listens ``expect`` foresees: an iterator of (f, t0, t1, servo)
-        self._used = (None, 0)  # (plan, windows heard from ``_ahead`` on it): the next batch's size
 
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
         """One timeout event (tuning, if the frequency changes, then the dwell) whose value
@@ -86,9 +84,9 @@ class SimReceiver:
         to these angles pass by pass, the first the present one's, see ``_Foreseen``).
         A listen while the robot drives
         that finds its window foreseen but not yet computed computes it together with the
-        foreseen windows after it (a pass, at least ``FIRST``, on a plan's first batch; then
-        as many as the plan has used, up to ``AHEAD``: a search that stops early computes
-        little in vain; never past the plan's end),
+        foreseen windows after it (``AHEAD`` in all, never past the plan's end: fewer on a
+        plan's first batch cost more, ``bench_moving``; the ~10 % more windows computed in
+        vain cost less than the quarter of the batches saved),
         on the present plan and the foreseen servo angles, in one vectorized call
         (``KeyedListener.listen_moving``); a later listen takes its window's pulses only
         if it comes as foreseen (frequency, window, plan, servo angle), else it hears its
@@ -115,9 +113,7 @@ class SimReceiver:
             self._foreseen = None
             return None
         windows, servos = [(f, t0, t1, self._sources(f, t0, t1))], [servo]
-        used = self._used[1] if self._used[0] is plan else 0
-        size = min(self.AHEAD, max(self.FIRST, len(foreseen.freqs), used))
-        t_end = plan.t_end
+        size, t_end = self.AHEAD, plan.t_end
         for fw, a, b, sv in foreseen:
             if len(windows) >= size or a >= t_end:
                 break
@@ -163,8 +159,6 @@ class SimReceiver:
             if got is None or got[0] is not plan or got[1] != servo_angle or got[2] != dwell_s:
                 got = self._compute_ahead(f, t0, t1, dwell_s, plan, servo_angle)
             if got is not None:
-                used = self._used
-                self._used = (plan, used[1] + 1 if used[0] is plan else 1)
                 return self._listening(f, t0, dwell_s, got[3], got[4])
         if plan is None:  # at rest: one position and heading for the whole window
             rx = body.position_at(t0)
