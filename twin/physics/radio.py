@@ -193,38 +193,45 @@ def hear_tag_at_rest(tag: TagRadio, windows, antenna: LoopAntenna, propagation: 
     out: list = [None] * len(windows)
     top_gain = _max_gain_db(tag, antenna)
     live = []  # (window index, pulse starts, base dBm, (rx x, rx y), theta, loop angle)
+    where = None  # (tag x, tag y, depth, rx x, rx y) of the last window: a sweep stands still
     for j, (t, tag_xy, depth, rx, alpha) in enumerate(windows):
-        rx0, rx1 = float(rx[0]), float(rx[1])
-        dx, dy = float(tag_xy[0]) - rx0, float(tag_xy[1]) - rx1
-        base = tag.tx_power_dbm - propagation.loss_db(math.hypot(dx, dy), depth)
-        if tag.shadowing is not None:
-            base += tag.shadowing.at(rx0, rx1)
+        rx0, rx1, tx, ty = float(rx[0]), float(rx[1]), float(tag_xy[0]), float(tag_xy[1])
+        if where != (tx, ty, depth, rx0, rx1):
+            where = (tx, ty, depth, rx0, rx1)
+            dx, dy = tx - rx0, ty - rx1
+            base = tag.tx_power_dbm - propagation.loss_db(math.hypot(dx, dy), depth)
+            if tag.shadowing is not None:
+                base += tag.shadowing.at(rx0, rx1)
+            theta = math.atan2(dy, dx)
         if base + fading_max_db + top_gain < audible_dbm:
             continue  # even the largest draw could not lift it: no draws needed
-        live.append((j, t, base, rx0, rx1, math.atan2(dy, dx), float(alpha)))
+        live.append((j, t, base, rx0, rx1, theta, float(alpha)))
     if not live:
         return out
     t_all = np.concatenate([w[1] for w in live])
+    sizes = [w[1].size for w in live]
+    starts = np.cumsum([0] + sizes[:-1])
     rng = noise(t_all)
     fading = fading_db(rng, t_all.size, propagation.fading_sigma_db)
-    level = np.empty(t_all.size)
-    bounds, i = [], 0
-    for j, t, base, rx0, rx1, theta, a0 in live:
-        sl = slice(i, i + t.size)
-        i += t.size
-        bounds.append(sl)
-        if base + float(fading[sl].max()) + top_gain < audible_dbm:
-            level[sl] = -math.inf  # dropped as hear_tag drops it; measured below only to keep the draws aligned
-            continue
-        level[sl] = base + _gain_still_db(tag, antenna, rx0, rx1, a0, theta)
-    r, kept = receiver.measure(level + fading, rng)
+    scattered, scale, at = _scattered(tag, antenna), _scale(tag, antenna), None
+    levels = []
+    for (j, t, base, rx0, rx1, theta, a0), top in zip(live, np.maximum.reduceat(fading, starts).tolist()):
+        if base + top + top_gain < audible_dbm:
+            levels.append(-math.inf)  # dropped as hear_tag drops it; measured below only to keep the draws aligned
+        elif not scattered:
+            levels.append(base + antenna.gain_at_db(a0, theta))
+        else:  # _gain_still_db, the scattered waves found once per receiver position
+            if at is None or at[0] != (rx0, rx1):
+                amps, thetas = tag.multipath.at_list(rx0, rx1)
+                at = ((rx0, rx1), amps if scale == 1.0 else [x * scale for x in amps], thetas)
+            levels.append(base + antenna.gain_at_db(a0, theta, at[1], at[2]))
+    r, kept = receiver.measure(np.repeat(levels, sizes) + fading, rng)
+    t_kept = t_all[kept]
     i = 0
-    for (j, t, *_), sl in zip(live, bounds):
-        k = kept[sl]
-        n = int(np.count_nonzero(k))
-        if n:
-            out[j] = (t[k], r[i:i + n])
-        i += n
+    for (j, *_), c in zip(live, np.add.reduceat(kept, starts, dtype=int).tolist()):
+        if c:
+            out[j] = (t_kept[i:i + c], r[i:i + c])
+            i += c
     return out
 
 

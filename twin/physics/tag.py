@@ -16,6 +16,8 @@ import numpy as np
 
 PULSE_RATE_HZ = 1.1  # thesis ch 2
 BAND_MHZ = (48.0, 50.0)  # thesis ch 2
+_NONE = np.empty(0)
+_NONE.flags.writeable = False
 
 
 def _words(n: int) -> list[int]:
@@ -64,6 +66,7 @@ class TagSchedule:
                 f"width_s={self.width_s:g}, phase_s={self.phase_s:g}, seed={self.seed})")
 
     def _block(self, b: int) -> np.ndarray:
+        """The start times (s, read-only) of pulses ``b * block`` to ``(b + 1) * block - 1`` (cached)."""
         starts = self._cache.get(b)
         if starts is None:
             if len(self._cache) > 64:  # a mission moves forward in time: keep it small
@@ -73,26 +76,36 @@ class TagSchedule:
             jit = np.random.Generator(np.random.PCG64(np.random.SeedSequence(words))).uniform(
                 -self.jitter_s, self.jitter_s, self.block)
             starts = self.phase_s + k * self.period_s + jit
+            starts.flags.writeable = False  # pulse_times hands out views of it
             self._cache[b] = starts
         return starts
 
     def pulse_times(self, t0: float, t1: float) -> np.ndarray:
-        """Start times (s, sorted) of the pulses overlapping ``[t0, t1)``."""
+        """Start times (s, sorted) of the pulses overlapping ``[t0, t1)`` (read-only: within one
+        jitter block, a view of it). The starts increase (``jitter_s < period_s / 2``) and
+        so do the ends: the window's pulses are a run of the few candidates."""
         if t1 <= t0:
-            return np.empty(0)
+            return _NONE
         p = self.period_s
         k_lo = max(0, math.floor((t0 - self.width_s - self.jitter_s - self.phase_s) / p))
         k_hi = math.ceil((t1 + self.jitter_s - self.phase_s) / p)
         if k_hi < k_lo:
-            return np.empty(0)
-        b_lo, b_hi = k_lo // self.block, k_hi // self.block
-        if b_lo == b_hi:  # a few pulses: plain floats (the same comparisons as the arrays')
-            w = self.width_s
-            return np.array([s for s in self._block(b_lo)[k_lo - b_lo * self.block: k_hi - b_lo * self.block + 1].tolist()
-                             if s < t1 and s + w > t0], dtype=float)
-        else:
-            starts = np.concatenate([self._block(b) for b in range(b_lo, b_hi + 1)])
-            starts = starts[k_lo - b_lo * self.block: k_hi - b_lo * self.block + 1]
+            return _NONE
+        n = self.block
+        b_lo, b_hi = k_lo // n, k_hi // n
+        if b_lo == b_hi:  # a few candidates, in plain floats (the same comparisons as the arrays')
+            arr = self._block(b_lo)
+            lo = k_lo - b_lo * n
+            cand = arr[lo: k_hi - b_lo * n + 1].tolist()
+            w, i, m = self.width_s, 0, len(cand)
+            while i < m and cand[i] + w <= t0:
+                i += 1
+            j = i
+            while j < m and cand[j] < t1:
+                j += 1
+            return arr[lo + i: lo + j]
+        starts = np.concatenate([self._block(b) for b in range(b_lo, b_hi + 1)])
+        starts = starts[k_lo - b_lo * n: k_hi - b_lo * n + 1]
         return starts[(starts < t1) & (starts + self.width_s > t0)]
 
     def count(self, t0: float, t1: float) -> int:

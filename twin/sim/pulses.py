@@ -203,26 +203,26 @@ class KeyedListener:
         self.key = key
         self.model = model
         self._quiet = replace(model, false_alarm_rate_hz=0.0)
-        self._fa: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self._fa: dict[float, dict] = {}  # tuned frequency (MHz) -> {slot: (t_s, rssi_dbm) or None}
+        self._p_empty = None  # the probability of a slot without false alarm, -1 without the shortcut
         self._tag_keys: dict[float, int] = {}
-        self._f_hz: dict[float, int] = {}  # tuned frequency (MHz) -> Hz, for the false alarms' slots
         self._audible = model.audible_above_dbm()
         self._fields = radio.TagFields()  # the tags' field weights, stacked for listen_moving
 
     def false_alarms(self, f_mhz: float, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
         """The false alarms in ``[t0, t1)`` on ``f_mhz``: ``(t_s, rssi_dbm)`` sorted by time,
         from the ``FA_SLOT_S`` slots the window touches (each drawn once, see the module)."""
-        if self.model.false_alarm_rate_hz <= 0 or t1 <= t0:
+        if t1 <= t0 or self.model.false_alarm_rate_hz <= 0:
             return _EMPTY
-        f_hz = self._f_hz.get(f_mhz)
-        if f_hz is None:
-            f_hz = self._f_hz[f_mhz] = int(round(f_mhz * 1e6))
+        slots = self._fa.get(f_mhz)
+        if slots is None or len(slots) > 64:  # a mission moves forward in time: keep it small
+            slots = self._fa[f_mhz] = {}
         s0, s1 = int(t0 // FA_SLOT_S), int(t1 // FA_SLOT_S)
         out = []
         for slot in range(s0, s1 + 1):
-            got = self._fa.get((f_hz, slot), _MISSING)
+            got = slots.get(slot, _MISSING)
             if got is _MISSING:
-                got = self._draw_slot(f_hz, slot)
+                got = slots[slot] = self._draw_slot(int(round(f_mhz * 1e6)), slot)
             if got is not None:
                 keep = (got[0] >= t0) & (got[0] < t1)
                 if keep.any():
@@ -234,19 +234,15 @@ class KeyedListener:
         return np.concatenate([a for a, _ in out]), np.concatenate([b for _, b in out])
 
     def _draw_slot(self, f_hz: int, slot: int):
-        """The false alarms of one slot, ``(t_s, rssi_dbm)``, or None when it has none (cached)."""
-        if len(self._fa) > 256:
-            self._fa.clear()
+        """The false alarms of one slot, ``(t_s, rssi_dbm)``, or None when it has none."""
         words = np.array([self.key & 0xFFFFFFFF, self.key >> 32, f_hz, slot & 0xFFFFFFFF, 7], dtype=np.uint32)
-        t0, t1 = slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S
-        lam = self.model.false_alarm_rate_hz * (t1 - t0)
-        if lam < 10.0 and _empty_slot_shortcut() and first_uniform(words) <= math.exp(-lam):
-            got = None  # the generator's Poisson draw (numpy: by products of uniforms below 10) would be 0
-        else:
-            got = self.model.false_alarms(t0, t1, np.random.default_rng(words))
-            got = got if got[0].size else None
-        self._fa[(f_hz, slot)] = got
-        return got
+        if self._p_empty is None:
+            lam = self.model.false_alarm_rate_hz * FA_SLOT_S
+            self._p_empty = math.exp(-lam) if lam < 10.0 and _empty_slot_shortcut() else -1.0
+        if first_uniform(words) <= self._p_empty:
+            return None  # the generator's Poisson draw (numpy: by products of uniforms below 10) would be 0
+        got = self.model.false_alarms(slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S, np.random.default_rng(words))
+        return got if got[0].size else None
 
     def listen(self, f_mhz: float, t0: float, t1: float, sources, rx_xy, antenna_world_rad, antenna, propagation):
         """As ``radio.listen``: ``(t_s, rssi_dbm)`` sorted by time, false alarms included.
