@@ -121,14 +121,28 @@ def test_the_first_uniform_of_a_seeded_generator_without_building_it():
             assert first_uniform(words) == np.random.default_rng(words).random()
 
 
-def test_false_alarm_slots_are_those_of_their_seeded_generator():
+def test_the_seed_pool_of_a_false_alarm_slot_is_numpys():
+    from twin.sim.pulses import _SlotSeeds
+
+    rng = np.random.default_rng(12)
+    for _ in range(300):
+        w = rng.integers(0, 2**32, 4, dtype=np.uint64).tolist()
+        want = np.random.SeedSequence(np.array(w + [7], dtype=np.uint32)).pool.tolist()
+        assert _SlotSeeds(w[0], w[1], w[2]).pool(w[3]) == want
+
+
+@pytest.mark.parametrize("shortcut", [True, False])
+def test_false_alarm_slots_are_those_of_their_seeded_generator(shortcut, monkeypatch):
     """A slot found empty by its generator's first uniform has no false alarm, and any
     other is the generator's draw: both as ``ReceiverModel.false_alarms`` with a
-    generator seeded as the slot's."""
+    generator seeded as the slot's, with the seeding shortcuts or (a numpy that failed
+    their check) without."""
     from twin.physics.receiver import ReceiverModel
+    from twin.sim import pulses
     from twin.sim.pulses import FA_SLOT_S, KeyedListener
 
-    for rate in (0.002, 0.05):
+    monkeypatch.setattr(pulses, "_SHORTCUT", [] if shortcut else [False])
+    for rate in (0.002, 0.05, 0.3):  # 0.3 Hz: 19.2 a slot, numpy's other Poisson method
         model = ReceiverModel(false_alarm_rate_hz=rate)
         keyed = KeyedListener(0x1234_5678_9ABC_DEF0, model)
         empty = 0
@@ -141,7 +155,7 @@ def test_false_alarm_slots_are_those_of_their_seeded_generator():
                 assert want[0].size == 0
             else:
                 assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
-        assert 0 < empty < 200
+        assert 0 < empty < 200 if rate < 0.1 else empty == 0
 
 
 def test_the_empty_slot_shortcut_checks_itself_against_numpy(monkeypatch):

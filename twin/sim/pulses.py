@@ -34,6 +34,51 @@ NORMAL_MAX = 8.209536151601387  # ndtri(_U_MAX): the largest normal draw of a Pu
 
 _PCG_MULT = (2549297995355413924 << 64) + 4865540595714422341
 _M128 = (1 << 128) - 1
+_M32 = 0xFFFFFFFF
+
+
+def _hash_consts(init: int, mult: int, n: int) -> list[int]:
+    out = [init]
+    for _ in range(n):
+        out.append((out[-1] * mult) & _M32)
+    return out
+
+
+_HA = _hash_consts(0x43B0D7E5, 0x931E8875, 20)  # SeedSequence's hashmix constants, call by call (5 words: 20)
+_HB = _hash_consts(0x8B51F9DD, 0x58F38DED, 8)  # ... and those of its generate_state (8 uint32 words)
+_MIX_L, _MIX_R = 0xCA01F9DD, 0x4973F715
+
+
+def _hashmix(v: int, i: int) -> int:
+    """SeedSequence's ``hashmix`` as its ``i``-th call makes it (uint32)."""
+    v = ((v ^ _HA[i]) * _HA[i + 1]) & _M32
+    return v ^ (v >> 16)
+
+
+def _ss_mix(x: int, y: int) -> int:
+    """SeedSequence's ``mix`` of two uint32."""
+    r = (_MIX_L * x - _MIX_R * y) & _M32
+    return r ^ (r >> 16)
+
+
+def _pcg_seeded(pool) -> tuple[int, int]:
+    """``PCG64(SeedSequence)``'s ``(state, inc)`` from the sequence's pool (4 uint32): its
+    ``generate_state(4, uint64)`` (8 uint32 words read as little-endian uint64: seed, then
+    increment) and the PCG64 seeding (a step from 0, the seed added, a step)."""
+    w = []
+    for i in range(8):
+        v = ((pool[i & 3] ^ _HB[i]) * _HB[i + 1]) & _M32
+        w.append(v ^ (v >> 16))
+    seed = (w[1] << 96) | (w[0] << 64) | (w[3] << 32) | w[2]
+    inc = ((((w[5] << 96) | (w[4] << 64) | (w[7] << 32) | w[6]) << 1) | 1) & _M128
+    return ((inc + seed) * _PCG_MULT + inc) & _M128, inc
+
+
+def _first_double(state: int, inc: int) -> float:
+    """The first ``random()`` of a PCG64 in ``(state, inc)``: a step, the XSL-RR output, 53 bits."""
+    s = (state * _PCG_MULT + inc) & _M128
+    x, rot = ((s >> 64) ^ s) & _MASK, s >> 122
+    return ((((x >> rot) | (x << (64 - rot))) & _MASK) >> 11) * _U53
 
 
 def first_uniform(words: np.ndarray) -> float:
@@ -41,38 +86,75 @@ def first_uniform(words: np.ndarray) -> float:
     the generator (3 times cheaper): numpy's ``SeedSequence`` pool, its
     ``generate_state(4, uint64)``, the PCG64 seeding and the first XSL-RR output as a double
     (numpy's algorithms, tested against numpy)."""
-    pool = np.random.SeedSequence(words).pool.tolist()
-    h, w = 0x8B51F9DD, []
-    for i in range(8):  # generate_state: 8 uint32 words, read as 4 little-endian uint64
-        v = pool[i & 3] ^ h
-        h = (h * 0x58F38DED) & 0xFFFFFFFF
-        v = (v * h) & 0xFFFFFFFF
-        w.append(v ^ (v >> 16))
-    seed = (w[1] << 96) | (w[0] << 64) | (w[3] << 32) | w[2]
-    inc = ((((w[5] << 96) | (w[4] << 64) | (w[7] << 32) | w[6]) << 1) | 1) & _M128
-    s = ((inc + seed) * _PCG_MULT + inc) & _M128  # seeding: a step from 0, the seed added, a step
-    s = (s * _PCG_MULT + inc) & _M128  # the first draw steps, then outputs
-    x, rot = ((s >> 64) ^ s) & _MASK, s >> 122
-    return ((((x >> rot) | (x << (64 - rot))) & _MASK) >> 11) * _U53
+    return _first_double(*_pcg_seeded(np.random.SeedSequence(words).pool.tolist()))
 
 
-_SHORTCUT: list[bool] = []  # [whether first_uniform predicts this numpy's empty slots], checked once
+class _SlotSeeds:
+    """The ``SeedSequence`` pools of the entropy ``[w0, w1, w2, slot, 7]`` (a false-alarm slot
+    of one receiver and frequency) for any slot: numpy's ``mix_entropy`` (pool of 4) unrolled,
+    the mixing of the fixed words among themselves done once (checked against numpy with
+    the empty-slot shortcut)."""
+
+    def __init__(self, w0: int, w1: int, w2: int) -> None:
+        m0, m1, m2 = _hashmix(w0, 0), _hashmix(w1, 1), _hashmix(w2, 2)  # calls 0-2 (3: the slot's word)
+        m1, m2, a0 = _ss_mix(m1, _hashmix(m0, 4)), _ss_mix(m2, _hashmix(m0, 5)), _hashmix(m0, 6)
+        m0, m2, a1 = _ss_mix(m0, _hashmix(m1, 7)), _ss_mix(m2, _hashmix(m1, 8)), _hashmix(m1, 9)
+        m0, m1, a2 = _ss_mix(m0, _hashmix(m2, 10)), _ss_mix(m1, _hashmix(m2, 11)), _hashmix(m2, 12)
+        self._m = (m0, m1, m2)
+        self._ra = tuple((_MIX_R * a) & _M32 for a in (a0, a1, a2))  # what the slot's word is mixed with
+        self._h = tuple((_HA[i], _HA[i + 1]) for i in (13, 14, 15))  # calls 13-15: the slot's word into the others
+        self._rk = tuple((_MIX_R * _hashmix(7, 16 + d)) & _M32 for d in range(4))  # calls 16-19: the last word
+
+    def pool(self, slot: int) -> list[int]:
+        x = ((slot ^ _HA[3]) * _HA[4]) & _M32
+        x ^= x >> 16
+        for ra in self._ra:
+            x = (_MIX_L * x - ra) & _M32
+            x ^= x >> 16
+        out = []
+        for m, (c, c1), rk in zip(self._m, self._h, self._rk):
+            h = ((x ^ c) * c1) & _M32
+            h ^= h >> 16
+            r = (_MIX_L * m - _MIX_R * h) & _M32
+            r ^= r >> 16
+            r = (_MIX_L * r - rk) & _M32
+            out.append(r ^ (r >> 16))
+        r = (_MIX_L * x - self._rk[3]) & _M32
+        out.append(r ^ (r >> 16))
+        return out
+
+
+def _seeded(bit_generator: np.random.PCG64, state: int, inc: int) -> None:
+    """Put ``bit_generator`` in the PCG64 state ``(state, inc)``, as freshly seeded."""
+    bit_generator.state = {"bit_generator": "PCG64", "state": {"state": state, "inc": inc},
+                           "has_uint32": 0, "uinteger": 0}
+
+
+_SHORTCUT: list[bool] = []  # [whether the slots' seeding shortcuts are this numpy's], checked once
 
 
 def _empty_slot_shortcut() -> bool:
     """Whether ``first_uniform(w) <= exp(-lam)`` is exactly this numpy's
     ``default_rng(w).poisson(lam) == 0`` (its Poisson draw for lam < 10 multiplies
-    uniforms until the product is at most exp(-lam)): checked once per process on 48
-    seeds and rates, so that another numpy's seeding or Poisson method turns the
-    shortcut off rather than changing a slot."""
+    uniforms until the product is at most exp(-lam)), ``_SlotSeeds`` gives its
+    ``SeedSequence``'s pool and a PCG64 put in ``_pcg_seeded``'s state draws as
+    ``default_rng(w)``: checked once per process on 48 seeds and rates, so that another
+    numpy's seeding or Poisson method turns the shortcuts off rather than changing a slot."""
     if not _SHORTCUT:
         ok = True
+        g = np.random.Generator(np.random.PCG64(0))
         for i in range(16):
             w = np.array([i, 0xDEADBEEF, 48_000_000 + i, i * 7, 7], dtype=np.uint32)
             u = first_uniform(w)
             ok &= u == np.random.default_rng(w).random()
+            pool = _SlotSeeds(i, 0xDEADBEEF, 48_000_000 + i).pool(i * 7)
+            ok &= pool == np.random.SeedSequence(w).pool.tolist()
             for lam in (0.05, 2.0, 9.5):
                 ok &= (u <= math.exp(-lam)) == (np.random.default_rng(w).poisson(lam) == 0)
+                _seeded(g.bit_generator, *_pcg_seeded(pool))
+                want = np.random.default_rng(w)
+                ok &= g.poisson(lam) == want.poisson(lam) and g.uniform(0.0, 64.0) == want.uniform(0.0, 64.0)
+                ok &= g.exponential(2.0) == want.exponential(2.0)
         _SHORTCUT.append(bool(ok))
     return _SHORTCUT[0]
 
@@ -205,6 +287,8 @@ class KeyedListener:
         self._quiet = replace(model, false_alarm_rate_hz=0.0)
         self._fa: dict[float, dict] = {}  # tuned frequency (MHz) -> {slot: (t_s, rssi_dbm) or None}
         self._p_empty = None  # the probability of a slot without false alarm, -1 without the shortcut
+        self._seeds: dict[int, _SlotSeeds] = {}  # f_hz -> its slots' seed pools
+        self._rng = None  # the generator of a slot with false alarms, seeded as the slot's
         self._tag_keys: dict[float, int] = {}
         self._audible = model.audible_above_dbm()
         self._fields = radio.TagFields()  # the tags' field weights, stacked for listen_moving
@@ -234,14 +318,28 @@ class KeyedListener:
         return np.concatenate([a for a, _ in out]), np.concatenate([b for _, b in out])
 
     def _draw_slot(self, f_hz: int, slot: int):
-        """The false alarms of one slot, ``(t_s, rssi_dbm)``, or None when it has none."""
-        words = np.array([self.key & 0xFFFFFFFF, self.key >> 32, f_hz, slot & 0xFFFFFFFF, 7], dtype=np.uint32)
+        """The false alarms of one slot, ``(t_s, rssi_dbm)``, or None when it has none: those
+        of ``ReceiverModel.false_alarms`` over the slot with ``np.random.default_rng([key
+        low, key high, f_hz, slot, 7])`` (uint32 words), by its seeding in plain integers
+        when this numpy's is checked to be it (``_empty_slot_shortcut``)."""
+        t0, t1 = slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S
         if self._p_empty is None:
             lam = self.model.false_alarm_rate_hz * FA_SLOT_S
             self._p_empty = math.exp(-lam) if lam < 10.0 and _empty_slot_shortcut() else -1.0
-        if first_uniform(words) <= self._p_empty:
+        if not _empty_slot_shortcut():
+            words = np.array([self.key & 0xFFFFFFFF, self.key >> 32, f_hz, slot & 0xFFFFFFFF, 7], dtype=np.uint32)
+            got = self.model.false_alarms(t0, t1, np.random.default_rng(words))
+            return got if got[0].size else None
+        seeds = self._seeds.get(f_hz)
+        if seeds is None:
+            seeds = self._seeds[f_hz] = _SlotSeeds(self.key & 0xFFFFFFFF, self.key >> 32, f_hz & 0xFFFFFFFF)
+        state, inc = _pcg_seeded(seeds.pool(slot & 0xFFFFFFFF))
+        if _first_double(state, inc) <= self._p_empty:
             return None  # the generator's Poisson draw (numpy: by products of uniforms below 10) would be 0
-        got = self.model.false_alarms(slot * FA_SLOT_S, (slot + 1) * FA_SLOT_S, np.random.default_rng(words))
+        if self._rng is None:
+            self._rng = np.random.Generator(np.random.PCG64(0))
+        _seeded(self._rng.bit_generator, state, inc)
+        got = self.model.false_alarms(t0, t1, self._rng)
         return got if got[0].size else None
 
     def listen(self, f_mhz: float, t0: float, t1: float, sources, rx_xy, antenna_world_rad, antenna, propagation):
