@@ -398,7 +398,11 @@ class KeyedListener:
         out = []
         for (t0, t1, *_), h in zip(windows, heard):
             fa_t, fa_r = self.false_alarms(f_mhz, t0, t1)
-            out.append(radio.merge_pulses([h[k][0] for k in sorted(h)], [h[k][1] for k in sorted(h)], fa_t, fa_r))
+            if len(h) == 1 and not fa_t.size:  # one tag heard, no false alarm: what merge_pulses returns
+                out.append(next(iter(h.values())))
+            else:
+                got = [h[k] for k in sorted(h)]
+                out.append(radio.merge_pulses([g[0] for g in got], [g[1] for g in got], fa_t, fa_r))
         return out
 
     def listen_moving(self, windows, plan, servo_rad, antenna, propagation):
