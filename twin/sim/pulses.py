@@ -326,7 +326,7 @@ class KeyedListener:
         if self._p_empty is None:
             lam = self.model.false_alarm_rate_hz * FA_SLOT_S
             self._p_empty = math.exp(-lam) if lam < 10.0 and _empty_slot_shortcut() else -1.0
-        if not _empty_slot_shortcut():
+        if not _empty_slot_shortcut() or not 0 <= f_hz <= _M32:  # (numpy's words: a uint32 each)
             words = np.array([self.key & 0xFFFFFFFF, self.key >> 32, f_hz, slot & 0xFFFFFFFF, 7], dtype=np.uint32)
             got = self.model.false_alarms(t0, t1, np.random.default_rng(words))
             return got if got[0].size else None
