@@ -296,12 +296,20 @@ class KeyedListener:
     def false_alarms(self, f_mhz: float, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
         """The false alarms in ``[t0, t1)`` on ``f_mhz``: ``(t_s, rssi_dbm)`` sorted by time,
         from the ``FA_SLOT_S`` slots the window touches (each drawn once, see the module)."""
-        if t1 <= t0 or self.model.false_alarm_rate_hz <= 0:
-            return _EMPTY
         slots = self._fa.get(f_mhz)
         if slots is None or len(slots) > 64:  # a mission moves forward in time: keep it small
+            if self.model.false_alarm_rate_hz <= 0:
+                return _EMPTY
             slots = self._fa[f_mhz] = {}
+        if t1 <= t0:
+            return _EMPTY
         s0, s1 = int(t0 // FA_SLOT_S), int(t1 // FA_SLOT_S)
+        if s0 == s1:  # most windows: within one slot, most slots empty
+            got = slots.get(s0, _MISSING)
+            if got is _MISSING:
+                got = slots[s0] = self._draw_slot(int(round(f_mhz * 1e6)), s0)
+            if got is None:
+                return _EMPTY
         out = []
         for slot in range(s0, s1 + 1):
             got = slots.get(slot, _MISSING)
