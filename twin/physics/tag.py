@@ -86,24 +86,28 @@ class TagSchedule:
         so do the ends: the window's pulses are a run of the few candidates."""
         if t1 <= t0:
             return _NONE
-        p = self.period_s
-        k_lo = max(0, math.floor((t0 - self.width_s - self.jitter_s - self.phase_s) / p))
-        k_hi = math.ceil((t1 + self.jitter_s - self.phase_s) / p)
+        p, w, j, ph = self.period_s, self.width_s, self.jitter_s, self.phase_s
+        k_lo = math.floor((t0 - w - j - ph) / p)
+        if k_lo < 0:
+            k_lo = 0
+        k_hi = math.ceil((t1 + j - ph) / p)
         if k_hi < k_lo:
             return _NONE
         n = self.block
         b_lo, b_hi = k_lo // n, k_hi // n
         if b_lo == b_hi:  # a few candidates, in plain floats (the same comparisons as the arrays')
-            arr = self._block(b_lo)
+            arr = self._cache.get(b_lo)
+            if arr is None:
+                arr = self._block(b_lo)
             lo = k_lo - b_lo * n
             cand = arr[lo: k_hi - b_lo * n + 1].tolist()
-            w, i, m = self.width_s, 0, len(cand)
+            i, m = 0, len(cand)
             while i < m and cand[i] + w <= t0:
                 i += 1
-            j = i
-            while j < m and cand[j] < t1:
-                j += 1
-            return arr[lo + i: lo + j]
+            e = i
+            while e < m and cand[e] < t1:
+                e += 1
+            return arr[lo + i: lo + e]
         starts = np.concatenate([self._block(b) for b in range(b_lo, b_hi + 1)])
         starts = starts[k_lo - b_lo * n: k_hi - b_lo * n + 1]
         return starts[(starts < t1) & (starts + self.width_s > t0)]
