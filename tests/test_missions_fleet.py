@@ -45,8 +45,9 @@ def _strips(s):
             if ln in share_lanes(lanes, k, len(names))}
 
 
-def _soc_at(records, robot, t):
-    return [r["soc"] for r in records if r["kind"] == "battery" and r["robot"] == robot and r["t_s"] <= t][-1]
+def _soc_after(records, robot, t):
+    """The state of charge of ``robot``'s first battery record after time ``t``."""
+    return next(r["soc"] for r in records if r["kind"] == "battery" and r["robot"] == robot and r["t_s"] > t)
 
 
 def test_the_early_finisher_takes_over_the_others_unsearched_lane():
@@ -101,7 +102,7 @@ def test_a_docked_robot_draws_nothing_unless_the_scenario_says_so():
     s, summary, records = _run(NO_BOAT_LINK)
     b2 = summary["robots"]["boat2"]
     assert b2["docked_s"] is not None and summary["sim_time_s"] - b2["docked_s"] > 600  # docked early
-    soc_docked = _soc_at(records, "boat2", b2["docked_s"] + 5.0)
+    soc_docked = _soc_after(records, "boat2", b2["docked_s"])
     assert b2["battery_soc_end"] == pytest.approx(soc_docked, abs=1e-9)
     reports = [r for r in records if r["kind"] == "message" and r["src"] == "boat2"]
     assert reports and not [r for r in reports if r["t_s"] > b2["docked_s"]]  # switched off: no reports either
@@ -109,7 +110,7 @@ def test_a_docked_robot_draws_nothing_unless_the_scenario_says_so():
     r20 = summary20["robots"]["boat2"]
     assert r20["docked_s"] == pytest.approx(b2["docked_s"])  # the same mission up to the dock
     dt = summary20["sim_time_s"] - r20["docked_s"]
-    drop_wh = (_soc_at(records20, "boat2", r20["docked_s"] + 5.0) - r20["battery_soc_end"]) * 380.0
+    drop_wh = (_soc_after(records20, "boat2", r20["docked_s"]) - r20["battery_soc_end"]) * 380.0
     assert drop_wh == pytest.approx(20.0 * dt / 3600.0, rel=0.05)
 
 
