@@ -66,9 +66,17 @@ def _warm_modules_loaded() -> bool:
     return all(m in sys.modules for m in (*WARM_MODULES, "twin.world"))
 
 
+def _malloc_trim_threshold():
+    import os
+
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_")
+
+
 def test_local_cluster_workers_import_the_run_before_any_task():
     with DaskBackend(workers=1) as backend:
         assert set(backend.client.run(_warm_modules_loaded).values()) == {True}
+        # and they keep glibc's adaptive malloc (Dask's nanny would set a trim threshold)
+        assert set(backend.client.run(_malloc_trim_threshold).values()) == {None}
 
 
 def test_an_existing_scheduler_gives_the_same_table(pool_result, tmp_path):

@@ -131,6 +131,7 @@ class DaskBackend:
         return self
 
     def _start(self) -> None:
+        import dask
         from distributed import Client, LocalCluster
 
         if self.address:
@@ -149,9 +150,14 @@ class DaskBackend:
             self.workers = self.slurm.jobs * self.slurm.cores
         else:
             # each worker imports what a run needs as it starts (``twin.warm``, as the local
-            # pool's forkserver does), not inside its first run
-            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        host=self.host, dashboard_address=None, preload=list(WARM_MODULES))
+            # pool's forkserver does), not inside its first run. Without Dask's
+            # MALLOC_TRIM_THRESHOLD_ (its nannies read the setting as they are made): set, it
+            # turns off glibc's adaptive mmap threshold, so every numpy temporary over 128 KiB
+            # is mapped and faulted in afresh, and a run took about 15 % more CPU; a run holds
+            # about 100 MB, which trimming would not shrink
+            with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                            host=self.host, dashboard_address=None, preload=list(WARM_MODULES))
             self.client = Client(self.cluster)
 
     def __exit__(self, *exc: Any) -> None:
