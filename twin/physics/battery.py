@@ -191,8 +191,7 @@ class Battery:
             return 0.0
         if power_w <= 0:
             return math.inf
-        got = self._cutoff.get(power_w) or self._cutoff_at(power_w)
-        return max(self._e_j - got[1], 0.0) / power_w
+        return max(self._e_j - self._cutoff_at(power_w)[1], 0.0) / power_w
 
     def draw(self, power_w: float, dt_s: float) -> float:
         """Deliver ``power_w`` for ``dt_s``; returns the seconds actually delivered
@@ -205,8 +204,7 @@ class Battery:
             return float(dt_s)
         if self.empty:
             return 0.0
-        got = self._cutoff.get(power_w) or self._cutoff_at(power_w)  # time_to_cutoff, inlined
-        t_cut = max(self._e_j - got[1], 0.0) / power_w
+        t_cut = self.time_to_cutoff(power_w)
         if t_cut <= dt_s + CUTOFF_TOL_S:
             self._e_j -= power_w * t_cut
             self.empty = True

@@ -144,7 +144,7 @@ class MotionPlan:
         return k, max(t - self._tl[k], 0.0)
 
     def _at(self, t: float):
-        """(x, y, heading, speed, distance) at ``t``: ``_eval_scalar`` of its phase, inline."""
+        """(x, y, heading, speed, distance) at ``t``: ``_eval_scalar`` of its phase."""
         if t >= self.t_end:
             return self.end[0], self.end[1], self.end_heading, 0.0, self.distance_m
         tl = self._tl
@@ -153,10 +153,7 @@ class MotionPlan:
             k, dt = 0, 0.0
         else:
             dt = t - tl[k]
-        _, _, _, s0, v0, a, h0, w, ox, oy, ux, uy, sl = self._rows[k]
-        s = s0 + v0 * dt + 0.5 * a * dt * dt
-        return (ox + ux * (s - sl), oy + uy * (s - sl),
-                (h0 + w * dt + math.pi) % (2 * math.pi) - math.pi, v0 + a * dt, s)
+        return self._eval_scalar(k, dt)
 
     def state_at(self, t_s: float) -> tuple[float, float, float, float]:
         """(x_m, y_m, heading_rad, speed_mps) at time ``t_s``."""

@@ -13,19 +13,15 @@ class SimServo:
         self.min_angle_rad = model.min_angle_rad
         self.max_angle_rad = model.max_angle_rad
         self._angle = 0.0
-        self._speed, self._settle = model.speed_rad_s, model.settle_s
 
     def angle(self) -> float:
         return self._angle
 
     def rotate_to(self, angle_rad: float) -> simpy.Event:
         """One timeout event for the move and settle; the servo draws its moving power
-        until it fires. Value: the angle reached (rad). (``ServoModel.clamp`` and
-        ``move_time``, inline: a sweep asks 24 times.)"""
-        target = min(max(float(angle_rad), self.min_angle_rad), self.max_angle_rad)
-        t = abs(target - self._angle) / self._speed
-        if t > 0:
-            t += self._settle
+        until it fires. Value: the angle reached (rad)."""
+        target = self.model.clamp(float(angle_rad))
+        t = self.model.move_time(self._angle, target)
         done = self.env.timeout(t, value=target)
         if t > 0:
             self.body.set_load("servo", self.moving_w)
