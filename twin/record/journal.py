@@ -151,11 +151,17 @@ def _encoded_head(record: dict[str, Any]) -> str:
     return text
 
 
-def _head(record: dict[str, Any]) -> str:
-    """``dumps(record)`` without its closing brace."""
+def _fast_head(record: dict[str, Any]) -> str | None:
+    """``dumps(record)`` without its closing brace by its kind's %-format (``_HEADS``), or
+    None when the record is not of that shape (such a shape has no ``crc`` field)."""
     kind = record.get("kind")
     fast = _HEADS.get(kind) if type(kind) is str else None
-    text = None if fast is None else fast(record)
+    return None if fast is None else fast(record)
+
+
+def _head(record: dict[str, Any]) -> str:
+    """``dumps(record)`` without its closing brace."""
+    text = _fast_head(record)
     return _encoded_head(record) if text is None else text
 
 
@@ -246,15 +252,12 @@ class JournalWriter:
 
     def write(self, record: dict[str, Any]) -> None:
         kind = record["kind"]
-        fast = _HEADS.get(kind) if type(kind) is str else None
-        head = None if fast is None else fast(record)  # (a shape it knows has no crc)
+        head = _fast_head(record)
         if head is None:
             if "crc" in record:
                 raise ValueError("a journal record may not have a field named 'crc' (the journal's seal)")
             head = _encoded_head(record)
-        data = head.encode()  # _seal_head, inline
-        crc = self._crc = zlib.crc32(data, self._crc)
-        line = data + b',"crc":"%08x"}\n' % crc
+        line, self._crc = _seal_head(head, self._crc)
         if self.fsync:
             self._write_all(line)
             self._dirty = True

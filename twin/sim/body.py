@@ -50,7 +50,7 @@ class Body:
         ``heading_at`` from one evaluation of the plan."""
         plan = self.plan
         if plan is not None and t_s >= plan.t0:
-            x, y, h, _, _ = plan._at(float(t_s))  # state_at
+            x, y, h, _ = plan.state_at(t_s)
             return x, y, h
         return float(self._rest_xy[0]), float(self._rest_xy[1]), self._rest_heading
 
@@ -80,7 +80,7 @@ class Body:
         dt = now - self._t_power
         if dt > 0:
             b = self.battery
-            b.draw(sum(self.loads.values()), dt)  # total_power_w
+            b.draw(self.total_power_w, dt)
             if b.empty and self.empty_at_s is None:
                 self.empty_at_s = now
         self._t_power = now
@@ -104,31 +104,18 @@ class Body:
         """Battery reading at ``env.now`` without integrating (see ``SimBattery.state``)."""
         return BatteryState(*self.battery_reading())
 
-    _segment: tuple = ()  # battery_reading's last (key, draw state), see there
-
     def battery_reading(self) -> tuple[float, float, float, float, bool]:
         """``battery_state``'s fields as a tuple: (soc, voltage_v, power_w, energy_used_wh,
         empty); the draw since the last change, ``total_power_w`` (piecewise constant), is
-        charged up to ``env.now`` or the cut-off, whichever comes first. What does not
-        change until the next ``integrate`` (the state at the last one, the time to cut-off
-        at this draw) is kept from the last reading with the same (time, draw, energy)."""
-        b, p = self.battery, sum(self.loads.values())
-        key = (self._t_power, p, b._e_j, b.empty)
-        seg = self._segment
-        if not seg or seg[0] != key:
-            if b.empty:
-                seg = (key, float(b.soc), float(b.voltage(p)), float(b.energy_used_wh), 0.0)
-            else:
-                seg = (key, b.soc, 0.0, b.energy_used_wh, b.time_to_cutoff(p) if p > 0 else 0.0)
-            self._segment = seg
-        _, soc, v, used_wh, cutoff_s = seg
-        if key[3]:
-            return soc, v, p, used_wh, True
-        pending_s = float(self.env.now) - key[0]
-        dt = min(pending_s, cutoff_s) if p > 0 else 0.0
-        more_wh = p * dt / 3600.0
-        soc = soc - more_wh / b.capacity_wh
-        return float(soc), float(b.voltage(p, soc=soc)), p, float(used_wh + more_wh), dt < pending_s
+        charged up to ``env.now`` or the cut-off, whichever comes first."""
+        b, p = self.battery, self.total_power_w
+        if b.empty:
+            return float(b.soc), float(b.voltage(p)), p, float(b.energy_used_wh), True
+        pending_s = float(self.env.now) - self._t_power
+        dt = min(pending_s, b.time_to_cutoff(p)) if p > 0 else 0.0
+        used_wh = p * dt / 3600.0
+        soc = b.soc - used_wh / b.capacity_wh
+        return float(soc), float(b.voltage(p, soc=soc)), p, float(b.energy_used_wh + used_wh), dt < pending_s
 
     @property
     def empty(self) -> bool:
