@@ -241,12 +241,14 @@ def test_rig_sdr_receiver_replays_a_recording(tmp_path, recorded):
         ReceiverRig(transport="sdr", sdr_source="sigmf").validate()
 
 
-def fit_disagreement_deg(angles, levels, noise_db: float, bp: BearingParams, q: float = 0.999, n: int = 1000) -> float:
+def fit_disagreement_deg(angles, levels, noise_db: float, bp: BearingParams, q: float = 0.999, n: int = 1000,
+                         keep_anchor: bool = True) -> float:
     """How far (deg, the ``q`` quantile) a sweep's fit moves when its levels (dB) move by
     ``noise_db`` rms, independently per angle, over the draws whose fit keeps its anchor
-    (seeded: the same sweep, the same answer). Two chains whose levels differ by that much
-    disagree by less on this sweep, but 1 time in 1/(1 - q): on a flat or ragged sweep far
-    more than the bearing noise (a sweep of a HIL run: 28 deg at 1.4 dB)."""
+    (``keep_anchor``; else over every draw whose fit succeeds), seeded: the same sweep, the
+    same answer. Two chains whose levels differ by that much disagree by less on this
+    sweep, but 1 time in 1/(1 - q): on a flat or ragged sweep far more than the bearing
+    noise (a sweep of a HIL run: 28 deg at 1.4 dB)."""
     rng = np.random.default_rng(0)
     angles, levels = np.asarray(angles, dtype=float), np.asarray(levels, dtype=float)
     heard = np.isfinite(levels)
@@ -255,7 +257,8 @@ def fit_disagreement_deg(angles, levels, noise_db: float, bp: BearingParams, q: 
     for _ in range(n):
         v = levels + rng.normal(0.0, noise_db, len(levels))
         z = fit_bearing(angles, v, bp).z_rad
-        if z is not None and axial_deg(fit_anchor(angles[heard], v[heard], bp), a0) <= bp.step_deg + 1e-6:
+        if z is not None and (not keep_anchor
+                              or axial_deg(fit_anchor(angles[heard], v[heard], bp), a0) <= bp.step_deg + 1e-6):
             moved.append(axial_deg(z, z0))
     return float(np.quantile(moved, q)) if moved else 90.0
 
@@ -326,9 +329,9 @@ def test_hil_bearing_through_the_sdr_chain_agrees_with_the_analytic_chain():
         anchors = [fit_anchor(angles[np.isfinite(v)], v[np.isfinite(v)], bp) for v in (iq_levels, np.array(levels))]
         same_peak = None not in anchors and axial_deg(*anchors) <= bp.step_deg + 1e-6
         bound = None
-        if b["ok"] and fit.z_rad is not None and same_peak:
+        if b["ok"] and fit.z_rad is not None:
             dz = axial_deg(fit.z_rad, b["z_rad"])
-            bound = max(15.0, fit_disagreement_deg(angles, iq_levels, float(np.std(diffs)), bp))
+            bound = max(15.0, fit_disagreement_deg(angles, iq_levels, float(np.std(diffs)), bp, keep_anchor=same_peak))
             assert dz < bound, (dz, bound, levels, [r["rssi_dbm"] for r in sweep])
             compared.append(dz)
         iq = b["reason"] if not b["ok"] else f"{math.degrees(b['z_rad']):.1f} deg"
