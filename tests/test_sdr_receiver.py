@@ -279,15 +279,16 @@ def test_hil_bearing_through_the_sdr_chain_agrees_with_the_analytic_chain():
     two waypoints. The analytic receiver's pulses over the same windows (the same keyed
     pulses with its level noise and misses, kept by the emulated SDR) give each angle's
     level within the analytic model's level noise, and, fitted the same way, the same
-    bearing where both chains' levels centre the fit on the same peak (their fit anchors,
-    the strongest orientations, at most a step apart: on a nearly flat sweep the ~1 dB
-    level noise moves the strongest orientation, and the two fits are then of different
-    windows): within the bearing noise (15 deg), or on a sweep whose fit that ~1 dB moves
-    farther, within how far it moves it 1 time in 1000 (``fit_disagreement_deg``; the
-    wall-clock timing picks each run's pulses, and 1 sweep in a few dozen was that
-    ragged: 24 deg apart seen under load). A fit may fail on either chain (a peak outside
-    the fit window: about 1 sweep in 15 over the wire, whose timing picks the pulses), so
-    of the two sweeps at least one must be compared."""
+    bearing: within the bearing noise (15 deg), or on a sweep whose fit the chains' ~1 dB
+    level difference moves farther, within how far it moves it 1 time in 1000
+    (``fit_disagreement_deg``; the wall-clock timing picks each run's pulses, and 1 sweep
+    in a few dozen was that ragged: 24 deg apart seen under load). Where both chains'
+    fits centre on the same peak (fit anchors, the strongest orientations, at most a step
+    apart) that quantile is over the draws that keep the anchor; on a broad peak the
+    ~1 dB moves the strongest orientation (72 vs -149 deg seen, fits 10 deg apart) and
+    it is over all draws. A fit may fail on either chain (a peak outside the fit window:
+    about 1 sweep in 15 over the wire, whose timing picks the pulses), so of the two
+    sweeps at least one must be compared."""
     from hardware.rig import load_rig
     from twin.emulators.hil import run_hil
     from twin.record.telemetry import ListSink, Telemetry
