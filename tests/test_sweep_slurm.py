@@ -24,7 +24,7 @@ import pytest
 
 import slurm_cluster
 from sweep_fake import fake_run
-from test_sweep_backends import DEFAULT, TINY, canon
+from test_sweep_backends import DEFAULT, TINY, _malloc_trim_threshold, canon
 from test_sweep_cli import twin
 from twin.sweep import DaskBackend, LocalPool, ResultStore, SlurmOptions, make_plan, run_sweep
 from twin.sweep.slurm import job_script, make_cluster
@@ -189,6 +189,7 @@ def test_slurm_rows_equal_the_local_pools_and_the_printed_script_is_the_submitte
             (jid,) = backend.watch.job_ids()
             submitted[jid] = slurm.run("scontrol", "write", "batch_script", jid, "-")
             submitted["printed"] = job_script(backend.cluster)  # what --slurm-print-script shows
+            submitted["malloc"] = set(backend.client.run(_malloc_trim_threshold).values())
 
     outcome = run_sweep(plan, tmp_path / "slurm", backend, progress=False, on_chunk=grab_script)
     assert outcome.ran == 4 and outcome.stopped is None and backend.workers == 2
@@ -199,6 +200,8 @@ def test_slurm_rows_equal_the_local_pools_and_the_printed_script_is_the_submitte
     assert submitted[jid].replace("twin-sweep-0", "twin-sweep-1") == submitted["printed"]
     assert f"#SBATCH -e {logs}/twin-sweep-%J.err" in submitted[jid].splitlines()
     assert jid not in slurm.queue()
+    # the workers keep glibc's adaptive malloc (Dask's nanny would set a trim threshold)
+    assert submitted["malloc"] == {None}
 
 
 def test_slurm_print_script_fits_the_partition(slurm, tmp_path, capsys):

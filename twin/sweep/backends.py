@@ -33,6 +33,13 @@ from twin.lifeline import pool_worker_init
 SINGLE_THREAD_ENV = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
 
 
+# Dask nanny settings of every Dask worker (LocalCluster or SLURM), as
+# ``distributed.nanny.pre-spawn-environ``: without Dask's MALLOC_TRIM_THRESHOLD_ (set, it
+# turns off glibc's adaptive mmap threshold, so every numpy temporary over 128 KiB is
+# mapped and faulted in afresh, and a run took about 15 % more CPU; a run holds about
+# 100 MB, which trimming would not shrink)
+NANNY_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": None}
+
 # what a worker imports before its first run: the sweep's worker side and what a run imports
 WARM_MODULES = ("twin.sweep.runner", "twin.warm")
 
@@ -150,12 +157,9 @@ class DaskBackend:
             self.workers = self.slurm.jobs * self.slurm.cores
         else:
             # each worker imports what a run needs as it starts (``twin.warm``, as the local
-            # pool's forkserver does), not inside its first run. Without Dask's
-            # MALLOC_TRIM_THRESHOLD_ (its nannies read the setting as they are made): set, it
-            # turns off glibc's adaptive mmap threshold, so every numpy temporary over 128 KiB
-            # is mapped and faulted in afresh, and a run took about 15 % more CPU; a run holds
-            # about 100 MB, which trimming would not shrink
-            with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+            # pool's forkserver does), not inside its first run; its nanny reads NANNY_ENVIRON
+            # as it is made
+            with dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in NANNY_ENVIRON.items()}):
                 self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                             host=self.host, dashboard_address=None, preload=list(WARM_MODULES))
             self.client = Client(self.cluster)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from .backends import SINGLE_THREAD_ENV, BackendError, BackendStartError
+from .backends import NANNY_ENVIRON, SINGLE_THREAD_ENV, BackendError, BackendStartError
 from .engine import missing_folders, remove_empty
 
 JOB_NAME = "twin-sweep"
@@ -79,7 +79,10 @@ class SlurmOptions:
             account=self.account,
             job_extra_directives=list(self.extra),
             python=self.python,
-            job_script_prologue=[f"export {k}={v}" for k, v in SINGLE_THREAD_ENV.items()],
+            # the nodes' nannies read NANNY_ENVIRON from Dask's environment-variable config
+            # (a dict literal, merged into Dask's defaults)
+            job_script_prologue=[f"export {k}={v}" for k, v in SINGLE_THREAD_ENV.items()]
+            + [f'export DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON="{NANNY_ENVIRON!r}"'],
             job_name=JOB_NAME,
             name=JOB_NAME,
             log_directory=self.log_directory,
