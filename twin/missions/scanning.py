@@ -67,6 +67,7 @@ def drive_and_scan(env, robot: Robot, goal_xy, frequencies: Callable[[], Sequenc
     k = 0
     last = None  # the pose at the end of the previous dwell: the start of the next one
     expect = getattr(robot.receiver, "expect", None)  # a receiver that computes a pass ahead (simulated)
+    expected = None  # the list the receiver was told to expect, pass after pass
     while not move.triggered and reason is None:
         freqs = list(frequencies())
         if not freqs:
@@ -75,9 +76,10 @@ def drive_and_scan(env, robot: Robot, goal_xy, frequencies: Callable[[], Sequenc
         k += 1
         if abs(servo.angle() - want) > 1e-3:
             yield servo.rotate_to(want)
-        if expect is not None:  # the same list again pass after pass, the servo turning between them
-            n = len(servo_angles_rad)
+        if expect is not None and freqs != expected:  # told once while the list stays the same: the
+            n = len(servo_angles_rad)  # same list again pass after pass, the servo turning between them
             expect(freqs, dwell_s, repeat=True, servo_angles_rad=[servo_angles_rad[(k - 1 + i) % n] for i in range(n)])
+            expected = freqs
         for f in freqs:
             if move.triggered:
                 break

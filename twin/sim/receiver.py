@@ -8,6 +8,8 @@ it does not depend on how time is cut into dwells (HIL emulator, resumed mission
 
 from __future__ import annotations
 
+import math
+
 import simpy
 
 from twin.devices import Listening, Pulse
@@ -113,9 +115,10 @@ class SimReceiver:
             self._foreseen = None
             return None
         windows, servos = [(f, t0, t1, self._sources(f, t0, t1))], [servo]
-        size, t_end = self.AHEAD, plan.t_end
-        for fw, a, b, sv in foreseen:
-            if len(windows) >= size or a >= t_end:
+        size, t_end, it = self.AHEAD, plan.t_end, iter(foreseen)
+        while len(windows) < size:  # (the window after a full batch stays foreseen, for the next)
+            fw, a, b, sv = next(it, (None, math.inf, None, None))
+            if a >= t_end:
                 break
             windows.append((fw, a, b, self._sources(fw, a, b)))
             servos.append(sv)

@@ -25,12 +25,23 @@ class SimVehicle:
         self.gps = gps
         self.telemetry = telemetry
         self._drive_proc: simpy.Process | None = None
+        self._last = None  # (time, plan, rest position, Pose) of the last pose
 
     def pose(self) -> Pose:
+        """The estimate now: the body's true pose plus the GPS's error. Kept for the time it
+        was taken, the plan and the rest pose it came from (a pose is asked again at the same
+        time, e.g. as a drive ends and the next begins: a tenth of the ~6,000 a run), so a
+        repeat is the same Pose."""
         now = self.env.now
-        x, y, h = self.body.pose_at(now)
+        body = self.body
+        last = self._last
+        if last is not None and last[0] == now and last[1] is body.plan and last[2] is body._rest_xy:
+            return last[3]
+        x, y, h = body.pose_at(now)
         ex, ey, fix, eh = self.gps.error_at(now)
-        return Pose(x + ex, y + ey, h + eh, float(now), fix)
+        pose = Pose(x + ex, y + ey, h + eh, float(now), fix)
+        self._last = (now, body.plan, body._rest_xy, pose)
+        return pose
 
     def goto(self, x_m: float, y_m: float) -> simpy.Event:
         self._drive_proc = self.env.process(self._drive(float(x_m), float(y_m)))
