@@ -1,7 +1,7 @@
 """Simulated GPS + compass: the error process sampled on a fixed time grid.
 
 The Gauss-Markov error model draws sequentially; sampling it only at grid knots
-(``grid_s`` apart, 5 s: a twelfth of its 60 s correlation time; linear in between)
+(``grid_s`` apart, 2 s: a thirtieth of its 60 s correlation time; linear in between)
 makes every query pattern see the same error, so recording a run (more pose queries)
 never changes its outcome.
 """
