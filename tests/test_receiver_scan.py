@@ -139,11 +139,16 @@ def test_pulses_of_a_pass_while_driving_batched_are_those_of_each_window_alone()
     assert heard > 30
 
 
-def _drive(ahead: bool, servo_angles, freqs):
+def _drive(ahead: bool, servo_angles, freqs, batch: int | None = None, expects: list | None = None):
     from twin.missions.scanning import drive_and_scan
 
     world = World(load_scenario_text(SCENARIO))
     robot = world.robots[0]
+    if batch is not None:
+        robot.receiver.AHEAD = batch
+    if expects is not None:
+        expect = robot.receiver.expect
+        robot.receiver.expect = lambda *a, **k: expects.append(a[0]) or expect(*a, **k)
     keyed, alone = robot.receiver.keyed, []
     listen = keyed.listen
     keyed.listen = lambda *a: alone.append(a[1]) or listen(*a)  # the windows heard one by one
@@ -180,3 +185,19 @@ def test_driving_with_the_passes_computed_ahead_hears_what_each_listen_would(ser
     assert n_alone <= 2 * len(ahead)  # batched across passes and turns: at most the ends of the drives alone
     assert [a.stopped_by for a in ahead] == [None, None, None, "heard"]
     assert sum(d.n_pulses for a in ahead for d in a.dwells) > 30
+
+
+@pytest.mark.parametrize("servo_angles, freqs", [
+    ((math.pi / 2, 0.0), (48.5, 48.6, 48.7, 48.8, 48.501)),
+    ((0.0, math.pi / 2), (48.6,)),
+])
+def test_the_listen_after_a_full_batch_is_still_foreseen(servo_angles, freqs):
+    """Batches of 3 windows end mid-pass and mid-turn: the next listen starts the next
+    batch (it is not heard alone, nor are the rest of the drive's), and the receiver is
+    told the list once per drive, the passes after the first foreseen with it."""
+    expects: list = []
+    (ahead, n_alone), (alone, _) = _drive(True, servo_angles, freqs, batch=3, expects=expects), \
+        _drive(False, servo_angles, freqs)
+    assert [a.dwells for a in ahead] == [a.dwells for a in alone]
+    assert n_alone <= 2 * len(ahead)
+    assert len(expects) == len(ahead)
