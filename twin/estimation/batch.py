@@ -121,6 +121,16 @@ def covariance_from_information(info: np.ndarray, rank_rtol: float = 1e-9) -> np
     return _rank_and_covariance(float(info[0, 0]), float(info[0, 1]), float(info[1, 1]), rank_rtol)[1]
 
 
+def _rank(a: float, b: float, c: float, rank_rtol: float) -> int:
+    """``information_rank`` of [[a, b], [b, c]] (the eigenvalues of ``_sym_eig``)."""
+    half_tr = 0.5 * (a + c)
+    d = math.hypot(0.5 * (a - c), b)
+    lmax = half_tr + d
+    if not lmax > 0.0:
+        return 0
+    return 2 if half_tr - d > rank_rtol * lmax else 1
+
+
 def _rank_and_covariance(a: float, b: float, c: float, rank_rtol: float) -> tuple[int, np.ndarray]:
     """``information_rank`` and ``covariance_from_information`` of [[a, b], [b, c]]."""
     lmax, lmin, vx, vy = _sym_eig(a, b, c)
@@ -233,9 +243,12 @@ class _FewProblem(_Problem):
 
     def with_weights(self, w) -> "_FewProblem":
         """This problem under the weights ``w`` (a list of N floats, or an array)."""
-        new = super().with_weights(w)
+        new = object.__new__(type(self))
+        d = new.__dict__
+        d.update(self.__dict__)
+        d["w"] = w
         z, sx, sy, a = self._lists
-        new._rows = list(zip(z, sx, sy, w if type(w) is list else w.tolist(), a))
+        d["_rows"] = list(zip(z, sx, sy, w if type(w) is list else w.tolist(), a))
         return new
 
     def _residual(self, z: float, a: bool, dy: float, dx: float) -> float:
@@ -270,19 +283,19 @@ class _FewProblem(_Problem):
     def linearize(self, x0: float, x1: float):
         J = F00 = F01 = F11 = g0 = g1 = T00 = T01 = 0.0
         wrap_all = not self.all_amb
-        pi, floor, atan2 = math.pi, math.floor, math.atan2
+        pi, floor, atan2, tau, r2_min = math.pi, math.floor, math.atan2, TWO_PI, MIN_RANGE2_M2
         for z, sx, sy, w, a in self._rows:
             dx = x0 - sx
             dy = x1 - sy
             r2 = dx * dx + dy * dy
-            if r2 < MIN_RANGE2_M2:
-                r2 = MIN_RANGE2_M2
+            if r2 < r2_min:
+                r2 = r2_min
             r = z - atan2(dy, dx)  # the residual, as _residual
             if wrap_all:
-                r = r - TWO_PI * floor((r + pi) / TWO_PI)
+                r = r - tau * floor((r + pi) / tau)
             if a:
                 r = 2.0 * r
-                r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
+                r = 0.5 * (r - tau * floor((r + pi) / tau))
             h0 = -dy / r2
             h1 = dx / r2
             wh0 = w * h0
@@ -296,12 +309,9 @@ class _FewProblem(_Problem):
             wr = w * r
             T00 += wr * (h0 * h1)
             T01 += wr * (h0 * h0 - h1 * h1)
-        return self._finish(x0, x1, J, F00, F01, F11, g0, g1, T00, T01)
-
-    def _finish(self, x0, x1, J, F00, F01, F11, g0, g1, T00, T01):
-        """The sums with the prior's terms (``_with_prior``, written out), T00 scaled by -2."""
         if self.prior is None:
             return J, F00, F01, F11, g0, g1, -2.0 * T00, T01
+        # the prior's terms (``_with_prior``, written out)
         m0, m1 = self.m0
         l00, l01, l11 = self.L
         e0 = x0 - m0
@@ -386,7 +396,7 @@ def per_bearing(v, n: int, dtype) -> np.ndarray:
 @dataclass(slots=True)
 class Converged:
     """Where ``BatchProblem.converge`` stopped: the point (m), its cost J, status and rank, the
-    information F and its inverse, the weights and problem of the last pass, the iterations."""
+    information F (and the rank's tolerance), the weights and problem of the last pass, the iterations."""
 
     xa: float
     xb: float
@@ -396,13 +406,11 @@ class Converged:
     F00: float
     F01: float
     F11: float
-    cov: np.ndarray
+    rank_rtol: float
     w: object  # (N,) array, or a list of N floats for a few bearings
     prob: _Problem
     iterations: int
     max_iter: int
-    near: int  # the nearest sensor's index
-    min_range_m: float
 
 
 class BatchProblem:
@@ -440,6 +448,8 @@ class BatchProblem:
         self.w0 = 1.0 / self.var0
         self.cx, self.cy = float(self.sx.mean()), float(self.sy.mean())
         self.spread = max(float(np.hypot(self.sx - self.cx, self.sy - self.cy).max()), 1.0)
+        if self.prior is not None:  # the prior mean's distance from the sensors' centroid (``converge``'s range)
+            self._prior_off = math.hypot(self.prior[0][0] - self.cx, self.prior[0][1] - self.cy)
         self._problem = (_FewProblem if n <= FEW_BEARINGS else _Problem)(z, self.sx, self.sy, self.w0, amb,
                                                                           self.prior)
         self._cands: list[tuple[float, float]] | None = None
@@ -503,15 +513,19 @@ class BatchProblem:
         cx, cy, spread = self.cx, self.cy, self.spread
         max_range = max_range_factor * spread
         if prior is not None:
-            max_range += math.hypot(prior[0][0] - cx, prior[0][1] - cy)
+            max_range += self._prior_off
         weights = self._weights  # for a few bearings, lists of floats
+        problem = self._problem.with_weights
 
         cands: list[tuple[float, float]] = []
         if x0 is not None:
-            p = np.asarray(x0, dtype=float).reshape(-1)
-            if p.shape != (2,):
-                raise ValueError("x0 must be a finite point (x_m, y_m)")
-            p0, p1 = float(p[0]), float(p[1])
+            if type(x0) is np.ndarray and x0.shape == (2,) and x0.dtype == float:  # a start of consistent_fix
+                p0, p1 = x0.tolist()
+            else:
+                p = np.asarray(x0, dtype=float).reshape(-1)
+                if p.shape != (2,):
+                    raise ValueError("x0 must be a finite point (x_m, y_m)")
+                p0, p1 = float(p[0]), float(p[1])
             if not (math.isfinite(p0) and math.isfinite(p1)):
                 raise ValueError("x0 must be a finite point (x_m, y_m)")
             cands.append((p0, p1))
@@ -540,7 +554,7 @@ class BatchProblem:
         if len(cands) == 1:  # nothing to choose from
             best = (None, cands[0])
         for c in cands if best is None else ():
-            J = self.problem(weights(*c)).cost(*c)
+            J = problem(weights(*c)).cost(*c)
             if best is None or J < best[0]:
                 best = (J, c)
         xa, xb = best[1]
@@ -549,7 +563,7 @@ class BatchProblem:
         w_new = None  # the weights at (xa, xb), once known
         for _ in range(_REWEIGHT_PASSES if self.with_pos else 1):
             w = weights(xa, xb) if w_new is None else w_new
-            prob = self.problem(w)
+            prob = problem(w)
             xa0, xb0 = xa, xb
             xa, xb, J, F00, F01, F11, status, k = _gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range)
             it += k
@@ -565,24 +579,31 @@ class BatchProblem:
                 break
         # information and cost with the weights at the solution
         w = weights(xa, xb) if w_new is None else w_new
-        prob = self.problem(w)
+        prob = problem(w)
         J, F00, F01, F11 = prob.linearize(xa, xb)[:4]
-        rank, cov = _rank_and_covariance(F00, F01, F11, rank_rtol)
-        ranges = np.hypot(xa - sx, xb - sy)
-        if few:
-            rl = ranges.tolist()
-            r_near = min(rl)
-            near, r_far = rl.index(r_near), max(rl)
-        else:
+        rank = _rank(F00, F01, F11, rank_rtol)
+        if n > 1 and (not few or self._near_sensor(xa, xb)):
+            ranges = np.hypot(xa - sx, xb - sy)
             near = int(np.argmin(ranges))
             r_near, r_far = ranges[near], ranges.max()
-        # (the median only when the nearest is that close to the farthest)
-        if n > 1 and r_near < AT_SENSOR_RTOL * r_far and r_near < AT_SENSOR_RTOL * float(np.median(ranges)):
-            status = STATUS_AT_SENSOR
-        elif rank < 2 and status != STATUS_DIVERGED:
+            # (the median only when the nearest is that close to the farthest)
+            if r_near < AT_SENSOR_RTOL * r_far and r_near < AT_SENSOR_RTOL * float(np.median(ranges)):
+                status = STATUS_AT_SENSOR
+        if status != STATUS_AT_SENSOR and rank < 2 and status != STATUS_DIVERGED:
             status = STATUS_DEGENERATE
-        return Converged(xa, xb, J, status, rank, F00, F01, F11, cov, w, prob, it, max_iter,
-                         near, float(ranges[near]))
+        return Converged(xa, xb, J, status, rank, F00, F01, F11, rank_rtol, w, prob, it, max_iter)
+
+    def _near_sensor(self, xa: float, xb: float) -> bool:
+        """False when (xa, xb) is certainly not within ``AT_SENSOR_RTOL`` of the farthest sensor's
+        range from the nearest sensor (squared ranges, with a 4x margin for their rounding)."""
+        r2 = [(xa - x) ** 2 + (xb - y) ** 2 for x, y in self._sxy]
+        return min(r2) < 4.0 * AT_SENSOR_RTOL ** 2 * max(r2)
+
+    def _ranges(self, xa: float, xb: float) -> tuple[int, float]:
+        """The nearest sensor's index and range (m) from (xa, xb)."""
+        ranges = np.hypot(xa - self.sx, xb - self.sy)
+        near = int(np.argmin(ranges))
+        return near, float(ranges[near])
 
     def result(self, c: "Converged", *, position_corr=None, common_sigma_rad: float = 0.0) -> BatchResult:
         """The ``BatchResult`` of a ``converge``d solve (with the sandwich covariance under
@@ -590,7 +611,8 @@ class BatchProblem:
         xa, xb, w = c.xa, c.xb, c.w
         if type(w) is list:
             w = np.array(w)
-        cov = c.cov
+        cov = _rank_and_covariance(c.F00, c.F01, c.F11, c.rank_rtol)[1]
+        near, min_range_m = self._ranges(xa, xb)
         if c.rank == 2 and (position_corr is not None or common_sigma_rad > 0.0):
             cov = self._sandwich(cov, w, xa, xb, position_corr, float(common_sigma_rad))
         return BatchResult(
@@ -602,10 +624,10 @@ class BatchProblem:
             iterations=c.iterations,
             cost=c.cost,
             n=self.n,
-            message=_message(c.status, c.iterations, c.max_iter, c.rank, c.near),
+            message=_message(c.status, c.iterations, c.max_iter, c.rank, near),
             residuals_rad=c.prob.residuals(xa, xb),
             sigma_used_rad=np.sqrt(1.0 / w),
-            min_range_m=c.min_range_m,
+            min_range_m=min_range_m,
         )
 
     def _sandwich(self, cov, w, xa: float, xb: float, corr, common_sigma_rad: float) -> np.ndarray:
@@ -723,7 +745,8 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
                   max_range: float):
     """Levenberg-Marquardt-damped Gauss-Newton/Newton iteration (Eq 3.13) from (xa, xb).
     Returns (xa, xb, J, F00, F01, F11, status, iterations)."""
-    J, F00, F01, F11, g0, g1, T00, T01 = prob.linearize(xa, xb)
+    linearize = prob.linearize
+    J, F00, F01, F11, g0, g1, T00, T01 = linearize(xa, xb)
     mu = 1e-3
     status = STATUS_MAX_ITER
     it = 0
@@ -752,7 +775,7 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
         if na == ra and nb == rb and na != 0.0 and nb != 0.0:
             lin = rejected  # the larger damping moved the step by less than rounding: that point again
         else:
-            lin = prob.linearize(na, nb)
+            lin = linearize(na, nb)
         Jn = lin[0]
         if Jn <= J:
             xa, xb = na, nb

@@ -86,6 +86,24 @@ def _line_crossings(z, S) -> np.ndarray:
     return np.array(out).reshape(-1, 2)
 
 
+_INFORMATION: dict[bytes, np.ndarray] = {}  # np.linalg.inv of the priors seen, by their bytes
+
+
+def _information(prior_cov) -> np.ndarray:
+    """np.linalg.inv(prior_cov) (read-only), kept for the next fix of the same prior: a
+    controller asks for one after every bearing."""
+    P = np.asarray(prior_cov, dtype=float)
+    k = P.tobytes() + str(P.shape).encode()
+    out = _INFORMATION.get(k)
+    if out is None:
+        out = np.linalg.inv(P)
+        out.flags.writeable = False
+        if len(_INFORMATION) >= 64:
+            _INFORMATION.clear()
+        _INFORMATION[k] = out
+    return out
+
+
 def _starts(z, S, sig, prior_mean, prior_cov, x0s, sep_m: float) -> list[np.ndarray]:
     """Given starts, the prior mean, and the lowest-prior-cost line crossings, at least
     ``sep_m`` apart."""
@@ -100,7 +118,7 @@ def _starts(z, S, sig, prior_mean, prior_cov, x0s, sep_m: float) -> list[np.ndar
         J = np.sum((r / sig[None, :]) ** 2, axis=1)
         if prior_mean is not None:
             e = X - np.asarray(prior_mean)[None, :]
-            J = J + np.einsum("ij,jk,ik->i", e, np.linalg.inv(prior_cov), e)
+            J = J + np.einsum("ij,jk,ik->i", e, _information(prior_cov), e)
         for k in np.argsort(J, kind="stable"):
             pts.append(X[k])
             if len(pts) >= MAX_STARTS + len(x0s) + 1:
@@ -197,6 +215,8 @@ def consistent_fix(
     has_prior = prior_mean is not None
 
     def solve(idx):
+        if len(idx) == n:  # all the bearings (the first solve): no copies of them
+            return _modes(z, S, sig, amb, prior_mean, prior_cov, x0s, sp, corr, common_sigma_rad, sep_m)
         ix = np.array(idx, dtype=int)
         c = None if corr is None else corr[np.ix_(ix, ix)]
         return _modes(z[ix], S[ix], sig[ix], amb[ix], prior_mean, prior_cov, x0s, sp[ix], c, common_sigma_rad,
@@ -212,7 +232,7 @@ def consistent_fix(
         if d <= 0:
             return 1.0
         p_cost = float(chdtrc(d, res.cost))
-        t = studentized_residuals(res, S[np.array(idx, dtype=int)])
+        t = studentized_residuals(res, S if len(idx) == n else S[np.array(idx, dtype=int)])
         if t.size == 0:
             return p_cost
         p_max = min(1.0, len(t) * float(erfc(np.max(np.abs(t)) / math.sqrt(2.0))))
