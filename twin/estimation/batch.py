@@ -596,7 +596,7 @@ class BatchProblem:
     def _near_sensor(self, xa: float, xb: float) -> bool:
         """False when (xa, xb) is certainly not within ``AT_SENSOR_RTOL`` of the farthest sensor's
         range from the nearest sensor (squared ranges, with a 4x margin for their rounding)."""
-        r2 = [(xa - x) ** 2 + (xb - y) ** 2 for x, y in self._sxy]
+        r2 = [(xa - x) * (xa - x) + (xb - y) * (xb - y) for x, y in self._sxy]
         return min(r2) < 4.0 * AT_SENSOR_RTOL ** 2 * max(r2)
 
     def _ranges(self, xa: float, xb: float) -> tuple[int, float]:

@@ -155,6 +155,9 @@ def _modes(z, S, sig, amb, prior_mean, prior_cov, x0s, sp, corr, common, sep_m) 
         sols = [problem.result(c, position_corr=corr, common_sigma_rad=common) for c in found]
         if not sols:  # nothing converged: the plain multi-start solve, whatever its status
             sols = [problem.solve(position_corr=corr, common_sigma_rad=common)]
+    if len(sols) == 1 and math.isfinite(sols[0].cost) and all(abs(v) < 1e100 for v in sols[0].cov_m2.flat):
+        # one mode: its log weight below is finite (det |P| < 1e200), so its weight exp(0) / 1 is 1
+        return [Mode(sols[0], 1.0)]
     logw = np.array([-0.5 * r.cost + 0.5 * math.log(max(np.linalg.det(r.cov_m2), 1e-300)) for r in sols])
     w = np.exp(logw - logw.max())
     w /= w.sum()
