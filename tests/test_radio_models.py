@@ -152,8 +152,8 @@ def test_the_gain_bound_at_a_loop_angle_is_never_below_the_gain(ant):
 @pytest.mark.parametrize("ant", [LoopAntenna(), LoopAntenna(front_back_db=6.0, peak_gain_dbi=2.0, multipath=0.6)])
 def test_the_gain_bound_from_the_float32_fields_is_never_below_the_gain(ant):
     """``TagFields.multipath_near``: each float32 field within its stated error of the float64
-    one; ``gain_bound_near_db`` from them never below ``gain_multipath_db`` (on a 2 km lake
-    ten times nearer it than ``gain_bound_db``: the error grows with the coordinates), also
+    one; ``gain_range_near_db`` from them around ``gain_multipath_db`` (on a 2 km lake its
+    top ten times nearer it than ``gain_bound_db``: the error grows with the offsets), also
     with fields at 0 (no direction or phase known: a slack of 2)."""
     from twin.physics.radio import TagFields, TagRadio, _scale
 
@@ -175,15 +175,41 @@ def test_the_gain_bound_from_the_float32_fields_is_never_below_the_gain(ant):
         s = ti == r
         amps, th = tags[r].multipath.at_many(xy[s])
         gain[s] = ant.gain_multipath_db(alpha[s], theta[s], amps * _scale(tags[r], ant), th)
-    bound = ant.gain_bound_near_db(alpha, theta, fields.amp[ti], near, err, fields.amp_power[ti])
+    low, bound = ant.gain_range_near_db(alpha, theta, fields.amp[ti], near, err, fields.amp_power[ti])
     loose = ant.gain_bound_db(alpha, theta, fields.amp_sum[ti], fields.amp_power[ti])
     lake = np.abs(xy).max(axis=1) < 1000.0
-    assert np.all(gain <= bound) and np.median((bound - gain)[lake]) < 0.1 * np.median((loose - gain)[lake])
+    assert np.all(low <= gain) and np.all(gain <= bound)
+    assert np.median((bound - gain)[lake]) < 0.1 * np.median((loose - gain)[lake])
     near[:5, k:2 * k] = near[:5, :k] = 0.0  # phases unknown
     near[5:10, 3 * k:] = near[5:10, 2 * k:3 * k] = 0.0  # directions unknown
-    blind = ant.gain_bound_near_db(alpha[:10], theta[:10], fields.amp[ti[:10]], near[:10], err[:10],
-                                   fields.amp_power[ti[:10]])
-    assert np.all(gain[:10] <= blind) and np.all(np.isfinite(blind))
+    low, blind = ant.gain_range_near_db(alpha[:10], theta[:10], fields.amp[ti[:10]], near[:10], err[:10],
+                                        fields.amp_power[ti[:10]])
+    assert np.all(low <= gain[:10]) and np.all(gain[:10] <= blind) and np.all(np.isfinite(blind))
+
+
+@pytest.mark.parametrize("model", [ReceiverModel(), ReceiverModel(quantization_db=0.0), ReceiverModel(rssi_noise_db=0.0),
+                                   ReceiverModel(miss_prob=0.0)])
+def test_a_settled_pulse_is_measured_the_same_anywhere_within_its_bounds(model):
+    """``ReceiverModel.settled``: every power within the bounds of a settled pulse gives the
+    same kept mask and RSSI bits from ``measure_drawn`` (bounds around the threshold and
+    0.1 dB steps, some very narrow); some are settled, some not."""
+    rng = np.random.default_rng(8)
+    n = 20_000
+    lo = model.noise_floor_dbm + model.threshold_db + rng.uniform(-3.0, 3.0, n)
+    hi = lo + rng.choice([0.0, 1e-6, 0.004, 0.03], n)
+    e, u = model.draws(rng, n)
+    sure = model.settled(lo, hi, e, u)
+    assert 0 < np.count_nonzero(sure) < n
+    ref_kept = None
+    for x in (0.0, 0.5, 1.0, rng.uniform(0.0, 1.0, n)):
+        s = lo + x * (hi - lo)
+        _, kept = model.measure_drawn(s, e, u)
+        r = np.full(n, np.nan)
+        r[kept] = model.measure_drawn(s, e, u)[0]
+        if ref_kept is None:
+            ref_kept, ref_r = kept, r
+        assert np.array_equal(kept[sure], ref_kept[sure])
+        assert r[sure].tobytes() == ref_r[sure].tobytes()
 
 
 def test_multipath_keeps_the_pi_symmetry_but_moves_the_peak():

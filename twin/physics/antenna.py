@@ -129,29 +129,32 @@ class LoopAntenna:
         fl = self._floor
         return 10.0 * np.log10((1.0 - fl) * v0 * v0 + fl * (1.0 + amp_power)) + (self.peak_gain_dbi + 1e-9)
 
-    def gain_bound_near_db(self, alpha_rad, theta_direct_rad, amp, near, err, amp_power):
-        """An upper bound (dB) of ``gain_multipath_db`` at loop angles ``alpha_rad`` (N,) with
-        the scattered waves (amplitude ``amp``, (N,)) known only approximately: ``near`` (N, 4K)
-        holds vectors p_k (real parts, then imaginary) whose angles are the waves' phases,
-        then vectors q_k (the same) whose angles are their directions, every component within
-        ``err`` (N,) of the exact one. A unit vector then moves by at most
+    def gain_range_near_db(self, alpha_rad, theta_direct_rad, amp, near, err, amp_power):
+        """Bounds ``(lo, hi)`` (dB) of ``gain_multipath_db`` at loop angles ``alpha_rad`` (N,)
+        with the scattered waves (amplitude ``amp``, (N,)) known only approximately: ``near``
+        (N, 4K) holds vectors p_k (real parts, then imaginary) whose angles are the waves'
+        phases, then vectors q_k (the same) whose angles are their directions, every
+        component within ``err`` (N,) of the exact one. A unit vector then moves by at most
         min(2, 2 sqrt(2) err / |approx|), and so does the cosine of the angle from the loop
-        plane, so |V| <= |V'| + amp sum_k (dp_k + dq_k), V' the voltage of the approximate
+        plane, so ||V| - |V'|| <= amp sum_k (dp_k + dq_k), V' the voltage of the approximate
         waves. Only for the cosine law (``beamwidth_deg`` 90, any omni term: a voltage
-        1-Lipschitz in that cosine); 1e-9 dB added for round-off."""
+        1-Lipschitz in that cosine); 1e-9 dB either side for round-off."""
         if not self._cos_law:
-            raise ValueError("gain_bound_near_db needs the cosine law (beamwidth_deg 90)")
+            raise ValueError("gain_range_near_db needs the cosine law (beamwidth_deg 90)")
         alpha = np.asarray(alpha_rad, dtype=float)
         v = near.reshape(len(alpha), 2, 2, -1)  # (pulse, phases/directions, re/im, wave)
         r = np.maximum(np.hypot(v[:, :, 0], v[:, :, 1]), 1e-300)  # (N, 2, K); a vector at 0: no wave, slack 2
-        slack = np.minimum((2.9 * err)[:, None, None] / r, 2.0).sum(axis=(1, 2))
+        slack = amp * np.minimum((2.9 * err)[:, None, None] / r, 2.0).sum(axis=(1, 2))
         c = (np.cos(alpha)[:, None] * v[:, 1, 0] + np.sin(alpha)[:, None] * v[:, 1, 1]) / r[:, 1]  # cos(alpha - th_k)
         b = self._b
         w = ((c + b) / (1.0 + b) if b else c) / r[:, 0]
         s = np.sum(w[:, None, :] * v[:, 0], axis=-1)  # amp (re, im) of sum_k e_k v_k, over amp
-        top = np.hypot(self.voltage(alpha - theta_direct_rad) + amp * s[:, 0], amp * s[:, 1]) + amp * slack
+        mid = np.hypot(self.voltage(alpha - theta_direct_rad) + amp * s[:, 0], amp * s[:, 1])
         fl = self._floor
-        return 10.0 * np.log10((1.0 - fl) * top * top + fl * (1.0 + amp_power)) + (self.peak_gain_dbi + 1e-9)
+        floor = fl * (1.0 + amp_power)
+        top, bottom = mid + slack, np.maximum(mid - slack, 0.0)
+        return (10.0 * np.log10((1.0 - fl) * bottom * bottom + floor) + (self.peak_gain_dbi - 1e-9),
+                10.0 * np.log10((1.0 - fl) * top * top + floor) + (self.peak_gain_dbi + 1e-9))
 
     def gain_at_db(self, alpha_rad: float, theta_direct_rad: float, amps=(), thetas_rad=()) -> float:
         """``gain_multipath_db`` for one loop angle, in plain floats (a dwell at rest: every

@@ -292,16 +292,31 @@ class TagFields:
 
     def multipath_near(self, xy: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``multipath_at``'s fields before their scaling (sums of n cosines), all banks side
-        by side (N, F), in float32 (several times cheaper), and a bound of their error (N,):
-        with u = 2^-24, a float32 argument is within 6u (|x||w0| + |y||w1| + |phi|) of the
-        float64 one (its inputs and three operations rounded, in any order), 8u here; a
-        float32 cosine within ``COS32_ERR`` of the true one; a float32 sum within n^2 u."""
-        x = np.ones((len(xy), 3), dtype=np.float32)
-        x[:, :2] = xy
+        by side (N, F), from float32 cosines (several times cheaper), and a bound of their
+        error (N,). The phases of a row's pulses are taken at one point p (float64, reduced
+        to [-pi, pi]) and the cosines' arguments c + dx w0 + dy w1 formed in float32 from
+        the offsets (dx, dy) from p: with u = 2^-24, within 8u (|dx||w0| + |dy||w1| + pi)
+        of the exact ones (inputs and three operations rounded, in any order), plus
+        2^-49 ((|x| + |dx|)|w0| + (|y| + |dy|)|w1| + |phi|) for the float64 ones' round-off
+        (the exact fields' and p's: |p| <= |x| + |dx|); a float32
+        cosine within ``COS32_ERR``; the n cosines summed in float64."""
+        near, err = np.empty((len(xy), self.mw0.shape[1] // self._n)), np.empty(len(xy))
         r0 = rows[0]
-        arg = x @ self.w32[r0] if (rows == r0).all() else np.matmul(x[:, None, :], self.w32[rows])[:, 0]
-        near = np.cos(arg).reshape(len(xy), -1, self._n).sum(axis=2).astype(float)
-        return near, np.abs(xy[:, 0]) * self.err_x[rows] + np.abs(xy[:, 1]) * self.err_y[rows] + self.err_1[rows]
+        same = bool((rows == r0).all())
+        for r in [r0] if same else np.unique(rows).tolist():
+            s = slice(None) if same else rows == r
+            p = xy[s]
+            ref = 0.5 * (p.min(axis=0) + p.max(axis=0))
+            w = self.w32[r].copy()
+            w[2] = np.remainder(ref[0] * self.mw0[r] + ref[1] * self.mw1[r] + self.mphi[r] + math.pi, 2.0 * math.pi) \
+                - math.pi
+            x = np.ones((len(p), 3), dtype=np.float32)
+            x[:, :2] = d = p - ref
+            near[s] = np.cos(x @ w).reshape(len(p), -1, self._n).sum(axis=2, dtype=np.float64)
+            d, p = np.abs(d), np.abs(p)
+            err[s] = d[:, 0] * self.err_x[r] + d[:, 1] * self.err_y[r] + self._err_c \
+                + ((p[:, 0] + d[:, 0]) * self.err_x[r] + (p[:, 1] + d[:, 1]) * self.err_y[r] + self.err_1[r]) * 2.0**-28
+        return near, err
 
     def _stack(self) -> None:
         antenna, tags = self._antenna, self._tags
@@ -324,10 +339,10 @@ class TagFields:
         self._n = n = ref[4][0][1]  # features per field, of every bank (SiteMultipath's two)
         if any(b[1] != n for b in ref[4]):
             raise ValueError("the scattering banks differ in features per field")
-        u = 2.0**-24  # ``multipath_near``'s error: 8u (sum_i |w0_i| |x| + ...) + n (COS32_ERR + n u), its worst field
+        u = 2.0**-24  # ``multipath_near``'s error: 8u (sum_i |w0_i| |dx| + ...) + n (8u pi + COS32_ERR), its worst field
         self.err_x, self.err_y, self.err_1 = (np.abs(a).reshape(len(tags), -1, n).sum(axis=2).max(axis=1) * (8.0 * u)
                                               for a in (self.mw0, self.mw1, self.mphi))
-        self.err_1 = self.err_1 + n * (COS32_ERR + n * u) + 1e-9
+        self._err_c = n * (8.0 * u * math.pi + COS32_ERR) + 1e-9
         self.rho = np.array([t.multipath._rho for t in like])
         n = first.multipath.n_paths
         self.amp_sum = n * self.rho * self.scale  # sum_k |a_k|, for ``LoopAntenna.gain_bound_db``
@@ -351,9 +366,12 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
     draws are taken before the loop's gain (the same numbers: keyed per pulse), so that
     the gain, the costly part (a 1,152-term random field per pulse), is evaluated only for
     pulses that are not missed and that a bound of the gain at the pulse's own loop angle
-    (``LoopAntenna.gain_bound_db``, then ``gain_bound_near_db`` from the fields in float32)
-    could lift to the threshold (``ReceiverModel.may_detect``): any other is not kept
-    whatever its gain. Returns the per-hit results, or None when the
+    (``LoopAntenna.gain_bound_db``) could lift to the threshold (``ReceiverModel.may_detect``):
+    any other is not kept whatever its gain. Of those, the gain is bounded from the fields
+    in float32 (``TagFields.multipath_near``, ``LoopAntenna.gain_range_near_db``, within
+    ~0.01 dB), and evaluated exactly only where the bounds do not settle the measurement
+    (``ReceiverModel.settled``: the threshold or a 0.1 dB quantization step between them,
+    about one pulse in five). Returns the per-hit results, or None when the
     tags' fields differ in shape (then hear each)."""
     tags = [h[0] for h in hits]
     rows = fields.rows(tags, antenna)  # each hit's row in the stacked fields
@@ -386,15 +404,17 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
         bound = antenna.gain_bound_db(alpha, theta, fields.amp_sum[ti_on], fields.amp_power[ti_on])
         may = receiver.may_detect(base[on] + bound + fading[on], None if e is None else e[on],
                                   None if u is None else u[on])
-        k = tags[0].multipath.n_paths
-        if antenna._cos_law and np.count_nonzero(may) >= 8:  # a tighter bound from the fields in float32 (pays from ~8)
-            on, alpha, theta, ti_on = on[may], alpha[may], theta[may], ti_on[may]
+        on, alpha, theta, ti_on = on[may], alpha[may], theta[may], ti_on[may]
+        if antenna._cos_law and on.size:  # the gain from the fields in float32, within bounds
             near, err = fields.multipath_near(xy[on], ti_on)
-            bound = antenna.gain_bound_near_db(alpha, theta, fields.amp[ti_on], near, err, fields.amp_power[ti_on])
-            may = receiver.may_detect(base[on] + bound + fading[on], None if e is None else e[on],
+            lo, hi = antenna.gain_range_near_db(alpha, theta, fields.amp[ti_on], near, err, fields.amp_power[ti_on])
+            b, f = base[on], fading[on]
+            level[on] = b + 0.5 * (lo + hi)  # measured as any power within the bounds would be, where they settle it
+            exact = ~receiver.settled(b + lo + f, b + hi + f, None if e is None else e[on],
                                       None if u is None else u[on])
-        if may.any():
-            on, alpha, theta, ti_on = on[may], alpha[may], theta[may], ti_on[may]
+            on, alpha, theta, ti_on = on[exact], alpha[exact], theta[exact], ti_on[exact]
+        if on.size:
+            k = tags[0].multipath.n_paths
             g, d = fields.multipath_at(xy[on], ti_on)
             amps = fields.rho[ti_on][:, None] * np.exp(1j * np.arctan2(g[:, k:], g[:, :k]))
             level[on] = base[on] + antenna.gain_multipath_db(alpha, theta, amps * fields.scale[ti_on][:, None],

@@ -126,6 +126,26 @@ class ReceiverModel:
             out &= u >= self.miss_prob
         return out
 
+    def settled(self, lo_dbm: np.ndarray, hi_dbm: np.ndarray, e, u) -> np.ndarray:
+        """Which pulses ``measure_drawn`` (draws ``(e, u)``) measures the same, kept or not
+        and at the same quantized RSSI, whatever their true power within ``[lo_dbm,
+        hi_dbm]``: the measured level is monotone in the power, so its bounds (1e-9 dB
+        wider, for round-off) on the same side of the threshold and in the same
+        quantization step settle it; a missed pulse is never kept."""
+        if e is not None:
+            lo_dbm, hi_dbm = lo_dbm + e, hi_dbm + e
+        floor = 10.0 ** (self.noise_floor_dbm * 0.1)
+        m_lo = 10.0 * np.log10(10.0 ** (lo_dbm * 0.1) + floor) - 1e-9
+        m_hi = 10.0 * np.log10(10.0 ** (hi_dbm * 0.1) + floor) + 1e-9
+        need = self.noise_floor_dbm + self.threshold_db
+        kept = m_lo >= need
+        out = kept == (m_hi >= need)
+        q = self.quantization_db
+        out &= (~kept | (np.round(m_lo / q) == np.round(m_hi / q))) if q > 0 else ~kept
+        if u is not None:
+            out |= u < self.miss_prob
+        return out
+
     def hears(self, tuned_mhz: float, tag_mhz: float) -> bool:
         """Is a tag on ``tag_mhz`` inside the passband when tuned to ``tuned_mhz``?"""
         return abs(tuned_mhz - tag_mhz) * 1000.0 <= self.bandwidth_khz / 2.0
