@@ -187,6 +187,33 @@ def test_the_gain_bound_from_the_float32_fields_is_never_below_the_gain(ant):
     assert np.all(low <= gain[:10]) and np.all(gain[:10] <= blind) and np.all(np.isfinite(blind))
 
 
+@pytest.mark.parametrize("ant", [LoopAntenna(), LoopAntenna(front_back_db=6.0, peak_gain_dbi=2.0, multipath=0.6)])
+def test_the_gain_range_holds_for_any_fields_within_their_error(ant):
+    """``gain_range_near_db`` around the gain of the exact fields when the approximate ones
+    are off by up to ``err`` in every component, at the box's corners (the largest moves)
+    and inside it, ``err`` from 1e-3 to 10 (some vectors then lost: a chord of 2)."""
+    from twin.physics.radio import TagFields, TagRadio, _scale
+
+    tag = TagRadio.build(48.3, 77)
+    fields = TagFields()
+    rows = fields.rows([tag], ant)
+    rng = np.random.default_rng(12)
+    n = 4000
+    xy = rng.uniform(-500.0, 500.0, (n, 2))
+    ti = np.repeat(rows, n)
+    alpha, theta = rng.uniform(-7.0, 7.0, n), rng.uniform(-4.0, 4.0, n)
+    g, d = fields.multipath_at(xy, ti)
+    exact = np.concatenate([g, d], axis=1) / math.sqrt(2.0 / 48)
+    amps, th = tag.multipath.at_many(xy)
+    gain = ant.gain_multipath_db(alpha, theta, amps * _scale(tag, ant), th)
+    err = 10.0 ** rng.uniform(-3.0, 1.0, n)
+    for step in (rng.choice([-1.0, 1.0], exact.shape), rng.uniform(-1.0, 1.0, exact.shape)):
+        lo, hi = ant.gain_range_near_db(alpha, theta, fields.amp[ti], exact + step * err[:, None], err,
+                                        fields.amp_power[ti])
+        assert np.all(lo <= gain) and np.all(gain <= hi)
+    assert np.median((hi - lo)[err < 2e-3]) < 0.05
+
+
 @pytest.mark.parametrize("model", [ReceiverModel(), ReceiverModel(quantization_db=0.0), ReceiverModel(rssi_noise_db=0.0),
                                    ReceiverModel(miss_prob=0.0)])
 def test_a_settled_pulse_is_measured_the_same_anywhere_within_its_bounds(model):

@@ -134,17 +134,20 @@ class LoopAntenna:
         with the scattered waves (amplitude ``amp``, (N,)) known only approximately: ``near``
         (N, 4K) holds vectors p_k (real parts, then imaginary) whose angles are the waves'
         phases, then vectors q_k (the same) whose angles are their directions, every
-        component within ``err`` (N,) of the exact one. A unit vector then moves by at most
-        min(2, 2 sqrt(2) err / |approx|), and so does the cosine of the angle from the loop
-        plane, so ||V| - |V'|| <= amp sum_k (dp_k + dq_k), V' the voltage of the approximate
-        waves. Only for the cosine law (``beamwidth_deg`` 90, any omni term: a voltage
+        component within ``err`` (N,) of the exact one: a vector within d = sqrt(2) err of
+        its approximation p', so its angle within asin(d / |p'|) of p''s (any when d >= |p'|)
+        and its unit vector within the chord 2 sin(asin(d / |p'|) / 2) (2 at most), and so
+        is the cosine of its angle from the loop plane: ||V| - |V'|| <= amp sum_k (dp_k +
+        dq_k), V' the voltage of the approximate waves. Only for the cosine law (``beamwidth_deg`` 90, any omni term: a voltage
         1-Lipschitz in that cosine); 1e-9 dB either side for round-off."""
         if not self._cos_law:
             raise ValueError("gain_range_near_db needs the cosine law (beamwidth_deg 90)")
         alpha = np.asarray(alpha_rad, dtype=float)
         v = near.reshape(len(alpha), 2, 2, -1)  # (pulse, phases/directions, re/im, wave)
         r = np.maximum(np.hypot(v[:, :, 0], v[:, :, 1]), 1e-300)  # (N, 2, K); a vector at 0: no wave, slack 2
-        slack = amp * np.minimum((2.9 * err)[:, None, None] / r, 2.0).sum(axis=(1, 2))
+        x = np.minimum((math.sqrt(2.0) * err)[:, None, None] / r, 1.0)  # sin of the largest angle moved (1: any)
+        chord = np.where(x < 1.0, x * np.sqrt(2.0 / (1.0 + np.sqrt(1.0 - x * x))), 2.0)  # 2 sin(asin(x) / 2)
+        slack = amp * chord.sum(axis=(1, 2)) * (1.0 + 1e-9)
         c = (np.cos(alpha)[:, None] * v[:, 1, 0] + np.sin(alpha)[:, None] * v[:, 1, 1]) / r[:, 1]  # cos(alpha - th_k)
         b = self._b
         w = ((c + b) / (1.0 + b) if b else c) / r[:, 0]

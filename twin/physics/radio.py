@@ -299,7 +299,7 @@ class TagFields:
         of the exact ones (inputs and three operations rounded, in any order), plus
         2^-49 ((|x| + |dx|)|w0| + (|y| + |dy|)|w1| + |phi|) for the float64 ones' round-off
         (the exact fields' and p's: |p| <= |x| + |dx|); a float32
-        cosine within ``COS32_ERR``; the n cosines summed in float64."""
+        cosine within ``COS32_ERR``; the n cosines summed in float64 (in any order)."""
         near, err = np.empty((len(xy), self.mw0.shape[1] // self._n)), np.empty(len(xy))
         r0 = rows[0]
         same = bool((rows == r0).all())
@@ -312,7 +312,7 @@ class TagFields:
                 - math.pi
             x = np.ones((len(p), 3), dtype=np.float32)
             x[:, :2] = d = p - ref
-            near[s] = np.cos(x @ w).reshape(len(p), -1, self._n).sum(axis=2, dtype=np.float64)
+            near[s] = (np.cos(x @ w).astype(float).reshape(-1, self._n) @ self._ones).reshape(len(p), -1)
             d, p = np.abs(d), np.abs(p)
             err[s] = d[:, 0] * self.err_x[r] + d[:, 1] * self.err_y[r] + self._err_c \
                 + ((p[:, 0] + d[:, 0]) * self.err_x[r] + (p[:, 1] + d[:, 1]) * self.err_y[r] + self.err_1[r]) * 2.0**-28
@@ -343,6 +343,7 @@ class TagFields:
         self.err_x, self.err_y, self.err_1 = (np.abs(a).reshape(len(tags), -1, n).sum(axis=2).max(axis=1) * (8.0 * u)
                                               for a in (self.mw0, self.mw1, self.mphi))
         self._err_c = n * (8.0 * u * math.pi + COS32_ERR) + 1e-9
+        self._ones = np.ones(n)  # sums of n cosines as products (float64: any order within n^2 2^-53)
         self.rho = np.array([t.multipath._rho for t in like])
         n = first.multipath.n_paths
         self.amp_sum = n * self.rho * self.scale  # sum_k |a_k|, for ``LoopAntenna.gain_bound_db``
