@@ -372,7 +372,7 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
     in float32 (``TagFields.multipath_near``, ``LoopAntenna.gain_range_near_db``, within
     ~0.01 dB), and evaluated exactly only where the bounds do not settle the measurement
     (``ReceiverModel.settled``: the threshold or a 0.1 dB quantization step between them,
-    about one pulse in five). Returns the per-hit results, or None when the
+    about one pulse in ten). Returns the per-hit results, or None when the
     tags' fields differ in shape (then hear each)."""
     tags = [h[0] for h in hits]
     rows = fields.rows(tags, antenna)  # each hit's row in the stacked fields

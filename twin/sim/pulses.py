@@ -413,13 +413,15 @@ class KeyedListener:
                 out.append(radio.merge_pulses([g[0] for g in got], [g[1] for g in got], fa_t, fa_r))
         return out
 
-    def listen_moving(self, windows, plan, servo_rad, antenna, propagation):
+    def listen_moving(self, windows, plan, servo_rad, antenna, propagation, false_alarms: bool = True):
         """``listen`` of several windows, each ``(f_mhz, t0, t1, sources)``, of one robot
         driving one motion plan (``MotionPlan.poses_at``) with the loop at heading +
         ``servo_rad`` (rad: one angle, or one per window): every tag's pulses in one
         vectorized evaluation (``radio.hear_tags_moving``), the same as one ``listen`` per
         window, bit for bit (tested). None when the tags' fields differ in shape (then
-        listen to each)."""
+        listen to each). ``false_alarms`` False: each window's tags' pulses, a list of
+        ``(t_s, rssi_dbm)``, for ``with_false_alarms`` when the window is heard (a batch
+        cut short draws no false alarms for the windows never heard)."""
         hears = self.model.hears
         per_window = not isinstance(servo_rad, (int, float))
         hits, where, servos = [], [], []  # (tag, pulse starts, tag_xy, depth), window, servo angle
@@ -442,11 +444,17 @@ class KeyedListener:
             for i, g in zip(where, got):
                 if g is not None:
                     heard[i].append(g)
-        out = []
-        for (f, t0, t1, _), h in zip(windows, heard):
-            fa_t, fa_r = self.false_alarms(f, t0, t1)
-            out.append(radio.merge_pulses([g[0] for g in h], [g[1] for g in h], fa_t, fa_r))
-        return out
+        if not false_alarms:
+            return heard
+        return [self.with_false_alarms(f, t0, t1, h) for (f, t0, t1, _), h in zip(windows, heard)]
+
+    def with_false_alarms(self, f_mhz: float, t0: float, t1: float, heard: list) -> tuple[np.ndarray, np.ndarray]:
+        """The pulses ``heard`` of the tags in window ``[t0, t1)`` (a list of ``(t_s,
+        rssi_dbm)``) merged with its false alarms, as ``listen`` reports them."""
+        fa_t, fa_r = self.false_alarms(f_mhz, t0, t1)
+        if not heard and not fa_t.size:
+            return _EMPTY
+        return radio.merge_pulses([g[0] for g in heard], [g[1] for g in heard], fa_t, fa_r)
 
     def true_pulses(self, t0: float, t1: float, sources, rx_xy, antenna_world_rad, antenna, propagation):
         """The pulses of every tag in ``sources`` overlapping ``[t0, t1)`` before the

@@ -63,7 +63,7 @@ class SimReceiver:
         self._tuned: float | None = None
         self._in_passband: dict[float, list] = {}
         self.keyed = KeyedListener(stream_key(rng), model)
-        self._ahead: dict = {}  # (f, t0, t1) -> (plan, servo angle, dwell, t, rssi): see ``expect``
+        self._ahead: dict = {}  # (f, t0, t1) -> (plan, servo angle, dwell, [tag pulses]): see ``expect``
         self._foreseen = None  # the listens ``expect`` foresees: an iterator of (f, t0, t1, servo)
 
     def listen(self, frequency_mhz: float, dwell_s: float) -> simpy.Event:
@@ -85,8 +85,9 @@ class SimReceiver:
         A listen while the robot drives
         that finds its window foreseen but not yet computed computes it together with the
         foreseen windows after it (``AHEAD`` in all, never past the plan's end: fewer on a
-        plan's first batch cost more, ``bench_moving``; the ~10 % more windows computed in
-        vain cost less than the quarter of the batches saved),
+        plan's first batch cost more, ``bench_moving``; from 24 to 64 cost the same, a
+        quarter of the windows computed never heard in the 20-tag deployment, a drive
+        stopped by a detection: their false alarms are drawn only when heard),
         on the present plan and the foreseen servo angles, in one vectorized call
         (``KeyedListener.listen_moving``); a later listen takes its window's pulses only
         if it comes as foreseen (frequency, window, plan, servo angle), else it hears its
@@ -121,13 +122,13 @@ class SimReceiver:
             servos.append(sv)
         if len(windows) < 2:  # a drive about to end: one window costs less alone
             return None
-        got = self.keyed.listen_moving(windows, plan, servos, self.antenna, self.propagation)
+        got = self.keyed.listen_moving(windows, plan, servos, self.antenna, self.propagation, false_alarms=False)
         if got is None:
             self._foreseen = None
             return None
         ahead = self._ahead
-        for (fw, a, b, _), sv, (t, rssi) in zip(windows, servos, got):
-            ahead[(fw, a, b)] = (plan, sv, dwell_s, t, rssi)
+        for (fw, a, b, _), sv, heard in zip(windows, servos, got):
+            ahead[(fw, a, b)] = (plan, sv, dwell_s, heard)
         return ahead.pop((f, t0, t1))
 
     def _dwell(self, frequency_mhz: float, dwell_s: float):
@@ -158,8 +159,8 @@ class SimReceiver:
             got = self._ahead.pop((f, t0, t1), None)
             if got is None or got[0] is not plan or got[1] != servo_angle or got[2] != dwell_s:
                 got = self._compute_ahead(f, t0, t1, dwell_s, plan, servo_angle)
-            if got is not None:
-                return self._listening(f, t0, dwell_s, got[3], got[4])
+            if got is not None:  # the tags' pulses foreseen, with the window's false alarms
+                return self._listening(f, t0, dwell_s, *self.keyed.with_false_alarms(f, t0, t1, got[3]))
         if plan is None:  # at rest: one position and heading for the whole window
             rx = body.position_at(t0)
             alpha = body.heading_at(t0) + servo_angle
