@@ -50,6 +50,7 @@ THRESHOLD_DB = 6.0  # twin.physics.receiver.THRESHOLD_DB
 USABLE_FRACTION = 0.8  # of the sample rate: the SDR's anti-alias filter rolls off beyond
 DC_GUARD_HZ = 2000.0  # channels this close to the tuning centre sit on the DC spike
 GEMM_MAX_BINS = 160  # up to this many channel bins a matrix product beats the full FFT (measured)
+GEMM_ROWS = 256  # frames in each of those matrix products, at absolute multiples (``PulseDetector._dft_rows``)
 
 
 @dataclass(frozen=True)
@@ -148,19 +149,37 @@ class PulseDetector:
         self.last_noise_db: list[float] = []  # the floor of each channel in the last ``detect``, dB
 
     # -- the stages -------------------------------------------------------------------
-    def channel_power(self, x: np.ndarray) -> np.ndarray:
-        """Power per frame and channel, (M, C) in FS^2, of the whole frames of ``x``."""
+    def channel_power(self, x: np.ndarray, frame0: int = 0) -> np.ndarray:
+        """Power per frame and channel, (M, C) in FS^2, of the whole frames of ``x``, whose
+        first is frame number ``frame0`` of the stream. Each frame's the same bits wherever
+        the buffer starts (``_dft_rows``; the FFT is per frame)."""
         import scipy.fft
 
         L = self.L
         m = len(x) // L
         frames = np.asarray(x[: m * L], dtype=np.complex64).reshape(m, L)
         if self._dft is not None:
-            spec = frames @ self._dft
+            spec = self._dft_rows(frames, frame0)
         else:
             spec = scipy.fft.fft(frames * self._win, axis=1, workers=1)[:, self._bins]
         p = spec.real.astype(np.float64) ** 2 + spec.imag.astype(np.float64) ** 2
         return np.add.reduceat(p, self._starts, axis=1) * self._norm
+
+    def _dft_rows(self, frames: np.ndarray, frame0: int) -> np.ndarray:
+        """``frames @ self._dft`` in products of ``GEMM_ROWS`` rows each, at absolute frame
+        multiples (zero frames pad the first and last): BLAS sums a row in an order that
+        depends on the row's place in the product (its kernels' row tiles, e.g. OpenBLAS's
+        AVX2 ones), so every frame is computed at the same place of the same product
+        wherever the buffer starts, and a stream read in chunks gives one call's bits."""
+        B, m = GEMM_ROWS, len(frames)
+        head = frame0 % B
+        rows = -(-(head + m) // B) * B
+        padded = np.zeros((rows, frames.shape[1]), dtype=np.complex64)
+        padded[head: head + m] = frames
+        out = np.empty((rows, self._dft.shape[1]), dtype=np.complex64)
+        for a in range(0, rows, B):
+            np.matmul(padded[a: a + B], self._dft, out=out[a: a + B])
+        return out[head: head + m]
 
     def _smooth(self, p: np.ndarray) -> np.ndarray:
         """Mean over ``w`` frames starting at each frame (the last ``w - 1`` frames: NaN).
@@ -204,7 +223,7 @@ class PulseDetector:
         skip = (-sample0) % L
         x = x[skip:]
         frame0 = (sample0 + skip) // L
-        p = self.channel_power(x)
+        p = self.channel_power(x, frame0)
         if len(p) < 2 * self.w:
             return []
         s = self._smooth(p)
