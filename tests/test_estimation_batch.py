@@ -251,3 +251,99 @@ def test_a_problem_solved_from_several_starts_is_each_solve_batch():
         BatchProblem(z, S, SIG).solve((math.nan, 0.0))
     with pytest.raises(ValueError, match="start_at_x0 needs x0"):
         BatchProblem(z, S, SIG).solve(start_at_x0=True)
+
+
+def _reference_gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range, seen):
+    """``_gauss_newton`` as it was: every trial point linearized. Counts in ``seen`` the
+    steps shorter than tol_sigma taken and refused."""
+    J, F00, F01, F11, g0, g1, T00, T01 = prob.linearize(xa, xb)
+    mu, status, it, tol2 = 1e-3, "max_iterations", 0, tol_sigma * tol_sigma
+    ra = rb = math.nan
+    rejected = None
+    while it < max_iter:
+        it += 1
+        tr = F00 + F11
+        if not tr > 0.0:
+            status = "degenerate"
+            break
+        a, b, c = F00 - T00, F01 - T01, F11 + T00
+        if not (a > 0.0 and a * c - b * b > 1e-12 * tr * tr):
+            a, b, c = F00, F01, F11
+        damp = mu * 0.5 * tr
+        a += damp
+        c += damp
+        det = a * c - b * b
+        d0 = (c * g0 - b * g1) / det
+        d1 = (a * g1 - b * g0) / det
+        step2 = F00 * d0 * d0 + 2.0 * F01 * d0 * d1 + F11 * d1 * d1
+        na, nb = xa + d0, xb + d1
+        lin = rejected if (na == ra and nb == rb and na != 0.0 and nb != 0.0) else prob.linearize(na, nb)
+        Jn = lin[0]
+        if Jn <= J:
+            seen["taken_short"] += step2 <= tol2
+            xa, xb = na, nb
+            decrease = J - Jn
+            J, F00, F01, F11, g0, g1, T00, T01 = lin
+            mu = max(mu * 0.1, 1e-12)
+            if math.hypot(xa - cx, xb - cy) > max_range:
+                status = "diverged"
+                break
+            if step2 <= tol2 or decrease <= 1e-15 * max(J, 1e-300):
+                status = "converged"
+                break
+        else:
+            seen["refused_short"] += step2 <= tol2
+            ra, rb, rejected = na, nb, lin
+            mu *= 10.0
+            if mu > 1e12:
+                status = "converged"
+                break
+    return xa, xb, status, it
+
+
+def test_cost_and_information_are_linearize_bit_for_bit():
+    """``cost`` and ``information`` (what the solve evaluates where it needs no gradient)
+    are ``linearize``'s J and (J, F00, F01, F11) to the last bit, numpy and Python floats,
+    signed, ambiguous and mixed bearings, with a prior and without, on a sensor too."""
+    from twin.estimation.batch import FEW_BEARINGS, _FewProblem, _Problem
+
+    rng = np.random.default_rng(11)
+    for trial in range(90):
+        n = int(rng.integers(1, FEW_BEARINGS + 6))
+        sx, sy = rng.uniform(-50, 50, n), rng.uniform(-50, 50, n)
+        z, w = rng.uniform(-4, 4, n), 1.0 / rng.uniform(0.01, 0.2, n) ** 2
+        amb = [np.ones(n, bool), np.zeros(n, bool), rng.random(n) < 0.5][trial % 3]
+        prior = None if trial % 2 else (rng.uniform(-9, 9, 2), np.diag(rng.uniform(5, 500, 2)))
+        for cls in (_Problem, _FewProblem) if n <= FEW_BEARINGS else (_Problem,):
+            p = cls(z, sx, sy, w, amb, prior)
+            for x in [*rng.uniform(-80, 80, (4, 2)), (sx[0], sy[0])]:
+                lin = p.linearize(float(x[0]), float(x[1]))
+                assert p.cost(float(x[0]), float(x[1])) == lin[0]
+                assert p.information(float(x[0]), float(x[1])) == tuple(lin[:4])
+
+
+def test_gauss_newton_is_the_iteration_that_linearizes_every_trial_point():
+    """``_gauss_newton`` evaluates only the cost of a step shorter than tol_sigma (taken, it
+    ends the iteration): the same iterates, point, status and count as linearizing every
+    trial, bit for bit, over noisy ambiguous fixes from scattered starts (steps refused
+    at that length, the numerically flat end, included)."""
+    from collections import Counter
+
+    from twin.estimation.batch import BatchProblem, _gauss_newton
+
+    rng = np.random.default_rng(12)
+    seen = Counter()
+    for trial in range(150):
+        n = int(rng.integers(1, 9))
+        truth = rng.uniform(-30, 30, 2)
+        S = rng.uniform(-60.0, 60.0, (n, 2))
+        z = bearing(S, truth) + rng.normal(0.0, 0.26, n)
+        kw = dict(prior_mean=truth + rng.normal(0, 10, 2), prior_cov=25.0**2 * np.eye(2)) if trial % 3 else {}
+        bp = BatchProblem(z, S, 0.26, ambiguous=trial % 2 == 0, position_sigma_m=2.5, **kw)
+        for x0 in rng.uniform(-60, 60, (3, 2)):
+            prob = bp.problem(bp._weights(*x0))
+            for tol in (1e-6, 1e-9):
+                args = (50, tol, bp.cx, bp.cy, 1e4 * bp.spread)
+                got = _gauss_newton(prob, float(x0[0]), float(x0[1]), *args)
+                assert got == _reference_gauss_newton(prob, float(x0[0]), float(x0[1]), *args, seen)
+    assert seen["taken_short"] > 100 and seen["refused_short"] > 0, seen

@@ -198,6 +198,10 @@ class _Problem:
         return (J + self._prior_cost(x0, x1), F00 + l00, F01 + l01, F11 + l11,
                 g0 - (l00 * e0 + l01 * e1), g1 - (l01 * e0 + l11 * e1))
 
+    def information(self, x0: float, x1: float):
+        """(J, F00, F01, F11) at x: ``linearize``'s cost and information."""
+        return self.linearize(x0, x1)[:4]
+
     def linearize(self, x0: float, x1: float):
         """(J, F00, F01, F11, g0, g1, T00, T01) at x: cost, information (Eq 3.14
         [+ prior]), the Gauss-Newton right-hand side of Eq 3.13, and the second-order
@@ -279,6 +283,39 @@ class _FewProblem(_Problem):
         if self.prior is not None:
             J += self._prior_cost(x0, x1)
         return J
+
+    def information(self, x0: float, x1: float):
+        """``linearize``'s cost and information, the same floats (summed in the same order)."""
+        J = F00 = F01 = F11 = 0.0
+        wrap_all = not self.all_amb
+        pi, floor, atan2, tau, r2_min = math.pi, math.floor, math.atan2, TWO_PI, MIN_RANGE2_M2
+        for z, sx, sy, w, a in self._rows:
+            dx = x0 - sx
+            dy = x1 - sy
+            r2 = dx * dx + dy * dy
+            if r2 < r2_min:
+                r2 = r2_min
+            r = z - atan2(dy, dx)
+            if wrap_all:
+                r = r - tau * floor((r + pi) / tau)
+            if a:
+                r = 2.0 * r
+                r = 0.5 * (r - tau * floor((r + pi) / tau))
+            h0 = -dy / r2
+            h1 = dx / r2
+            wh0 = w * h0
+            wh1 = w * h1
+            F00 += wh0 * h0
+            F01 += wh0 * h1
+            F11 += wh1 * h1
+            J += w * (r * r)
+        if self.prior is not None:
+            J += self._prior_cost(x0, x1)
+            l00, l01, l11 = self.L
+            F00 += l00
+            F01 += l01
+            F11 += l11
+        return J, F00, F01, F11
 
     def linearize(self, x0: float, x1: float):
         J = F00 = F01 = F11 = g0 = g1 = T00 = T01 = 0.0
@@ -565,7 +602,7 @@ class BatchProblem:
             w = weights(xa, xb) if w_new is None else w_new
             prob = problem(w)
             xa0, xb0 = xa, xb
-            xa, xb, J, F00, F01, F11, status, k = _gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range)
+            xa, xb, status, k = _gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range)
             it += k
             w_new = None
             if status != STATUS_CONVERGED or not self.with_pos:
@@ -580,7 +617,7 @@ class BatchProblem:
         # information and cost with the weights at the solution
         w = weights(xa, xb) if w_new is None else w_new
         prob = problem(w)
-        J, F00, F01, F11 = prob.linearize(xa, xb)[:4]
+        J, F00, F01, F11 = prob.information(xa, xb)
         rank = _rank(F00, F01, F11, rank_rtol)
         if n > 1 and (not few or self._near_sensor(xa, xb)):
             ranges = np.hypot(xa - sx, xb - sy)
@@ -744,7 +781,9 @@ _REWEIGHT_RTOL = 1e-2
 def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma: float, cx: float, cy: float,
                   max_range: float):
     """Levenberg-Marquardt-damped Gauss-Newton/Newton iteration (Eq 3.13) from (xa, xb).
-    Returns (xa, xb, J, F00, F01, F11, status, iterations)."""
+    Returns (xa, xb, status, iterations).  A step shorter than ``tol_sigma`` ends the
+    iteration if it is taken, so its trial point's cost alone is evaluated (``cost``: the
+    same float as ``linearize``'s J), not its linearization."""
     linearize = prob.linearize
     J, F00, F01, F11, g0, g1, T00, T01 = linearize(xa, xb)
     mu = 1e-3
@@ -752,7 +791,7 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
     it = 0
     tol2 = tol_sigma * tol_sigma
     ra = rb = math.nan  # the last rejected trial point (never 0.0, whose sign the comparison ignores)
-    rejected = None
+    rejected = None  # its linearization, or (J,) when only its cost was evaluated
     while it < max_iter:
         it += 1
         tr = F00 + F11
@@ -772,22 +811,26 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
         d1 = (a * g1 - b * g0) / det
         step2 = F00 * d0 * d0 + 2.0 * F01 * d0 * d1 + F11 * d1 * d1
         na, nb = xa + d0, xb + d1
-        if na == ra and nb == rb and na != 0.0 and nb != 0.0:
+        last = step2 <= tol2  # taken, this step ends the iteration: its point's cost is all that is needed
+        if na == ra and nb == rb and na != 0.0 and nb != 0.0 and (last or len(rejected) > 1):
             lin = rejected  # the larger damping moved the step by less than rounding: that point again
+        elif last:
+            lin = (prob.cost(na, nb),)
         else:
             lin = linearize(na, nb)
         Jn = lin[0]
         if Jn <= J:
             xa, xb = na, nb
             decrease = J - Jn
-            J, F00, F01, F11, g0, g1, T00, T01 = lin
+            J = Jn
             mu = max(mu * 0.1, 1e-12)
             if math.hypot(xa - cx, xb - cy) > max_range:
                 status = STATUS_DIVERGED
                 break
-            if step2 <= tol2 or decrease <= 1e-15 * max(J, 1e-300):
+            if last or decrease <= 1e-15 * max(J, 1e-300):
                 status = STATUS_CONVERGED
                 break
+            J, F00, F01, F11, g0, g1, T00, T01 = lin
         else:
             ra, rb, rejected = na, nb, lin
             mu *= 10.0
@@ -795,7 +838,7 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
                 # no descent step exists: a stationary point (or numerically flat)
                 status = STATUS_CONVERGED
                 break
-    return xa, xb, J, F00, F01, F11, status, it
+    return xa, xb, status, it
 
 
 class BatchEstimator:
