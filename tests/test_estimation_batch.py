@@ -347,3 +347,31 @@ def test_gauss_newton_is_the_iteration_that_linearizes_every_trial_point():
                 got = _gauss_newton(prob, float(x0[0]), float(x0[1]), *args)
                 assert got == _reference_gauss_newton(prob, float(x0[0]), float(x0[1]), *args, seen)
     assert seen["taken_short"] > 100 and seen["refused_short"] > 0, seen
+
+
+def test_the_wraps_skipped_inside_the_interval_leave_the_residual_as_the_full_wraps_do():
+    """``_FewProblem`` skips a wrap where r is well inside (-pi, pi) (|r| < 3; the axial one
+    for |r| < 1.5): there the full wraps give r itself, bit for bit, and its cost is the
+    sum of the fully wrapped residuals (``residuals``) in order, for bearings and points
+    that wrap (z over +-10 rad) and ones that do not."""
+    from twin.estimation.batch import _FewProblem
+    from twin.estimation.measurement import TWO_PI
+
+    rng = np.random.default_rng(13)
+    edge = [np.nextafter(v, 0.0) for v in (3.0, -3.0, 1.5, -1.5)] + [0.0, -0.0, 1e-300, -2.9999, 1.4999]
+    for r in [*edge, *rng.uniform(-3.0, 3.0, 2000)]:
+        assert r - TWO_PI * math.floor((r + math.pi) / TWO_PI) == r
+        if -1.5 < r < 1.5:
+            r2 = 2.0 * r
+            assert 0.5 * (r2 - TWO_PI * math.floor((r2 + math.pi) / TWO_PI)) == r
+    for trial in range(90):
+        n = int(rng.integers(1, 9))
+        sx, sy = rng.uniform(-50, 50, n), rng.uniform(-50, 50, n)
+        z, w = rng.uniform(-10, 10, n), 1.0 / rng.uniform(0.01, 0.2, n) ** 2
+        amb = [np.ones(n, bool), np.zeros(n, bool), rng.random(n) < 0.5][trial % 3]
+        p = _FewProblem(z, sx, sy, w, amb, None)
+        for x in rng.uniform(-80, 80, (4, 2)):
+            J = 0.0
+            for wi, ri in zip(w.tolist(), p.residuals(*x).tolist()):
+                J += wi * (ri * ri)
+            assert p.cost(*x) == J

@@ -273,10 +273,10 @@ class _FewProblem(_Problem):
         wrap_all = not self.all_amb
         pi, floor, atan2 = math.pi, math.floor, math.atan2
         for z, sx, sy, w, a in self._rows:
-            r = z - atan2(x1 - sy, x0 - sx)  # the residual, as _residual
-            if wrap_all:
+            r = z - atan2(x1 - sy, x0 - sx)  # the residual, as _residual (the wraps as in linearize)
+            if wrap_all and not -3.0 < r < 3.0:
                 r = r - TWO_PI * floor((r + pi) / TWO_PI)
-            if a:
+            if a and not -1.5 < r < 1.5:
                 r = 2.0 * r
                 r = 0.5 * (r - TWO_PI * floor((r + pi) / TWO_PI))
             J += w * (r * r)
@@ -295,10 +295,10 @@ class _FewProblem(_Problem):
             r2 = dx * dx + dy * dy
             if r2 < r2_min:
                 r2 = r2_min
-            r = z - atan2(dy, dx)
-            if wrap_all:
+            r = z - atan2(dy, dx)  # the residual, as _residual (the wraps as in linearize)
+            if wrap_all and not -3.0 < r < 3.0:
                 r = r - tau * floor((r + pi) / tau)
-            if a:
+            if a and not -1.5 < r < 1.5:
                 r = 2.0 * r
                 r = 0.5 * (r - tau * floor((r + pi) / tau))
             h0 = -dy / r2
@@ -328,9 +328,11 @@ class _FewProblem(_Problem):
             if r2 < r2_min:
                 r2 = r2_min
             r = z - atan2(dy, dx)  # the residual, as _residual
-            if wrap_all:
+            # each wrap leaves r as it is where it is well inside (-pi, pi) (doubled, for the
+            # axial one): floor((r + pi) / tau) is 0 there, r - tau * 0 is r and 0.5 * (2 r) is r
+            if wrap_all and not -3.0 < r < 3.0:
                 r = r - tau * floor((r + pi) / tau)
-            if a:
+            if a and not -1.5 < r < 1.5:
                 r = 2.0 * r
                 r = 0.5 * (r - tau * floor((r + pi) / tau))
             h0 = -dy / r2
