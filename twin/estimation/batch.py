@@ -786,7 +786,7 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
     Returns (xa, xb, status, iterations).  A step shorter than ``tol_sigma`` ends the
     iteration if it is taken, so its trial point's cost alone is evaluated (``cost``: the
     same float as ``linearize``'s J), not its linearization."""
-    linearize = prob.linearize
+    linearize, cost, hypot = prob.linearize, prob.cost, math.hypot
     J, F00, F01, F11, g0, g1, T00, T01 = linearize(xa, xb)
     mu = 1e-3
     status = STATUS_MAX_ITER
@@ -817,7 +817,7 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
         if na == ra and nb == rb and na != 0.0 and nb != 0.0 and (last or len(rejected) > 1):
             lin = rejected  # the larger damping moved the step by less than rounding: that point again
         elif last:
-            lin = (prob.cost(na, nb),)
+            lin = (cost(na, nb),)
         else:
             lin = linearize(na, nb)
         Jn = lin[0]
@@ -825,8 +825,10 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
             xa, xb = na, nb
             decrease = J - Jn
             J = Jn
-            mu = max(mu * 0.1, 1e-12)
-            if math.hypot(xa - cx, xb - cy) > max_range:
+            mu *= 0.1
+            if mu < 1e-12:
+                mu = 1e-12
+            if hypot(xa - cx, xb - cy) > max_range:
                 status = STATUS_DIVERGED
                 break
             if last or decrease <= 1e-15 * max(J, 1e-300):
