@@ -284,39 +284,6 @@ class _FewProblem(_Problem):
             J += self._prior_cost(x0, x1)
         return J
 
-    def information(self, x0: float, x1: float):
-        """``linearize``'s cost and information, the same floats (summed in the same order)."""
-        J = F00 = F01 = F11 = 0.0
-        wrap_all = not self.all_amb
-        pi, floor, atan2, tau, r2_min = math.pi, math.floor, math.atan2, TWO_PI, MIN_RANGE2_M2
-        for z, sx, sy, w, a in self._rows:
-            dx = x0 - sx
-            dy = x1 - sy
-            r2 = dx * dx + dy * dy
-            if r2 < r2_min:
-                r2 = r2_min
-            r = z - atan2(dy, dx)  # the residual, as _residual (the wraps as in linearize)
-            if wrap_all and not -3.0 < r < 3.0:
-                r = r - tau * floor((r + pi) / tau)
-            if a and not -1.5 < r < 1.5:
-                r = 2.0 * r
-                r = 0.5 * (r - tau * floor((r + pi) / tau))
-            h0 = -dy / r2
-            h1 = dx / r2
-            wh0 = w * h0
-            wh1 = w * h1
-            F00 += wh0 * h0
-            F01 += wh0 * h1
-            F11 += wh1 * h1
-            J += w * (r * r)
-        if self.prior is not None:
-            J += self._prior_cost(x0, x1)
-            l00, l01, l11 = self.L
-            F00 += l00
-            F01 += l01
-            F11 += l11
-        return J, F00, F01, F11
-
     def linearize(self, x0: float, x1: float):
         J = F00 = F01 = F11 = g0 = g1 = T00 = T01 = 0.0
         wrap_all = not self.all_amb
