@@ -50,9 +50,10 @@ class Body:
         ``heading_at`` from one evaluation of the plan."""
         plan = self.plan
         if plan is not None and t_s >= plan.t0:
-            x, y, h, _ = plan.state_at(t_s)
+            x, y, h, _, _ = plan._at(float(t_s))  # ``MotionPlan.state_at``'s evaluation
             return x, y, h
-        return float(self._rest_xy[0]), float(self._rest_xy[1]), self._rest_heading
+        x, y = self._rest_xy.tolist()  # the two floats at once
+        return x, y, self._rest_heading
 
     def start_plan(self, plan: MotionPlan) -> None:
         self.settle()
@@ -80,7 +81,7 @@ class Body:
         dt = now - self._t_power
         if dt > 0:
             b = self.battery
-            b.draw(self.total_power_w, dt)
+            b.draw(sum(self.loads.values()), dt)  # ``total_power_w``
             if b.empty and self.empty_at_s is None:
                 self.empty_at_s = now
         self._t_power = now

@@ -27,15 +27,15 @@ class GridGps:
 
     def error_at(self, t_s: float) -> tuple[float, float, bool, float]:
         """(east error m, north error m, fix, heading error rad) at ``t_s``."""
-        u = max(t_s, 0.0) / self.grid_s
+        u = (t_s if t_s > 0.0 else max(t_s, 0.0)) / self.grid_s  # max(t_s, 0.0), without the call
         k = int(u)  # floor: u >= 0
         knots = self._knots
         if k + 1 < len(knots):
-            a, b = knots[k], knots[k + 1]
+            (ax, ay, fix, ah), (bx, by, _, bh) = knots[k], knots[k + 1]
         else:
-            a, b = self._knot(k), self._knot(k + 1)
+            (ax, ay, fix, ah), (bx, by, _, bh) = self._knot(k), self._knot(k + 1)
         f = u - k
-        return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2], a[3] + f * (b[3] - a[3]))
+        return (ax + f * (bx - ax), ay + f * (by - ay), fix, ah + f * (bh - ah))
 
     def fix(self) -> GpsFix | None:
         now = self.env.now

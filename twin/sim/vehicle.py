@@ -34,13 +34,14 @@ class SimVehicle:
         repeat is the same Pose."""
         now = self.env.now
         body = self.body
+        plan, rest = body.plan, body._rest_xy
         last = self._last
-        if last is not None and last[0] == now and last[1] is body.plan and last[2] is body._rest_xy:
+        if last is not None and last[0] == now and last[1] is plan and last[2] is rest:
             return last[3]
         x, y, h = body.pose_at(now)
         ex, ey, fix, eh = self.gps.error_at(now)
         pose = Pose(x + ex, y + ey, h + eh, float(now), fix)
-        self._last = (now, body.plan, body._rest_xy, pose)
+        self._last = (now, plan, rest, pose)
         return pose
 
     def goto(self, x_m: float, y_m: float) -> simpy.Event:
