@@ -115,12 +115,13 @@ def test_soft_disc_gradient_and_hessian_are_the_likelihoods():
     P = rng.uniform(-150, 150, (120, 2))
     heard = rng.random(120) < 0.5
     x = np.array([10.0, -5.0, 80.0])
-    f, g, H = _disc_nll(P, heard, *x, 8.0, 0.01, 0.96)
+    sgn = np.where(heard, -1.0, 1.0)
+    f, g, H = _disc_nll(P, heard, sgn, *x, 8.0, 0.01, 0.96)
     for i in range(3):
         e = np.zeros(3)
         e[i] = 1e-4
-        fp, gp, _ = _disc_nll(P, heard, *(x + e), 8.0, 0.01, 0.96)
-        fm, gm, _ = _disc_nll(P, heard, *(x - e), 8.0, 0.01, 0.96)
+        fp, gp, _ = _disc_nll(P, heard, sgn, *(x + e), 8.0, 0.01, 0.96)
+        fm, gm, _ = _disc_nll(P, heard, sgn, *(x - e), 8.0, 0.01, 0.96)
         assert g[i] == pytest.approx((fp - fm) / 2e-4, rel=1e-6, abs=1e-9)
         assert np.allclose(H[i], (gp - gm) / 2e-4, rtol=1e-5, atol=1e-8)
     assert np.array_equal(H, H.T)

@@ -94,3 +94,145 @@ def test_battery_draw_is_the_reference_to_cutoff():
         assert a.draw(p, dt) == _draw_reference(b, p, dt)
         assert (a._e_j, a.empty) == (b._e_j, b.empty)
     assert a.empty  # the reference ran through to the cut-off
+
+
+# ------------------------------------------------------------------ local search fits
+def _disc_nll_reference(P, heard, c0, c1, r, width_m, p_out, dp):
+    """``circles._disc_nll`` as written before (np.clip, np.sum, its own sign array)."""
+    dx, dy = c0 - P[:, 0], c1 - P[:, 1]
+    d = np.maximum(np.hypot(dx, dy), 1e-9)
+    s = 1.0 / (1.0 + np.exp(np.clip((d - r) / width_m, -50.0, 50.0)))
+    p = p_out + dp * s
+    q = np.where(heard, p, 1.0 - p)
+    sgn = np.where(heard, -1.0, 1.0)
+    dpt = -dp * s * (1.0 - s) / width_m
+    G = sgn * dpt / q
+    K = G * G - sgn * (dpt * (1.0 - 2.0 * s) / width_m) / q
+    nx, ny = dx / d, dy / d
+    Gd = G / d
+    Kx, Ky = K * nx, K * ny
+    hxy = float(np.dot(Kx - Gd * nx, ny))
+    hx2, hy2 = -float(np.sum(Kx)), -float(np.sum(Ky))
+    H = np.array([[float(np.dot(Kx, nx) + np.dot(Gd, ny * ny)), hxy, hx2],
+                  [hxy, float(np.dot(Ky, ny) + np.dot(Gd, nx * nx)), hy2],
+                  [hx2, hy2, float(np.sum(K))]])
+    return -float(np.sum(np.log(q))), np.array([np.dot(G, nx), np.dot(G, ny), -np.sum(G)]), H
+
+
+def test_disc_likelihood_is_the_reference_bit_for_bit():
+    from twin.missions.circles import _disc_nll
+
+    rng = np.random.default_rng(6)
+    for n in (1, 7, 86, 300):
+        P = rng.uniform(-200, 200, (n, 2))
+        heard = rng.random(n) < 0.4
+        sgn = np.where(heard, -1.0, 1.0)
+        for x in ([0.0, 0.0, 60.0], [150.0, -20.0, 5.0], [P[0, 0], P[0, 1], 1.0], [1e4, 1e4, 3.0]):  # far: clipped
+            f, g, H = _disc_nll(P, heard, sgn, *x, 8.0, 0.01, 0.96)
+            f0, g0, H0 = _disc_nll_reference(P, heard, *x, 8.0, 0.01, 0.96)
+            assert f == f0 and g.tobytes() == g0.tobytes() and H.tobytes() == H0.tobytes()
+
+
+def _fit_circle_reference(points, dedupe_m=0.5, collinear_ratio=0.02, refine_iter=10):
+    """``circles.fit_circle`` as written before (a new Jacobian by column_stack each step)."""
+    from twin.missions.circles import CircleFit, _dedupe, _diameter
+
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    n = len(p)
+    q = _dedupe(p, dedupe_m)
+    if len(q) == 2:
+        return _diameter(q, n)
+    m = q.mean(axis=0)
+    sv = np.linalg.svd(q - m, compute_uv=False)
+    if sv[1] < collinear_ratio * sv[0]:
+        return _diameter(q, n)
+    z = p - m
+    A = np.column_stack([z[:, 0], z[:, 1], np.ones(n)])
+    b = -(z[:, 0] ** 2 + z[:, 1] ** 2)
+    D, E, F = np.linalg.solve(A.T @ A, A.T @ b)
+    c = np.array([-D / 2.0, -E / 2.0])
+    r = math.sqrt(max(c @ c - F, 1e-12))
+    for _ in range(refine_iter):
+        diff = z - c
+        dist = np.hypot(diff[:, 0], diff[:, 1])
+        if np.any(dist < 1e-9):
+            break
+        J = np.column_stack([-diff[:, 0] / dist, -diff[:, 1] / dist, -np.ones(n)])
+        res = dist - r
+        step = np.linalg.solve(J.T @ J, -(J.T @ res))
+        c = c + step[:2]
+        r = r + step[2]
+        if abs(step[0]) + abs(step[1]) + abs(step[2]) < 1e-6:
+            break
+    r = abs(r)
+    res = np.hypot(*(z - c).T) - r
+    cc = c + m
+    return CircleFit((float(cc[0]), float(cc[1])), float(r), float(np.sqrt(np.mean(res**2))), n, "least-squares")
+
+
+def test_circle_fit_is_the_reference_bit_for_bit():
+    from twin.missions.circles import fit_circle
+
+    rng = np.random.default_rng(8)
+    cases = [[(0, 0), (10, 0), (0, 10)], [(1, 1), (1, 1), (5, 5), (9, 1)]]
+    for n in (3, 4, 6, 12):
+        a = rng.uniform(0, 2 * math.pi, n)
+        r = 80 + rng.normal(0, 5, n)
+        cases.append(np.column_stack([300 + r * np.cos(a), -40 + r * np.sin(a)]))
+    cases.append([(0.0, 0.0), (100.0, 0.0), (0.0, 100.0), (50.0, 50.0)])  # one point far inside
+    for pts in cases:
+        assert fit_circle(pts) == _fit_circle_reference(pts)
+
+
+def _conclude_reference(samples, pose0, t_start, duration, frequency_mhz, floor, params):
+    """``bearing._conclude`` as written before: peak, count and weakest by numpy."""
+    from twin.bearing import BearingResult, _wrap, fit_bearing
+
+    def fail(reason):
+        return BearingResult(False, reason, None, None, tuple(samples), pose0, t_start, duration, peak, frequency_mhz,
+                             floor)
+
+    rssi = np.array([s.rssi_dbm for s in samples])
+    heard = np.isfinite(rssi)
+    peak = float(np.max(rssi[heard])) if heard.any() else None
+    if sum(s.n_pulses for s in samples) == 0:
+        return fail(f"no pulses heard: {frequency_mhz:.4f} MHz")
+    if heard.sum() < params.min_angles:
+        return fail(f"too few angles heard: {int(heard.sum())} of {len(samples)} (need {params.min_angles})")
+    weakest = float(np.min(rssi[heard]))
+    if not heard.all() and floor is not None:
+        weakest = min(weakest, floor)
+    contrast = peak - weakest
+    if contrast < params.min_contrast_db:
+        return fail(f"flat sweep: {contrast:.1f} dB from weakest to strongest angle (need {params.min_contrast_db:g})")
+    fit = fit_bearing([s.angle_world_rad for s in samples], rssi, params)
+    if fit.z_rad is None:
+        return fail(f"fit failed: {fit.reason}")
+    if floor is not None and fit.peak_dbm - floor < params.min_snr_db:
+        return fail(f"weak peak: {fit.peak_dbm - floor:.1f} dB above the noise floor (need {params.min_snr_db:g})")
+    return BearingResult(True, "", fit.z_rad, _wrap(fit.z_rad + math.pi), tuple(samples), pose0, t_start, duration,
+                         fit.peak_dbm, frequency_mhz, floor)
+
+
+def test_bearing_conclusion_is_the_reference():
+    """Sweeps heard fully, partly, barely, flat and not at all conclude as before."""
+    from twin.bearing import BearingParams, BearingSample, _conclude
+    from twin.devices import Pose
+
+    rng = np.random.default_rng(9)
+    angles = np.arange(24) * math.radians(15.0) - math.pi
+    pose = Pose(1.0, 2.0, 0.3, 5.0)
+    reasons = set()
+    for trial in range(120):
+        true = rng.uniform(-math.pi, math.pi)
+        level = -60.0 - 25.0 * np.sin(angles - true) ** 2 + rng.normal(0, rng.choice([0.5, 3.0, 9.0]), 24)
+        unheard = rng.random(24) < rng.choice([0.0, 0.3, 0.8, 1.0])
+        if trial % 7 == 0:
+            level[:] = -70.0  # flat
+        samples = [BearingSample(float(a), float(a), math.nan if u else float(v), 0 if u else 3, 5.0 + 3 * i)
+                   for i, (a, v, u) in enumerate(zip(angles, level, unheard))]
+        floor = None if trial % 5 == 0 else -85.0
+        got = _conclude(samples, pose, 5.0, 90.0, 48.1, floor, BearingParams())
+        assert got == _conclude_reference(samples, pose, 5.0, 90.0, 48.1, floor, BearingParams())
+        reasons.add(got.reason.split(":")[0])
+    assert {"", "no pulses heard", "too few angles heard", "flat sweep"} <= reasons

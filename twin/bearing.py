@@ -298,16 +298,16 @@ def _conclude(samples, pose0, t_start, duration, frequency_mhz, floor, params) -
         return BearingResult(False, reason, None, None, tuple(samples), pose0, t_start, duration,
                              peak, frequency_mhz, floor)
 
-    rssi = np.array([s.rssi_dbm for s in samples])
-    heard = np.isfinite(rssi)
-    peak = float(np.max(rssi[heard])) if heard.any() else None
+    rssi = [s.rssi_dbm for s in samples]
+    heard = [v for v in rssi if math.isfinite(v)]  # floats: max and min as numpy's
+    peak = max(heard) if heard else None
     n_pulses = sum(s.n_pulses for s in samples)
     if n_pulses == 0:
         return fail(f"no pulses heard: {frequency_mhz:.4f} MHz")
-    if heard.sum() < params.min_angles:
-        return fail(f"too few angles heard: {int(heard.sum())} of {len(samples)} (need {params.min_angles})")
-    weakest = float(np.min(rssi[heard]))
-    if not heard.all() and floor is not None:
+    if len(heard) < params.min_angles:
+        return fail(f"too few angles heard: {len(heard)} of {len(samples)} (need {params.min_angles})")
+    weakest = min(heard)
+    if len(heard) < len(rssi) and floor is not None:
         weakest = min(weakest, floor)  # an unheard angle was below the detection threshold
     contrast = peak - weakest
     if contrast < params.min_contrast_db:

@@ -83,12 +83,15 @@ def fit_circle(points: Sequence[Sequence[float]], dedupe_m: float = 0.5,
     D, E, F = np.linalg.solve(A.T @ A, A.T @ b)  # normal equations: 3 x 3, well posed here
     c = np.array([-D / 2.0, -E / 2.0])
     r = math.sqrt(max(c @ c - F, 1e-12))
+    J = np.empty((n, 3))  # the Jacobian, filled in place (``np.column_stack``'s layout)
+    J[:, 2] = -1.0
     for _ in range(refine_iter):  # Gauss-Newton on ||z_i - c|| - r
         diff = z - c
         dist = np.hypot(diff[:, 0], diff[:, 1])
-        if np.any(dist < 1e-9):
+        if (dist < 1e-9).any():
             break
-        J = np.column_stack([-diff[:, 0] / dist, -diff[:, 1] / dist, -np.ones(n)])
+        J[:, 0] = -diff[:, 0] / dist
+        J[:, 1] = -diff[:, 1] / dist
         res = dist - r
         try:
             step = np.linalg.solve(J.T @ J, -(J.T @ res))
@@ -115,17 +118,17 @@ def prior_from_circle(fit: CircleFit, n_sigma: float = 3.0, min_sigma_m: float =
     return np.array(fit.center_xy_m, dtype=float), sigma * sigma * np.eye(2)
 
 
-def _disc_nll(P, heard, c0: float, c1: float, r: float, width_m: float, p_out: float, dp: float):
+def _disc_nll(P, heard, sgn, c0: float, c1: float, r: float, width_m: float, p_out: float, dp: float):
     """Negative log-likelihood of the heard / not heard dwells ``P`` (n, 2) m under the soft
     disc (centre (c0, c1), radius r, m), its gradient (3,) and Hessian (3, 3) in (c0, c1, r).
+    ``sgn``: -1 where ``heard``, else 1.
     With t_i = |P_i - c| - r: d nll / dc = sum G_i n_i, d nll / dr = -sum G_i, and the Hessian
     sum K_i [n_i; -1][n_i; -1]' + G_i (I - n_i n_i') / |P_i - c| on the centre block."""
     dx, dy = c0 - P[:, 0], c1 - P[:, 1]
     d = np.maximum(np.hypot(dx, dy), 1e-9)
-    s = 1.0 / (1.0 + np.exp(np.clip((d - r) / width_m, -50.0, 50.0)))
+    s = 1.0 / (1.0 + np.exp(np.minimum(np.maximum((d - r) / width_m, -50.0), 50.0)))  # np.clip, faster
     p = p_out + dp * s
     q = np.where(heard, p, 1.0 - p)  # the probability of what happened
-    sgn = np.where(heard, -1.0, 1.0)
     dpt = -dp * s * (1.0 - s) / width_m  # dp/dt
     G = sgn * dpt / q
     K = G * G - sgn * (dpt * (1.0 - 2.0 * s) / width_m) / q
@@ -133,11 +136,11 @@ def _disc_nll(P, heard, c0: float, c1: float, r: float, width_m: float, p_out: f
     Gd = G / d
     Kx, Ky = K * nx, K * ny
     hxy = float(np.dot(Kx - Gd * nx, ny))
-    hx2, hy2 = -float(np.sum(Kx)), -float(np.sum(Ky))
+    hx2, hy2 = -float(Kx.sum()), -float(Ky.sum())  # (the sums np.sum takes)
     H = np.array([[float(np.dot(Kx, nx) + np.dot(Gd, ny * ny)), hxy, hx2],
                   [hxy, float(np.dot(Ky, ny) + np.dot(Gd, nx * nx)), hy2],
-                  [hx2, hy2, float(np.sum(K))]])
-    return -float(np.sum(np.log(q))), np.array([np.dot(G, nx), np.dot(G, ny), -np.sum(G)]), H
+                  [hx2, hy2, float(K.sum())]])
+    return -float(np.log(q).sum()), np.array([np.dot(G, nx), np.dot(G, ny), -G.sum()]), H
 
 
 def fit_disc_detections(hits_xy, misses_xy, init: CircleFit | None = None, width_m: float = 8.0,
@@ -168,15 +171,17 @@ def fit_disc_detections(hits_xy, misses_xy, init: CircleFit | None = None, width
         x = np.array([c[0], c[1], max(float(np.max(np.hypot(*(H - c).T))), min_radius_m)])
     scale = max(float(x[2]), 10.0)
     args = (width_m, p_out, p_in - p_out)
-    f, g, Hm = _disc_nll(P, heard, *x, *args)
+    sgn = np.where(heard, -1.0, 1.0)
+    eye = np.eye(3)
+    f, g, Hm = _disc_nll(P, heard, sgn, *x, *args)
     for _ in range(max_iter):
         if float(np.max(np.abs(g))) * scale <= 1e-6:
             break
         lo, top = np.linalg.eigvalsh(Hm)[[0, -1]]  # shifted to positive definite where it is not
-        step = np.linalg.solve(Hm + max(0.0, 1e-6 * abs(top) - lo) * np.eye(3), -g)
+        step = np.linalg.solve(Hm + max(0.0, 1e-6 * abs(top) - lo) * eye, -g)
         step *= min(1.0, 0.25 * scale / max(float(np.sqrt(step @ step)), 1e-300))
         for _ in range(40):  # halved until it lowers the cost
-            fn, gn, Hn = _disc_nll(P, heard, *(x + step), *args)
+            fn, gn, Hn = _disc_nll(P, heard, sgn, *(x + step), *args)
             if fn <= f:
                 break
             step *= 0.5
