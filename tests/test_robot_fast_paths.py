@@ -236,3 +236,24 @@ def test_bearing_conclusion_is_the_reference():
         assert got == _conclude_reference(samples, pose, 5.0, 90.0, 48.1, floor, BearingParams())
         reasons.add(got.reason.split(":")[0])
     assert {"", "no pulses heard", "too few angles heard", "flat sweep"} <= reasons
+
+
+def test_tracker_lost_is_every_orientation_missed():
+    """``_Tracker.lost`` / ``all_lost`` (min over the orientations' miss counts) are the
+    definition (all counts at ``confirm``), dwell by dwell, with one, two and no
+    orientations given, and the cached orientation keys are ``_key``'s."""
+    from twin.missions.local_search import _Tracker
+    from twin.missions.scanning import Dwell
+
+    rng = np.random.default_rng(10)
+    for angles in ([math.pi / 2], [0.0, math.pi / 2], []):
+        freqs = [48.1, 48.2]
+        tr = _Tracker(freqs, {48.1}, 3, (0.0, 0.0), angles, 0.0)
+        servo = angles or [0.0, 1.0, math.pi]
+        for i in range(400):
+            f = freqs[i % 2]
+            tr.update(Dwell(f, 2.0 * i, (float(i), 0.0), int(rng.random() < 0.3), -80.0, servo[i % len(servo)], -100.0))
+            for g in freqs:
+                assert tr.lost(g) == all(m >= tr.confirm for m in tr.misses[g].values())
+            assert tr.all_lost() == all(all(m >= tr.confirm for m in tr.misses[g].values()) for g in freqs)
+        assert tr._keys == {a: _Tracker._key(a) for a in servo}

@@ -152,6 +152,7 @@ class _Tracker:
         self.confirm = confirm
         self.min_snr_db = min_snr_db
         self.orients = [self._key(a) for a in orientations]
+        self._keys: dict[float, int] = {}
         self.last_heard = {f: (tuple(start_xy) if f in heard_at_start else None) for f in freqs}
         self.last_miss = {f: None for f in freqs}
         self.misses = {f: {o: (0 if f in heard_at_start else confirm) for o in self.orients} for f in freqs}
@@ -166,13 +167,16 @@ class _Tracker:
         return int(round(math.degrees(angle_rad))) % 180
 
     def lost(self, f) -> bool:
-        return all(m >= self.confirm for m in self.misses[f].values())
+        m = self.misses[f]
+        return not m or min(m.values()) >= self.confirm  # every orientation's last ``confirm`` missed
 
     def update(self, d) -> None:
         f = d.frequency_mhz
         heard = d.n_pulses > 0 and (self.min_snr_db <= 0 or d.snr_db >= self.min_snr_db)
         (self.hits if heard else self.misses_xy)[f].append(d.xy_m)
-        o = self._key(d.servo_rad)
+        o = self._keys.get(d.servo_rad)  # ``_key`` of each servo angle once (a function of the angle)
+        if o is None:
+            o = self._keys[d.servo_rad] = self._key(d.servo_rad)
         if heard:
             if not self.inside[f]:  # entered the circle on this path
                 if self.last_miss[f] is not None:
@@ -195,7 +199,8 @@ class _Tracker:
                 self.inside[f] = False
 
     def all_lost(self) -> bool:
-        return all(self.lost(f) for f in self.misses)
+        c = self.confirm
+        return all(not m or min(m.values()) >= c for m in self.misses.values())  # ``lost`` of each
 
 
 def _search_path(env, robot, ctx, water, start, direction_rad, tags, heard_at_start, p: LocalSearchParams,
