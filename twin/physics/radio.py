@@ -287,8 +287,8 @@ class TagFields:
         """The scattering fields (phases', directions') at points ``xy`` (N, 2), point ``i``
         with the weights of row ``rows[i]``: the same elementwise operations as
         ``FieldStack.at_many`` (bit for bit)."""
-        c = np.cos(xy[:, :1] * self.mw0[rows] + xy[:, 1:] * self.mw1[rows] + self.mphi[rows])
-        return self._split(c)
+        c = xy[:, :1] * self.mw0[rows] + xy[:, 1:] * self.mw1[rows] + self.mphi[rows]
+        return self._split(np.cos(c, out=c))
 
     def multipath_near(self, xy: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``multipath_at``'s fields before their scaling (sums of n cosines), all banks side
@@ -312,7 +312,9 @@ class TagFields:
                 - math.pi
             x = np.ones((len(p), 3), dtype=np.float32)
             x[:, :2] = d = p - ref
-            near[s] = (np.cos(x @ w).astype(float).reshape(-1, self._n) @ self._ones).reshape(len(p), -1)
+            c = x @ w
+            np.cos(c, out=c)  # in place: a temporary of ~100 kB fewer (fresh pages cost more than the cosines)
+            near[s] = (c.astype(float).reshape(-1, self._n) @ self._ones).reshape(len(p), -1)
             d, p = np.abs(d), np.abs(p)
             err[s] = d[:, 0] * self.err_x[r] + d[:, 1] * self.err_y[r] + self._err_c \
                 + ((p[:, 0] + d[:, 0]) * self.err_x[r] + (p[:, 1] + d[:, 1]) * self.err_y[r] + self.err_1[r]) * 2.0**-28
@@ -392,7 +394,7 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
                                          propagation.breakpoint_m) + cover)
     b0 = tags[0].shadowing._field
     arg = xy[:, :1] * fields.sw0[ti] + xy[:, 1:] * fields.sw1[ti] + fields.sphi[ti]
-    base = base + (np.cos(arg).reshape(len(xy), b0.n_fields, b0.n_features).sum(axis=2) * b0._scale)[:, 0] \
+    base = base + (np.cos(arg, out=arg).reshape(len(xy), b0.n_fields, b0.n_features).sum(axis=2) * b0._scale)[:, 0] \
         * tags[0].shadowing.sigma_db
     rng = noise(t_all, row)
     fading = fading_db(rng, t_all.size, propagation.fading_sigma_db)
