@@ -287,7 +287,8 @@ class TagFields:
         """The scattering fields (phases', directions') at points ``xy`` (N, 2), point ``i``
         with the weights of row ``rows[i]``: the same elementwise operations as
         ``FieldStack.at_many`` (bit for bit)."""
-        c = xy[:, :1] * self.mw0[rows] + xy[:, 1:] * self.mw1[rows] + self.mphi[rows]
+        c = xy[:, :1] * self.mw0.take(rows, axis=0) + xy[:, 1:] * self.mw1.take(rows, axis=0) \
+            + self.mphi.take(rows, axis=0)  # (take: a row gather a third of indexing's cost)
         return self._split(np.cos(c, out=c))
 
     def multipath_near(self, xy: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -386,14 +387,15 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
     t_all = np.concatenate([h[1] for h in hits])
     xy, heading = poses(t_all)
     ti = rows[row]  # each pulse's row in the stacked fields
-    to_tag = np.array([h[2] for h in hits], dtype=float)[row] - xy
+    to_tag = np.array([h[2] for h in hits], dtype=float).take(row, axis=0) - xy
     dx, dy = to_tag[:, 0], to_tag[:, 1]
     cover_db = propagation.cover_db
     cover = np.array([cover_db(h[3]) for h in hits])[row]
     base = fields.tx[ti] - (path_loss_db(np.hypot(dx, dy), propagation.frequency_mhz, propagation.exponent,
                                          propagation.breakpoint_m) + cover)
     b0 = tags[0].shadowing._field
-    arg = xy[:, :1] * fields.sw0[ti] + xy[:, 1:] * fields.sw1[ti] + fields.sphi[ti]
+    arg = xy[:, :1] * fields.sw0.take(ti, axis=0) + xy[:, 1:] * fields.sw1.take(ti, axis=0) \
+        + fields.sphi.take(ti, axis=0)
     base = base + (np.cos(arg, out=arg).reshape(len(xy), b0.n_fields, b0.n_features).sum(axis=2) * b0._scale)[:, 0] \
         * tags[0].shadowing.sigma_db
     rng = noise(t_all, row)
@@ -409,7 +411,7 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
                                   None if u is None else u[on])
         on, alpha, theta, ti_on = on[may], alpha[may], theta[may], ti_on[may]
         if antenna._cos_law and on.size:  # the gain from the fields in float32, within bounds
-            near, err = fields.multipath_near(xy[on], ti_on)
+            near, err = fields.multipath_near(xy.take(on, axis=0), ti_on)
             lo, hi = antenna.gain_range_near_db(alpha, theta, fields.amp[ti_on], near, err, fields.amp_power[ti_on])
             b, f = base[on], fading[on]
             level[on] = b + 0.5 * (lo + hi)  # measured as any power within the bounds would be, where they settle it
@@ -418,7 +420,7 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
             on, alpha, theta, ti_on = on[exact], alpha[exact], theta[exact], ti_on[exact]
         if on.size:
             k = tags[0].multipath.n_paths
-            g, d = fields.multipath_at(xy[on], ti_on)
+            g, d = fields.multipath_at(xy.take(on, axis=0), ti_on)
             amps = fields.rho[ti_on][:, None] * np.exp(1j * np.arctan2(g[:, k:], g[:, :k]))
             level[on] = base[on] + antenna.gain_multipath_db(alpha, theta, amps * fields.scale[ti_on][:, None],
                                                              np.arctan2(d[:, k:], d[:, :k]))
