@@ -187,6 +187,28 @@ def test_the_gain_bound_from_the_float32_fields_is_never_below_the_gain(ant):
     assert np.all(low <= gain[:10]) and np.all(gain[:10] <= blind) and np.all(np.isfinite(blind))
 
 
+def test_the_phase_reduction_is_within_its_stated_error():
+    """``radio._reduced``: c within 2u' |a| + 3u' pi (u' = 2^-53) of a - 2 pi k for its k,
+    computed with 2 pi to 60 digits as an exact rational, and |c| <= pi + 2^-50 (|a| + pi);
+    the error reaches more than half its bound (a bound half as wide would fail)."""
+    from fractions import Fraction
+
+    from twin.physics.radio import _reduced
+
+    two_pi = 2 * Fraction("3.14159265358979323846264338327950288419716939937510582097494459")
+    rng = np.random.default_rng(3)
+    a = np.concatenate([rng.uniform(-10.0, 10.0, 2000), rng.uniform(-1e4, 1e4, 4000), rng.uniform(-1e6, 1e6, 4000),
+                        [0.0, math.pi, -math.pi, 3 * math.pi, 1e9]])
+    c = _reduced(a)
+    k = np.rint(a * (0.5 / math.pi))
+    u = 2.0**-53
+    err = np.array([abs(float(Fraction(ci) - (Fraction(ai) - int(ki) * two_pi)))
+                    for ai, ci, ki in zip(a.tolist(), c.tolist(), k.tolist())])
+    bound = 2 * u * np.abs(a) + 3 * u * math.pi
+    assert np.all(err <= bound) and (err / bound).max() > 0.5
+    assert np.all(np.abs(c) <= math.pi + 2.0**-50 * (np.abs(a) + math.pi))
+
+
 @pytest.mark.parametrize("ant", [LoopAntenna(), LoopAntenna(front_back_db=6.0, peak_gain_dbi=2.0, multipath=0.6)])
 def test_the_gain_range_holds_for_any_fields_within_their_error(ant):
     """``gain_range_near_db`` around the gain of the exact fields when the approximate ones

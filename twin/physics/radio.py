@@ -249,6 +249,15 @@ def _shape_key(tag: TagRadio, antenna: LoopAntenna):
             tuple(tag.multipath._both._shape))
 
 
+def _reduced(a: np.ndarray) -> np.ndarray:
+    """Phases ``a`` (rad, float64) less 2 pi k, k = rint(a / 2 pi) (a third of
+    ``np.remainder``'s cost): c = fl(a - fl(k T)), T = fl(2 pi) (|T - 2 pi| <= 2^-51,
+    0.64 u' 2 pi with u' = 2^-53; |k T| <= (1 + 3u') (|a| + pi)), within 0.64u' (|a| + pi) + u' (|a| + pi)
+    + u' |c| <= 2u' |a| + 3u' pi of a - 2 pi k exactly, and |c| <= pi + 2^-50 (|a| + pi)
+    (k off a / 2 pi by at most 1/2 + 2.01u' |a| / 2 pi). Both tested against exact rationals."""
+    return a - np.rint(a * (0.5 / math.pi)) * (2.0 * math.pi)
+
+
 class TagFields:
     """The shadowing and scattering field weights of many tags stacked (row ``i``: the
     ``i``-th tag seen), so that ``hear_tags_moving`` evaluates each pulse's fields with
@@ -294,12 +303,15 @@ class TagFields:
     def multipath_near(self, xy: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``multipath_at``'s fields before their scaling (sums of n cosines), all banks side
         by side (N, F), from float32 cosines (several times cheaper), and a bound of their
-        error (N,). The phases of a row's pulses are taken at one point p (float64, reduced
-        to [-pi, pi]) and the cosines' arguments c + dx w0 + dy w1 formed in float32 from
-        the offsets (dx, dy) from p: with u = 2^-24, within 8u (|dx||w0| + |dy||w1| + pi)
-        of the exact ones (inputs and three operations rounded, in any order), plus
-        2^-49 ((|x| + |dx|)|w0| + (|y| + |dy|)|w1| + |phi|) for the float64 ones' round-off
-        (the exact fields' and p's: |p| <= |x| + |dx|); a float32
+        error (N,). The phases a of a row's pulses are taken at one point p (float64, reduced
+        by ``_reduced`` to c, within 2^-50 (|a| + pi) of [-pi, pi]) and the cosines' arguments
+        c + dx w0 + dy w1 formed in float32 from the offsets (dx, dy) from p: with u = 2^-24,
+        within 8u (|dx||w0| + |dy||w1| + pi) of the exact ones (inputs and three operations
+        rounded, in any order; c's excess over pi adds 2^-71 (|a| + pi)), plus
+        2^-49 ((|x| + |dx|)|w0| + (|y| + |dy|)|w1| + |phi|) for the float64 ones' round-off:
+        with u' = 2^-53 and M that sum's factor, the exact argument within 3u' M, a within
+        3u' M (|p| <= |x| + |dx|), c within 2u' |a| + 3u' pi (``_reduced``) of a - 2 pi k,
+        8.01u' M + 3u' pi in all (n 3u' pi < 1e-13, within the 1e-9 of ``_err_c``); a float32
         cosine within ``COS32_ERR``; the n cosines summed in float64 (in any order)."""
         near, err = np.empty((len(xy), self.mw0.shape[1] // self._n)), np.empty(len(xy))
         r0 = rows[0]
@@ -309,8 +321,7 @@ class TagFields:
             p = xy[s]
             ref = 0.5 * (p.min(axis=0) + p.max(axis=0))
             w = self.w32[r].copy()
-            w[2] = np.remainder(ref[0] * self.mw0[r] + ref[1] * self.mw1[r] + self.mphi[r] + math.pi, 2.0 * math.pi) \
-                - math.pi
+            w[2] = _reduced(ref[0] * self.mw0[r] + ref[1] * self.mw1[r] + self.mphi[r])
             x = np.ones((len(p), 3), dtype=np.float32)
             x[:, :2] = d = p - ref
             c = x @ w
