@@ -307,11 +307,11 @@ class TagFields:
         by ``_reduced`` to c, within 2^-50 (|a| + pi) of [-pi, pi]) and the cosines' arguments
         c + dx w0 + dy w1 formed in float32 from the offsets (dx, dy) from p: with u = 2^-24,
         within 8u (|dx||w0| + |dy||w1| + pi) of the exact ones (inputs and three operations
-        rounded, in any order; c's excess over pi adds 2^-71 (|a| + pi)), plus
+        rounded, in any order; c's excess over pi adds 2^-71 (|a| + pi), within the slack below), plus
         2^-49 ((|x| + |dx|)|w0| + (|y| + |dy|)|w1| + |phi|) for the float64 ones' round-off:
         with u' = 2^-53 and M that sum's factor, the exact argument within 3u' M, a within
         3u' M (|p| <= |x| + |dx|), c within 2u' |a| + 3u' pi (``_reduced``) of a - 2 pi k,
-        8.01u' M + 3u' pi in all (n 3u' pi < 1e-13, within the 1e-9 of ``_err_c``); a float32
+        8.01u' M + 3u' pi in all, of 16u' M (n 3u' pi < 1e-13, within the 1e-9 of ``_err_c``); a float32
         cosine within ``COS32_ERR``; the n cosines summed in float64 (in any order)."""
         near, err = np.empty((len(xy), self.mw0.shape[1] // self._n)), np.empty(len(xy))
         r0 = rows[0]
