@@ -392,7 +392,9 @@ class KeyedListener:
                     continue
                 ids = tag.schedule.pulse_times(t0, t1)
                 if ids.size:
-                    entry = per_tag.setdefault(k, (tag, [], []))
+                    entry = per_tag.get(k)
+                    if entry is None:
+                        entry = per_tag[k] = (tag, [], [])
                     entry[1].append(i)
                     entry[2].append((ids, tag_xy, depth, rx, alpha))
         heard: list[dict] = [{} for _ in windows]
@@ -406,8 +408,8 @@ class KeyedListener:
         out = []
         for (t0, t1, *_), h in zip(windows, heard):
             fa_t, fa_r = self.false_alarms(f_mhz, t0, t1)
-            if len(h) == 1 and not fa_t.size:  # one tag heard, no false alarm: what merge_pulses returns
-                out.append(next(iter(h.values())))
+            if len(h) < 2 and not fa_t.size:  # what merge_pulses returns: the one tag's pulses, or none
+                out.append(next(iter(h.values())) if h else _EMPTY)
             else:
                 got = [h[k] for k in sorted(h)]
                 out.append(radio.merge_pulses([g[0] for g in got], [g[1] for g in got], fa_t, fa_r))
