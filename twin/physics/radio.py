@@ -249,6 +249,15 @@ def _shape_key(tag: TagRadio, antenna: LoopAntenna):
             tuple(tag.multipath._both._shape))
 
 
+def _reduced(a: np.ndarray) -> np.ndarray:
+    """Phases ``a`` (rad, float64) less 2 pi k, k = rint(a / 2 pi) (a third of
+    ``np.remainder``'s cost): c = fl(a - fl(k T)), T = fl(2 pi) (|T - 2 pi| <= 2^-51,
+    0.64 u' 2 pi with u' = 2^-53; |k T| <= (1 + 3u') (|a| + pi)), within 0.64u' (|a| + pi) + u' (|a| + pi)
+    + u' |c| <= 2u' |a| + 3u' pi of a - 2 pi k exactly, and |c| <= pi + 2^-50 (|a| + pi)
+    (k off a / 2 pi by at most 1/2 + 2.01u' |a| / 2 pi). Both tested against exact rationals."""
+    return a - np.rint(a * (0.5 / math.pi)) * (2.0 * math.pi)
+
+
 class TagFields:
     """The shadowing and scattering field weights of many tags stacked (row ``i``: the
     ``i``-th tag seen), so that ``hear_tags_moving`` evaluates each pulse's fields with
@@ -287,18 +296,22 @@ class TagFields:
         """The scattering fields (phases', directions') at points ``xy`` (N, 2), point ``i``
         with the weights of row ``rows[i]``: the same elementwise operations as
         ``FieldStack.at_many`` (bit for bit)."""
-        c = np.cos(xy[:, :1] * self.mw0[rows] + xy[:, 1:] * self.mw1[rows] + self.mphi[rows])
-        return self._split(c)
+        c = xy[:, :1] * self.mw0.take(rows, axis=0) + xy[:, 1:] * self.mw1.take(rows, axis=0) \
+            + self.mphi.take(rows, axis=0)  # (take: a row gather a third of indexing's cost)
+        return self._split(np.cos(c, out=c))
 
     def multipath_near(self, xy: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``multipath_at``'s fields before their scaling (sums of n cosines), all banks side
         by side (N, F), from float32 cosines (several times cheaper), and a bound of their
-        error (N,). The phases of a row's pulses are taken at one point p (float64, reduced
-        to [-pi, pi]) and the cosines' arguments c + dx w0 + dy w1 formed in float32 from
-        the offsets (dx, dy) from p: with u = 2^-24, within 8u (|dx||w0| + |dy||w1| + pi)
-        of the exact ones (inputs and three operations rounded, in any order), plus
-        2^-49 ((|x| + |dx|)|w0| + (|y| + |dy|)|w1| + |phi|) for the float64 ones' round-off
-        (the exact fields' and p's: |p| <= |x| + |dx|); a float32
+        error (N,). The phases a of a row's pulses are taken at one point p (float64, reduced
+        by ``_reduced`` to c, within 2^-50 (|a| + pi) of [-pi, pi]) and the cosines' arguments
+        c + dx w0 + dy w1 formed in float32 from the offsets (dx, dy) from p: with u = 2^-24,
+        within 8u (|dx||w0| + |dy||w1| + pi) of the exact ones (inputs and three operations
+        rounded, in any order; c's excess over pi adds 2^-71 (|a| + pi), within the slack below), plus
+        2^-49 ((|x| + |dx|)|w0| + (|y| + |dy|)|w1| + |phi|) for the float64 ones' round-off:
+        with u' = 2^-53 and M that sum's factor, the exact argument within 3u' M, a within
+        3u' M (|p| <= |x| + |dx|), c within 2u' |a| + 3u' pi (``_reduced``) of a - 2 pi k,
+        8.01u' M + 3u' pi in all, of 16u' M (n 3u' pi < 1e-13, within the 1e-9 of ``_err_c``); a float32
         cosine within ``COS32_ERR``; the n cosines summed in float64 (in any order)."""
         near, err = np.empty((len(xy), self.mw0.shape[1] // self._n)), np.empty(len(xy))
         r0 = rows[0]
@@ -308,11 +321,12 @@ class TagFields:
             p = xy[s]
             ref = 0.5 * (p.min(axis=0) + p.max(axis=0))
             w = self.w32[r].copy()
-            w[2] = np.remainder(ref[0] * self.mw0[r] + ref[1] * self.mw1[r] + self.mphi[r] + math.pi, 2.0 * math.pi) \
-                - math.pi
+            w[2] = _reduced(ref[0] * self.mw0[r] + ref[1] * self.mw1[r] + self.mphi[r])
             x = np.ones((len(p), 3), dtype=np.float32)
             x[:, :2] = d = p - ref
-            near[s] = (np.cos(x @ w).astype(float).reshape(-1, self._n) @ self._ones).reshape(len(p), -1)
+            c = x @ w
+            np.cos(c, out=c)  # in place: a temporary of ~100 kB fewer (fresh pages cost more than the cosines)
+            near[s] = (c.astype(float).reshape(-1, self._n) @ self._ones).reshape(len(p), -1)
             d, p = np.abs(d), np.abs(p)
             err[s] = d[:, 0] * self.err_x[r] + d[:, 1] * self.err_y[r] + self._err_c \
                 + ((p[:, 0] + d[:, 0]) * self.err_x[r] + (p[:, 1] + d[:, 1]) * self.err_y[r] + self.err_1[r]) * 2.0**-28
@@ -384,15 +398,16 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
     t_all = np.concatenate([h[1] for h in hits])
     xy, heading = poses(t_all)
     ti = rows[row]  # each pulse's row in the stacked fields
-    to_tag = np.array([h[2] for h in hits], dtype=float)[row] - xy
+    to_tag = np.array([h[2] for h in hits], dtype=float).take(row, axis=0) - xy
     dx, dy = to_tag[:, 0], to_tag[:, 1]
     cover_db = propagation.cover_db
     cover = np.array([cover_db(h[3]) for h in hits])[row]
     base = fields.tx[ti] - (path_loss_db(np.hypot(dx, dy), propagation.frequency_mhz, propagation.exponent,
                                          propagation.breakpoint_m) + cover)
     b0 = tags[0].shadowing._field
-    arg = xy[:, :1] * fields.sw0[ti] + xy[:, 1:] * fields.sw1[ti] + fields.sphi[ti]
-    base = base + (np.cos(arg).reshape(len(xy), b0.n_fields, b0.n_features).sum(axis=2) * b0._scale)[:, 0] \
+    arg = xy[:, :1] * fields.sw0.take(ti, axis=0) + xy[:, 1:] * fields.sw1.take(ti, axis=0) \
+        + fields.sphi.take(ti, axis=0)
+    base = base + (np.cos(arg, out=arg).reshape(len(xy), b0.n_fields, b0.n_features).sum(axis=2) * b0._scale)[:, 0] \
         * tags[0].shadowing.sigma_db
     rng = noise(t_all, row)
     fading = fading_db(rng, t_all.size, propagation.fading_sigma_db)
@@ -407,7 +422,7 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
                                   None if u is None else u[on])
         on, alpha, theta, ti_on = on[may], alpha[may], theta[may], ti_on[may]
         if antenna._cos_law and on.size:  # the gain from the fields in float32, within bounds
-            near, err = fields.multipath_near(xy[on], ti_on)
+            near, err = fields.multipath_near(xy.take(on, axis=0), ti_on)
             lo, hi = antenna.gain_range_near_db(alpha, theta, fields.amp[ti_on], near, err, fields.amp_power[ti_on])
             b, f = base[on], fading[on]
             level[on] = b + 0.5 * (lo + hi)  # measured as any power within the bounds would be, where they settle it
@@ -416,7 +431,7 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
             on, alpha, theta, ti_on = on[exact], alpha[exact], theta[exact], ti_on[exact]
         if on.size:
             k = tags[0].multipath.n_paths
-            g, d = fields.multipath_at(xy[on], ti_on)
+            g, d = fields.multipath_at(xy.take(on, axis=0), ti_on)
             amps = fields.rho[ti_on][:, None] * np.exp(1j * np.arctan2(g[:, k:], g[:, :k]))
             level[on] = base[on] + antenna.gain_multipath_db(alpha, theta, amps * fields.scale[ti_on][:, None],
                                                              np.arctan2(d[:, k:], d[:, :k]))
