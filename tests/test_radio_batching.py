@@ -21,7 +21,10 @@ from twin.sim.receiver import _Track
 from twin.world import World, run
 
 ROOT = Path(__file__).resolve().parents[1]
-PINNED_ON = "x86_64 AVX512_SKX numpy 2.4"  # where default_seed7_summary.json was made
+PINNED = {  # seed 7's summary, by the platform it was made on (``_platform``)
+    "x86_64 AVX512_SKX numpy 2.4": "default_seed7_summary.json",
+    "x86_64 AVX2 numpy 2.4": "default_seed7_summary_avx2.json",  # the same events; floats differ from 1e-15 relative
+}
 
 
 def _platform() -> str:
@@ -79,17 +82,18 @@ def test_fields_at_many_points_are_each_point_alone_bit_for_bit():
 
 def test_the_default_seed_gives_its_pinned_summary():
     """The default scenario's outcome for seed 7, pinned: a change of the radio path that
-    moves any pulse's numbers shows here (and must be stated in the README). Pinned on one
-    platform: on another CPU or numpy release numpy's vectorized cos and exp may round
-    differently in the last bit, so the comparison is skipped there (the same seed still
-    gives the same summary run after run on one machine: test_world)."""
-    if _platform() != PINNED_ON:
-        pytest.skip(f"seed 7's summary was pinned on {PINNED_ON}; this is {_platform()}")
+    moves any pulse's numbers shows here (and must be stated in the README). Pinned per
+    platform: on another CPU or numpy release numpy's vectorized cos and exp (and BLAS)
+    may round differently in the last bit, so the comparison is skipped on a platform
+    without a pin (the same seed still gives the same summary run after run on one
+    machine: test_world)."""
+    if _platform() not in PINNED:
+        pytest.skip(f"seed 7's summary was pinned on {', '.join(PINNED)}; this is {_platform()}")
     s = load_scenario(ROOT / "scenarios" / "default.yaml", overrides=[("seed", 7), ("mission.duration_s", 5400.0)])
     got = run(s)
     got.pop("wall_time_s", None)
     got.pop("source", None)
-    pinned = json.loads((ROOT / "tests" / "data" / "default_seed7_summary.json").read_text())
+    pinned = json.loads((ROOT / "tests" / "data" / PINNED[_platform()]).read_text())
     assert json.loads(json.dumps(got, sort_keys=True, default=str)) == pinned
 
 
