@@ -53,6 +53,26 @@ def test_short_plans_integrate_and_pose_as_the_array_code():
         assert xy.tobytes() == p.positions_at(ts).tobytes() and h.tobytes() == p.headings_at(ts).tobytes()
 
 
+def test_poses_at_fast_path_at_phase_edges_and_columns():
+    """poses_at's one-take table path (more than 8 times) gives positions_at/headings_at
+    bit for bit also at the phases' start times, before t0 and from t_end on; the columns
+    are the rows' fields."""
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        pts = rng.uniform(-300, 300, (int(rng.integers(2, 9)), 2))
+        p = plan_motion(pts, float(rng.uniform(-4, 4)), limits=[BOAT, ROVER][int(rng.integers(2))], t0_s=3.0)
+        edges = np.array(p._tl)
+        ts = np.concatenate([edges, np.nextafter(edges, -np.inf), [p.t0 - 1.0, p.t_end, p.t_end + 2.0],
+                             rng.uniform(p.t0, p.t_end, 9)])
+        xy, h = p.poses_at(ts)
+        assert xy.shape == (ts.size, 2) and h.shape == (ts.size,)
+        assert xy.tobytes() == p.positions_at(ts).tobytes() and h.tobytes() == p.headings_at(ts).tobytes()
+        for i, field in enumerate(p._FIELDS):
+            col = getattr(p, "_" + field)
+            want = np.array([r[i] for r in p._rows], dtype=int if field == "kind" else float)
+            assert col.dtype == want.dtype and col.tobytes() == want.tobytes() and col.flags.c_contiguous
+
+
 def test_triangle_on_a_short_leg():
     p = plan_motion([(0, 0), (0, 2)], heading0_rad=math.pi / 2, limits=LIM)
     vp = math.sqrt(0.25 * 2)

@@ -101,6 +101,7 @@ class MotionPlan:
 
     _FIELDS = ("t", "dur", "kind", "s0", "v0", "a", "h0", "w", "ox", "oy", "ux", "uy", "sl")
     _t, _dur, _kind, _s0, _v0, _a, _h0, _w, _ox, _oy, _ux, _uy, _sl = (_Column() for _ in _FIELDS)
+    _pose_rows, _t_next = _Column(), _Column()  # the table as one array (a halved), its phase starts but the first
 
     def __init__(self, rows: list[tuple], t0_s: float, start_xy, heading0_rad: float,
                  accel_mps2: float, waypoints: np.ndarray):
@@ -128,8 +129,14 @@ class MotionPlan:
 
     def _columns(self) -> None:
         """The phase table's columns as arrays (``_t``, ``_dur``, ... of ``_FIELDS``)."""
-        for field, col in zip(self._FIELDS, zip(*self._rows)):
-            self.__dict__["_" + field] = np.array(col, dtype=int if field == "kind" else float)
+        tab = np.array(self._rows, dtype=float)
+        d = self.__dict__
+        for field, col in zip(self._FIELDS, tab.T.copy()):  # each column contiguous
+            d["_" + field] = col
+        d["_kind"] = d["_kind"].astype(int)
+        tab[:, 5] *= 0.5  # a -> a / 2 (exact): for poses_at, all columns of a time's row in one take
+        d["_pose_rows"] = tab
+        d["_t_next"] = tab[1:, 0].copy()  # searchsorted on it: the phase index, >= 0
 
     # ------------------------------------------------------------------ scalar queries
     def _eval_scalar(self, k: int, dt: float):
@@ -204,14 +211,17 @@ class MotionPlan:
         a few times (a dwell's pulses) are evaluated one by one in plain floats, faster
         than the array code on tiny arrays."""
         t = np.asarray(t_s, dtype=float)
-        if t.size > 8:  # positions_at and headings_at on one evaluation of the phases
-            k, dt, s = self._eval(t)
-            d = s - self._sl[k]
+        if t.size > 8:  # _eval's arithmetic on each time's row of the table, taken at once
+            r = self._pose_rows.take(np.searchsorted(self._t_next, t, side="right"), axis=0)
+            dt = np.minimum(np.maximum(t - r[:, 0], 0.0), r[:, 1])
+            d = r[:, 3] + r[:, 4] * dt + r[:, 5] * dt * dt - r[:, 12]  # s - sl
+            xy = r[:, 8:10] + r[:, 10:12] * d[:, None]  # (ox, oy) + (ux, uy) d
+            h = (r[:, 6] + r[:, 7] * dt + math.pi) % (2 * math.pi) - math.pi
             after = t >= self.t_end
-            x = np.where(after, self.end[0], self._ox[k] + self._ux[k] * d)
-            y = np.where(after, self.end[1], self._oy[k] + self._uy[k] * d)
-            h = (self._h0[k] + self._w[k] * dt + math.pi) % (2 * math.pi) - math.pi
-            return np.stack([x, y], axis=-1), np.where(after, self.end_heading, h)
+            if after.any():
+                xy[after] = self.end
+                h[after] = self.end_heading
+            return xy, h
         states = [self._at(x) for x in t.tolist()]
         return (np.array([(s[0], s[1]) for s in states], dtype=float).reshape(-1, 2),
                 np.array([s[2] for s in states], dtype=float))
