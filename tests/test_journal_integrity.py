@@ -19,10 +19,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from journal_tools import cli, write_journal
 
+from twin.record import journal
 from twin.record.journal import (DURABLE_KINDS, JournalError, JournalReader, JournalWriter, _jsonable, dumps, read_journal,
                                  seal, seal_records)
 from twin.record.replay import replay_journal
@@ -113,7 +114,48 @@ def test_pose_and_battery_lines_are_the_encoders(data):
         odd = {**rec, data.draw(st.sampled_from(sorted(rec))): data.draw(_ODD)}
         odd_xy = {**rec, "true_xy_m": data.draw(st.lists(st.one_of(num, _ODD), max_size=3))}
         for r in (rec, odd, odd_xy, dict(reversed(rec.items())), {**rec, "wall_time": 1.5e9}):
-            assert dumps(r) == json.dumps(_jsonable(r), separators=(",", ":"), allow_nan=False)
+            for _ in _with_and_without_orjson():
+                assert dumps(r) == json.dumps(_jsonable(r), separators=(",", ":"), allow_nan=False)
+
+
+def _with_and_without_orjson():
+    """Run the loop body with the journal's orjson path (where installed), then without."""
+    have = journal.orjson
+    try:
+        for mode in ((have, None) if have is not None else (None,)):
+            journal.orjson = mode
+            yield mode
+    finally:
+        journal.orjson = have
+
+
+# Floats of every magnitude (where Python and orjson write them differently: below 1e-4 and
+# from 1e16), texts with escapes, DEL and non-ASCII, integers past 64 bits, keys that are
+# not text, numpy values and nesting.
+_FLOAT = st.one_of(st.floats(), st.floats(1e-4, 1e16), st.floats(-1e-4, 1e-4),
+                   st.integers(-400, 400).map(lambda e: 1.5 * 10.0 ** e if abs(e) < 300 else float(e)))
+_LEAF = st.one_of(_FLOAT, _FLOAT.map(np.float64), st.floats(width=32).map(np.float32), st.integers(),
+                  st.integers(-3, 3).map(np.int64), st.booleans(), st.none(), st.text(max_size=4))
+_VALUE = st.recursive(_LEAF, lambda inner: st.one_of(st.lists(inner, max_size=3), st.tuples(inner, inner),
+                                                      st.dictionaries(st.one_of(st.text(max_size=3), st.integers()), inner,
+                                                                      max_size=3),
+                                                      st.lists(_FLOAT, max_size=3).map(np.array)), max_leaves=8)
+
+
+@settings(max_examples=400, deadline=None, derandomize=True, database=None)
+@example(fields={"del": "\x7f", "é": "é", "small": 1e-05, "exp": 1.5e-07, "big": 1e16, "int": 2 ** 70, "keys": {1: 2},
+                 "ok": [0.5, 1e-4]}, t=2.5)
+@given(fields=st.dictionaries(st.text(max_size=4).filter(lambda k: k not in ("kind", "t_s", "crc")), _VALUE, max_size=4),
+       t=_FLOAT)
+def test_any_record_is_the_encoders_bytes_with_or_without_orjson(fields, t):
+    """Whichever path writes a record (orjson where installed and its bytes are the
+    encoder's, the %-formats, the encoder), the line is the general encoder's."""
+    records = [{"kind": "checkpoint", "t_s": t, **fields}] + [{"kind": "log", "t_s": 1.0, k: v} for k, v in fields.items()]
+    for rec in records:  # (each field alone too: one odd value sends a whole record to the encoder)
+        want = json.dumps(_jsonable(rec), separators=(",", ":"), allow_nan=False)
+        for _ in _with_and_without_orjson():
+            assert dumps(rec) == want
+            assert seal_records([rec, rec]) == _seal_texts([want, want])
 
 
 def test_damaged_records_are_one_line_errors_naming_the_line(tmp_path, cut, capsys):

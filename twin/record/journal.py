@@ -35,12 +35,18 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import threading
 import zlib
 from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
+
+try:  # optional, not a dependency: the same journal bytes without it, only slower
+    import orjson
+except ImportError:  # pragma: no cover - depends on the environment
+    orjson = None
 
 DURABLE_KINDS = frozenset({"run_start", "resume", "checkpoint", "bearing", "run_end"})
 _SEAL = b',"crc":"'
@@ -159,27 +165,52 @@ def _fast_head(record: dict[str, Any]) -> str | None:
     return None if fast is None else fast(record)
 
 
-def _head(record: dict[str, Any]) -> str:
-    """``dumps(record)`` without its closing brace."""
+# orjson (where installed) writes a record about 5x faster than the encoders above, and the
+# same bytes (NaN and inf as null; numpy values by the same hook) but for: floats below 1e-4
+# or from 1e16 (Python writes 1e-05 and 1e+16, orjson 0.00001 and 1e16; in between both
+# write the shortest digits that read back the same float, tests/test_journal_integrity.py
+# compares them), DEL and non-ASCII characters (Python escapes them), and what orjson refuses
+# (a TypeError: keys that are not text, integers past 64 bits, float subclasses, deep
+# nesting). A line showing any of the first kinds (an "e" before a digit or "-", ".0000", a
+# byte past 0x7e) is the encoders' instead: a text holding one only costs the slower path.
+_EXPONENT = re.compile(rb"e[-1-9]").search
+
+
+def _orjson_head(record: dict[str, Any]) -> bytes | None:
+    """``_head(record)`` by orjson, or None where its bytes might not be the encoders'."""
+    try:
+        data = orjson.dumps(record, default=_numpy_default)
+    except TypeError:  # (orjson.JSONEncodeError is one)
+        return None
+    if 127 in data or not data.isascii() or data.find(b".0000") >= 0 or _EXPONENT(data) is not None:
+        return None
+    return data[:-1]
+
+
+def _head(record: dict[str, Any]) -> bytes:
+    """``dumps(record)`` without its closing brace, as bytes (ASCII)."""
+    if orjson is not None:
+        data = _orjson_head(record)
+        if data is not None:
+            return data
     text = _fast_head(record)
-    return _encoded_head(record) if text is None else text
+    return (_encoded_head(record) if text is None else text).encode()
 
 
 def dumps(record: dict[str, Any]) -> str:
     """One record as one compact JSON line (NaN/inf become null), without its seal."""
-    return _head(record) + "}"
+    return _head(record).decode() + "}"
 
 
-def _seal_head(head: str, prev_crc: int) -> tuple[bytes, int]:
-    data = head.encode()
-    crc = zlib.crc32(data, prev_crc)
-    return data + b',"crc":"%08x"}\n' % crc, crc
+def _seal_head(head: bytes, prev_crc: int) -> tuple[bytes, int]:
+    crc = zlib.crc32(head, prev_crc)
+    return head + b',"crc":"%08x"}\n' % crc, crc
 
 
 def seal(text: str, prev_crc: int) -> tuple[bytes, int]:
     """The journal line of a record's JSON ``text`` after a record sealed with ``prev_crc``,
     and its own crc."""
-    return _seal_head(text[:-1], prev_crc)
+    return _seal_head(text[:-1].encode(), prev_crc)
 
 
 def seal_records(records, prev_crc: int = 0) -> bytes:
@@ -251,22 +282,18 @@ class JournalWriter:
             self._syncer.start()
 
     def write(self, record: dict[str, Any]) -> None:
-        kind = record["kind"]
-        head = _fast_head(record)
-        if head is None:
-            if "crc" in record:
-                raise ValueError("a journal record may not have a field named 'crc' (the journal's seal)")
-            head = _encoded_head(record)
-        line, self._crc = _seal_head(head, self._crc)
+        if "crc" in record:
+            raise ValueError("a journal record may not have a field named 'crc' (the journal's seal)")
+        line, self._crc = _seal_head(_head(record), self._crc)
         if self.fsync:
             self._write_all(line)
             self._dirty = True
-            if kind in DURABLE_KINDS:
+            if record["kind"] in DURABLE_KINDS:
                 self._sync()
             return
         self._buf.append(line)
         self._size += len(line)
-        if kind in DURABLE_KINDS or self._size >= _BUFFER_BYTES:
+        if record["kind"] in DURABLE_KINDS or self._size >= _BUFFER_BYTES:
             self._drain()
 
     def _write_all(self, data: bytes) -> None:
