@@ -152,11 +152,14 @@ class World:
         it is the same with or without a sink."""
         env, tel, positions = self.env, self.telemetry, self.network.positions
         write = tel.write
-        link_up: dict = {}
-        links = [(a, b, link, link.model.range_m) for (a, b), link in self.network.links.items()]
         moving = [(t.name, fish) for t, _, fish in self.tags if fish.model != "fixed"]
         next_step = {name: max(1, math.ceil(env.now / fish.step_s)) for name, fish in moving}
         robots = [(r.name, self.bodies[r.name], r.gps.error_at) for r in self.robots]
+        index = {name: i for i, (name, _, _) in enumerate(robots)}
+        # per comm link: its ends, each one's index in ``robots`` (None: not a robot), the link, its range,
+        # and whether it was up at the last pass (None before the first)
+        links = [[a, b, index.get(a), index.get(b), link, link.model.range_m, None]
+                 for (a, b), link in self.network.links.items()]
         tick = _Tick(env)
 
         def sample(_event) -> None:
@@ -164,16 +167,15 @@ class World:
             now = env.now
             t = float(now)
             poses = [(name, body, body.pose_at(now), error_at(now)) for name, body, error_at in robots]
-            if links:
-                xy = {name: (x, y) for name, _, (x, y, _), _ in poses}
-                for a, b, link, range_m in links:  # comm links, drawn while up
-                    pa = xy[a] if a in xy else positions[a]()
-                    pb = xy[b] if b in xy else positions[b]()
-                    d = math.hypot(pa[0] - pb[0], pa[1] - pb[1])  # Network.distance
-                    up = d <= range_m and link.up_at(now)
-                    if link_up.get((a, b)) != up:
-                        link_up[(a, b)] = up
-                        tel.emit("link", now, a=a, b=b, up=up, distance_m=d)
+            for ln in links:  # comm links, drawn while up
+                a, b, ia, ib, link, range_m, was_up = ln
+                pa = positions[a]() if ia is None else poses[ia][2]  # (x, y, heading)
+                pb = positions[b]() if ib is None else poses[ib][2]
+                d = math.hypot(pa[0] - pb[0], pa[1] - pb[1])  # Network.distance
+                up = d <= range_m and link.up_at(now)
+                if was_up != up:
+                    ln[6] = up
+                    tel.emit("link", now, a=a, b=b, up=up, distance_m=d)
             for name, fish in moving:  # a moving tag's truth at each motion step passed
                 while next_step[name] * fish.step_s <= now:
                     k_t = next_step[name] * fish.step_s

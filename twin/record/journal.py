@@ -176,23 +176,17 @@ def _fast_head(record: dict[str, Any]) -> str | None:
 _EXPONENT = re.compile(rb"e[-1-9]").search
 
 
-def _orjson_head(record: dict[str, Any]) -> bytes | None:
-    """``_head(record)`` by orjson, or None where its bytes might not be the encoders'."""
-    try:
-        data = orjson.dumps(record, default=_numpy_default)
-    except TypeError:  # (orjson.JSONEncodeError is one)
-        return None
-    if 127 in data or not data.isascii() or data.find(b".0000") >= 0 or _EXPONENT(data) is not None:
-        return None
-    return data[:-1]
-
-
 def _head(record: dict[str, Any]) -> bytes:
-    """``dumps(record)`` without its closing brace, as bytes (ASCII)."""
+    """``dumps(record)`` without its closing brace, as bytes (ASCII): orjson's where they
+    are the encoders' (above), else the %-formats' or the encoder's."""
     if orjson is not None:
-        data = _orjson_head(record)
-        if data is not None:
-            return data
+        try:
+            data = orjson.dumps(record, default=_numpy_default)
+        except TypeError:  # what orjson refuses (orjson.JSONEncodeError is a TypeError)
+            pass
+        else:
+            if not (127 in data or not data.isascii() or data.find(b".0000") >= 0 or _EXPONENT(data) is not None):
+                return data[:-1]
     text = _fast_head(record)
     return (_encoded_head(record) if text is None else text).encode()
 
@@ -284,7 +278,9 @@ class JournalWriter:
     def write(self, record: dict[str, Any]) -> None:
         if "crc" in record:
             raise ValueError("a journal record may not have a field named 'crc' (the journal's seal)")
-        line, self._crc = _seal_head(_head(record), self._crc)
+        head = _head(record)
+        crc = self._crc = zlib.crc32(head, self._crc)
+        line = head + b',"crc":"%08x"}\n' % crc  # (_seal_head)
         if self.fsync:
             self._write_all(line)
             self._dirty = True
