@@ -165,7 +165,7 @@ def _fast_head(record: dict[str, Any]) -> str | None:
     return None if fast is None else fast(record)
 
 
-# orjson (where installed) writes a record about 5x faster than the encoders above, and the
+# orjson (where installed) writes a record 3 to 9x faster than the encoders above, and the
 # same bytes (NaN and inf as null; numpy values by the same hook) but for: floats below 1e-4
 # or from 1e16 (Python writes 1e-05 and 1e+16, orjson 0.00001 and 1e16; in between both
 # write the shortest digits that read back the same float, tests/test_journal_integrity.py
@@ -280,7 +280,7 @@ class JournalWriter:
             raise ValueError("a journal record may not have a field named 'crc' (the journal's seal)")
         head = _head(record)
         crc = self._crc = zlib.crc32(head, self._crc)
-        line = head + b',"crc":"%08x"}\n' % crc  # (_seal_head)
+        line = head + b',"crc":"%08x"}\n' % crc  # as _seal_head
         if self.fsync:
             self._write_all(line)
             self._dirty = True
