@@ -102,8 +102,9 @@ _ODD = st.one_of(st.integers(-2, 2), st.booleans(), st.none(), st.floats().map(n
 @settings(max_examples=300, deadline=None, derandomize=True, database=None)
 @given(data=st.data())
 def test_pose_and_battery_lines_are_the_encoders(data):
-    """The recorder's records by their %-format are the bytes of the general encoder (NaN
-    and inf as null, numpy values as Python's), whatever values or keys they hold."""
+    """The recorder's records (by orjson, or by the encoder where orjson's bytes would
+    differ) are the bytes of the general encoder (NaN and inf as null, numpy values as
+    Python's), whatever values or keys they hold."""
     num = st.floats()  # NaN and the infinities too
     pose = {"kind": "pose", "t_s": data.draw(num), "robot": data.draw(st.text(max_size=6)),
             "true_xy_m": [data.draw(num), data.draw(num)], "est_xy_m": [data.draw(num), data.draw(num)],
@@ -114,19 +115,8 @@ def test_pose_and_battery_lines_are_the_encoders(data):
         odd = {**rec, data.draw(st.sampled_from(sorted(rec))): data.draw(_ODD)}
         odd_xy = {**rec, "true_xy_m": data.draw(st.lists(st.one_of(num, _ODD), max_size=3))}
         for r in (rec, odd, odd_xy, dict(reversed(rec.items())), {**rec, "wall_time": 1.5e9}):
-            for _ in _with_and_without_orjson():
-                assert dumps(r) == json.dumps(_jsonable(r), separators=(",", ":"), allow_nan=False)
-
-
-def _with_and_without_orjson():
-    """Run the loop body with the journal's orjson path (where installed), then without."""
-    have = journal.orjson
-    try:
-        for mode in ((have, None) if have is not None else (None,)):
-            journal.orjson = mode
-            yield mode
-    finally:
-        journal.orjson = have
+            want = json.dumps(_jsonable(r), separators=(",", ":"), allow_nan=False)
+            assert dumps(r) == want and journal._encoded_head(r) + "}" == want
 
 
 # Floats of every magnitude (where Python and orjson write them differently: below 1e-4 and
@@ -147,15 +137,14 @@ _VALUE = st.recursive(_LEAF, lambda inner: st.one_of(st.lists(inner, max_size=3)
                  "ok": [0.5, 1e-4]}, t=2.5)
 @given(fields=st.dictionaries(st.text(max_size=4).filter(lambda k: k not in ("kind", "t_s", "crc")), _VALUE, max_size=4),
        t=_FLOAT)
-def test_any_record_is_the_encoders_bytes_with_or_without_orjson(fields, t):
-    """Whichever path writes a record (orjson where installed and its bytes are the
-    encoder's, the %-formats, the encoder), the line is the general encoder's."""
+def test_any_record_is_the_encoders_bytes_by_either_path(fields, t):
+    """Whichever path writes a record (orjson where its bytes are the encoder's, else the
+    encoder), the line is the general encoder's."""
     records = [{"kind": "checkpoint", "t_s": t, **fields}] + [{"kind": "log", "t_s": 1.0, k: v} for k, v in fields.items()]
     for rec in records:  # (each field alone too: one odd value sends a whole record to the encoder)
         want = json.dumps(_jsonable(rec), separators=(",", ":"), allow_nan=False)
-        for _ in _with_and_without_orjson():
-            assert dumps(rec) == want
-            assert seal_records([rec, rec]) == _seal_texts([want, want])
+        assert dumps(rec) == want and journal._encoded_head(rec) + "}" == want
+        assert seal_records([rec, rec]) == _seal_texts([want, want])
 
 
 def test_damaged_records_are_one_line_errors_naming_the_line(tmp_path, cut, capsys):

@@ -43,10 +43,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
-try:  # optional, not a dependency: the same journal bytes without it, only slower
-    import orjson
-except ImportError:  # pragma: no cover - depends on the environment
-    orjson = None
+import orjson
 
 DURABLE_KINDS = frozenset({"run_start", "resume", "checkpoint", "bearing", "run_end"})
 _SEAL = b',"crc":"'
@@ -89,66 +86,6 @@ def _numpy_default(value: Any) -> Any:
 
 _FAST = json.JSONEncoder(separators=(",", ":"), default=_numpy_default, check_circular=False).encode
 _STRICT = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
-_STR = json.encoder.encode_basestring_ascii  # how the encoders above write a text (ensure_ascii), in C
-
-# The recorder's pose and battery records (three quarters of a simulated journal) and the
-# receiver's samples by one %-format each: the bytes the encoder writes, at half its cost
-# (``repr`` of a float is what it writes too). Any other shape (numpy or non-finite values,
-# a hardware record's None or wall_time, other keys) is the encoder's.
-_POSE_KEYS = ("kind", "t_s", "robot", "true_xy_m", "est_xy_m", "heading_rad", "fix")
-_POSE = '{"kind":"pose","t_s":%r,"robot":%s,"true_xy_m":[%r,%r],"est_xy_m":[%r,%r],"heading_rad":%r,"fix":%s'
-_BATTERY_KEYS = ("kind", "t_s", "robot", "soc", "voltage_v", "power_w", "energy_used_wh")
-_BATTERY = '{"kind":"battery","t_s":%r,"robot":%s,"soc":%r,"voltage_v":%r,"power_w":%r,"energy_used_wh":%r'
-
-
-def _pose_head(r: dict[str, Any]) -> str | None:
-    if tuple(r) != _POSE_KEYS:
-        return None
-    _, t, robot, true, est, h, fix = r.values()
-    if type(true) is not list or type(est) is not list or len(true) != 2 or len(est) != 2:
-        return None
-    (x, y), (ex, ey) = true, est
-    s = t + x + y + ex + ey + h if float is type(t) is type(x) is type(y) is type(ex) is type(ey) is type(h) else None
-    if s is None or s - s != 0.0 or type(robot) is not str or type(fix) is not bool:  # s - s: NaN unless finite
-        return None
-    return _POSE % (t, _STR(robot), x, y, ex, ey, h, "true" if fix else "false")
-
-
-def _battery_head(r: dict[str, Any]) -> str | None:
-    if tuple(r) != _BATTERY_KEYS:
-        return None
-    _, t, robot, soc, v, p, e = r.values()
-    s = t + soc + v + p + e if float is type(t) is type(soc) is type(v) is type(p) is type(e) else None
-    if s is None or s - s != 0.0 or type(robot) is not str:
-        return None
-    return _BATTERY % (t, _STR(robot), soc, v, p, e)
-
-
-_SAMPLE_KEYS = ("kind", "t_s", "robot", "sweep_id", "frequency_mhz", "servo_rad", "bearing_world_rad", "rssi_dbm",
-                "n_pulses")
-_SAMPLE = ('{"kind":"sample","t_s":%r,"robot":%s,"sweep_id":%s,"frequency_mhz":%r,"servo_rad":%r,'
-           '"bearing_world_rad":%r,"rssi_dbm":%s,"n_pulses":%s')
-
-
-def _sample_head(r: dict[str, Any]) -> str | None:
-    if tuple(r) != _SAMPLE_KEYS:
-        return None
-    _, t, robot, sweep, f, servo, bearing, rssi, n = r.values()
-    s = t + f + servo + bearing if float is type(t) is type(f) is type(servo) is type(bearing) else None
-    if s is None or s - s != 0.0 or type(robot) is not str or type(sweep) is not int or type(n) is not int:
-        return None
-    if rssi is None:
-        rssi = "null"
-    elif type(rssi) is float and rssi - rssi == 0.0:
-        rssi = repr(rssi)
-    else:
-        return None
-    return _SAMPLE % (t, _STR(robot), sweep, f, servo, bearing, rssi, n)
-
-
-_HEADS = {"pose": _pose_head, "battery": _battery_head, "sample": _sample_head}
-
-
 def _encoded_head(record: dict[str, Any]) -> str:
     """``dumps(record)`` without its closing brace, by the encoder."""
     text = _FAST(record)[:-1]  # numpy values by the encoder's hook, in C
@@ -157,15 +94,7 @@ def _encoded_head(record: dict[str, Any]) -> str:
     return text
 
 
-def _fast_head(record: dict[str, Any]) -> str | None:
-    """``dumps(record)`` without its closing brace by its kind's %-format (``_HEADS``), or
-    None when the record is not of that shape (such a shape has no ``crc`` field)."""
-    kind = record.get("kind")
-    fast = _HEADS.get(kind) if type(kind) is str else None
-    return None if fast is None else fast(record)
-
-
-# orjson (where installed) writes a record 3 to 9x faster than the encoders above, and the
+# orjson writes a record 3 to 9x faster than the encoders above, and the
 # same bytes (NaN and inf as null; numpy values by the same hook) but for: floats below 1e-4
 # or from 1e16 (Python writes 1e-05 and 1e+16, orjson 0.00001 and 1e16; in between both
 # write the shortest digits that read back the same float, tests/test_journal_integrity.py
@@ -178,17 +107,15 @@ _EXPONENT = re.compile(rb"e[-1-9]").search
 
 def _head(record: dict[str, Any]) -> bytes:
     """``dumps(record)`` without its closing brace, as bytes (ASCII): orjson's where they
-    are the encoders' (above), else the %-formats' or the encoder's."""
-    if orjson is not None:
-        try:
-            data = orjson.dumps(record, default=_numpy_default)
-        except TypeError:  # what orjson refuses (orjson.JSONEncodeError is a TypeError)
-            pass
-        else:
-            if not (127 in data or not data.isascii() or data.find(b".0000") >= 0 or _EXPONENT(data) is not None):
-                return data[:-1]
-    text = _fast_head(record)
-    return (_encoded_head(record) if text is None else text).encode()
+    are the encoders' (above), else the encoder's."""
+    try:
+        data = orjson.dumps(record, default=_numpy_default)
+    except TypeError:  # what orjson refuses (orjson.JSONEncodeError is a TypeError)
+        pass
+    else:
+        if not (127 in data or not data.isascii() or data.find(b".0000") >= 0 or _EXPONENT(data) is not None):
+            return data[:-1]
+    return _encoded_head(record).encode()
 
 
 def dumps(record: dict[str, Any]) -> str:
