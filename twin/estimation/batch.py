@@ -112,7 +112,7 @@ def _sym_eig(a: float, b: float, c: float) -> tuple[float, float, float, float]:
 def information_rank(info: np.ndarray, rank_rtol: float = 1e-9) -> int:
     """Numerical rank (0, 1, 2) of a 2x2 symmetric PSD information matrix: eigenvalues
     at or below ``rank_rtol`` times the largest count as zero."""
-    return _rank_and_covariance(float(info[0, 0]), float(info[0, 1]), float(info[1, 1]), rank_rtol)[0]
+    return _rank(float(info[0, 0]), float(info[0, 1]), float(info[1, 1]), rank_rtol)
 
 
 def covariance_from_information(info: np.ndarray, rank_rtol: float = 1e-9) -> np.ndarray:
@@ -133,12 +133,13 @@ def _rank(a: float, b: float, c: float, rank_rtol: float) -> int:
 
 def _rank_and_covariance(a: float, b: float, c: float, rank_rtol: float) -> tuple[int, np.ndarray]:
     """``information_rank`` and ``covariance_from_information`` of [[a, b], [b, c]]."""
-    lmax, lmin, vx, vy = _sym_eig(a, b, c)
-    if not lmax > 0.0:
+    rank = _rank(a, b, c, rank_rtol)
+    if rank == 0:
         return 0, UNOBSERVED_VAR_M2 * np.eye(2)
-    if lmin > rank_rtol * lmax:
+    if rank == 2:
         det = a * c - b * b
         return 2, np.array([[c / det, -b / det], [-b / det, a / det]])
+    lmax, _, vx, vy = _sym_eig(a, b, c)
     v1 = np.array([vx, vy])
     v2 = np.array([-vy, vx])
     return 1, np.outer(v1, v1) / lmax + UNOBSERVED_VAR_M2 * np.outer(v2, v2)
@@ -247,12 +248,9 @@ class _FewProblem(_Problem):
 
     def with_weights(self, w) -> "_FewProblem":
         """This problem under the weights ``w`` (a list of N floats, or an array)."""
-        new = object.__new__(type(self))
-        d = new.__dict__
-        d.update(self.__dict__)
-        d["w"] = w
+        new = super().with_weights(w)
         z, sx, sy, a = self._lists
-        d["_rows"] = list(zip(z, sx, sy, w if type(w) is list else w.tolist(), a))
+        new._rows = list(zip(z, sx, sy, w if type(w) is list else w.tolist(), a))
         return new
 
     def _residual(self, z: float, a: bool, dy: float, dx: float) -> float:

@@ -199,8 +199,7 @@ class _Tracker:
                 self.inside[f] = False
 
     def all_lost(self) -> bool:
-        c = self.confirm
-        return all(not m or min(m.values()) >= c for m in self.misses.values())  # ``lost`` of each
+        return all(self.lost(f) for f in self.misses)
 
 
 def _search_path(env, robot, ctx, water, start, direction_rad, tags, heard_at_start, p: LocalSearchParams,

@@ -204,8 +204,7 @@ class Battery:
             return float(dt_s)
         if self.empty:
             return 0.0
-        got = self._cutoff.get(power_w)  # ``time_to_cutoff(power_w)``, inline
-        t_cut = max(self._e_j - (got or self._cutoff_at(power_w))[1], 0.0) / power_w
+        t_cut = self.time_to_cutoff(power_w)
         if t_cut <= dt_s + CUTOFF_TOL_S:
             self._e_j -= power_w * t_cut
             self.empty = True

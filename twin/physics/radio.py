@@ -76,16 +76,22 @@ def _max_gain_db(tag: TagRadio, antenna: LoopAntenna) -> float:
     return antenna.peak_gain_dbi + 20.0 * math.log10(1.0 + amp)
 
 
-def _gain_still_db(tag: TagRadio, antenna: LoopAntenna, rx0: float, rx1: float, alpha: float, theta: float) -> float:
-    """The loop's gain (dB) at one loop angle from a receiver at rest, scattered waves
-    included, in plain floats (``LoopAntenna.gain_at_db``)."""
+def _waves_still(tag: TagRadio, antenna: LoopAntenna, rx0: float, rx1: float) -> tuple[list, list]:
+    """The scattered waves (amplitudes, scaled; directions, rad) at a receiver at rest at
+    (rx0, rx1) m, in plain floats; none where the site scatters nothing."""
     if not _scattered(tag, antenna):
-        return antenna.gain_at_db(alpha, theta)
+        return [], []
     amps, thetas = tag.multipath.at_list(rx0, rx1)
     k = _scale(tag, antenna)
     if k != 1.0:
         amps = [a * k for a in amps]
-    return antenna.gain_at_db(alpha, theta, amps, thetas)
+    return amps, thetas
+
+
+def _gain_still_db(tag: TagRadio, antenna: LoopAntenna, rx0: float, rx1: float, alpha: float, theta: float) -> float:
+    """The loop's gain (dB) at one loop angle from a receiver at rest, scattered waves
+    included, in plain floats (``LoopAntenna.gain_at_db``)."""
+    return antenna.gain_at_db(alpha, theta, *_waves_still(tag, antenna, rx0, rx1))
 
 
 def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_rad,
@@ -213,18 +219,15 @@ def hear_tag_at_rest(tag: TagRadio, windows, antenna: LoopAntenna, propagation: 
     starts = np.cumsum([0] + sizes[:-1])
     rng = noise(t_all)
     fading = fading_db(rng, t_all.size, propagation.fading_sigma_db)
-    scattered, scale, at = _scattered(tag, antenna), _scale(tag, antenna), None
+    at = None  # (receiver position, its scattered waves): a sweep stands still
     levels = []
     for (j, t, base, rx0, rx1, theta, a0), top in zip(live, np.maximum.reduceat(fading, starts).tolist()):
         if base + top + top_gain < audible_dbm:
             levels.append(-math.inf)  # dropped as hear_tag drops it; measured below only to keep the draws aligned
-        elif not scattered:
-            levels.append(base + antenna.gain_at_db(a0, theta))
-        else:  # _gain_still_db, the scattered waves found once per receiver position
-            if at is None or at[0] != (rx0, rx1):
-                amps, thetas = tag.multipath.at_list(rx0, rx1)
-                at = ((rx0, rx1), amps if scale == 1.0 else [x * scale for x in amps], thetas)
-            levels.append(base + antenna.gain_at_db(a0, theta, at[1], at[2]))
+            continue
+        if at is None or at[0] != (rx0, rx1):  # _gain_still_db, the waves found once per position
+            at = ((rx0, rx1), _waves_still(tag, antenna, rx0, rx1))
+        levels.append(base + antenna.gain_at_db(a0, theta, *at[1]))
     r, kept = receiver.measure(np.repeat(levels, sizes) + fading, rng)
     t_kept = t_all[kept]
     i = 0

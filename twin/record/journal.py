@@ -205,18 +205,17 @@ class JournalWriter:
     def write(self, record: dict[str, Any]) -> None:
         if "crc" in record:
             raise ValueError("a journal record may not have a field named 'crc' (the journal's seal)")
-        head = _head(record)
-        crc = self._crc = zlib.crc32(head, self._crc)
-        line = head + b',"crc":"%08x"}\n' % crc  # as _seal_head
+        line, self._crc = _seal_head(_head(record), self._crc)
+        durable = record["kind"] in DURABLE_KINDS
         if self.fsync:
             self._write_all(line)
             self._dirty = True
-            if record["kind"] in DURABLE_KINDS:
+            if durable:
                 self._sync()
             return
         self._buf.append(line)
         self._size += len(line)
-        if record["kind"] in DURABLE_KINDS or self._size >= _BUFFER_BYTES:
+        if durable or self._size >= _BUFFER_BYTES:
             self._drain()
 
     def _write_all(self, data: bytes) -> None:

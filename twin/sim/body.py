@@ -81,7 +81,7 @@ class Body:
         dt = now - self._t_power
         if dt > 0:
             b = self.battery
-            b.draw(sum(self.loads.values()), dt)  # ``total_power_w``
+            b.draw(self.total_power_w, dt)
             if b.empty and self.empty_at_s is None:
                 self.empty_at_s = now
         self._t_power = now

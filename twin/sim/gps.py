@@ -27,7 +27,7 @@ class GridGps:
 
     def error_at(self, t_s: float) -> tuple[float, float, bool, float]:
         """(east error m, north error m, fix, heading error rad) at ``t_s``."""
-        u = (t_s if t_s > 0.0 else max(t_s, 0.0)) / self.grid_s  # max(t_s, 0.0), without the call
+        u = max(t_s, 0.0) / self.grid_s
         k = int(u)  # floor: u >= 0
         knots = self._knots
         if k + 1 < len(knots):

@@ -20,10 +20,8 @@ class SimServo:
     def rotate_to(self, angle_rad: float) -> simpy.Event:
         """One timeout event for the move and settle; the servo draws its moving power
         until it fires. Value: the angle reached (rad)."""
-        m = self.model
-        target = min(max(float(angle_rad), m.min_angle_rad), m.max_angle_rad)  # ``m.clamp``
-        t = abs(target - self._angle) / m.speed_rad_s  # ``m.move_time(angle, target)``: travel (target is
-        t = t + m.settle_s if t > 0 else 0.0  # clamped), then settle
+        target = self.model.clamp(float(angle_rad))
+        t = self.model.move_time(self._angle, target)
         done = self.env.timeout(t, value=target)
         if t > 0:
             self.body.set_load("servo", self.moving_w)
