@@ -252,3 +252,56 @@ def test_a_remembered_route_keeps_the_sign_of_a_zero():
     assert wm.route((0.0, 5.0), (20.0, 5.0))[0] == (0.0, 5.0)
     r = wm.route((-0.0, 5.0), (20.0, 5.0))
     assert math.copysign(1.0, r[0][0]) == -1.0
+
+
+def _scipy_all_pairs(n, i, j, w):
+    return shortest_path(csr_matrix((w, (i, j)), shape=(n, n)), method="D", directed=False,
+                         return_predecessors=True)
+
+
+def test_small_dijkstra_is_scipys_bit_for_bit_or_defers_to_it():
+    """The plain-float all-pairs Dijkstra gives scipy's arrays exactly (dtypes too), and
+    returns None (scipy decides) exactly where ties make the heap's order matter."""
+    from twin.physics.navigation import _dijkstra_small
+
+    rng = np.random.default_rng(5)
+    same = deferred = 0
+    for trial in range(600):
+        n = int(rng.integers(1, 25))
+        pts = rng.uniform(0, 1000, (n, 2)) if trial % 2 else rng.integers(0, 5, (n, 2)) * 10.0  # grid: ties
+        i, j = np.triu_indices(n, k=1)
+        keep = rng.uniform(size=len(i)) < rng.uniform(0.1, 0.9)
+        i, j = i[keep], j[keep]
+        w = np.hypot(*(pts[i] - pts[j]).T)
+        i, j, w = i[w > 0], j[w > 0], w[w > 0]
+        got = _dijkstra_small(n, i.tolist(), j.tolist(), w.tolist())
+        if got is None:
+            deferred += 1
+            continue
+        d, p = _scipy_all_pairs(n, i, j, w)
+        assert got[0].dtype == d.dtype and got[1].dtype == p.dtype
+        assert got[0].tobytes() == d.tobytes() and got[1].tobytes() == p.tobytes()
+        same += 1
+    assert same > 300 and deferred > 0  # both branches ran
+
+
+def test_small_dijkstra_defers_on_a_tie():
+    """Two equal routes around a square: the predecessor is the heap's choice, so scipy's."""
+    from twin.physics.navigation import _dijkstra_small
+
+    # 0 (0,0) - 1 (10,0) - 2 (10,10) and 0 - 3 (0,10) - 2: both 20 m
+    assert _dijkstra_small(4, [0, 1, 0, 3], [1, 2, 3, 2], [10.0, 10.0, 10.0, 10.0]) is None
+    d, p = _dijkstra_small(3, [0, 1], [1, 2], [10.0, 10.0])
+    assert d.tolist() == [[0.0, 10.0, 20.0], [10.0, 0.0, 10.0], [20.0, 10.0, 0.0]]
+    assert p.tolist() == [[-9999, 0, 1], [1, -9999, 1], [1, 2, -9999]]
+
+
+def test_water_map_all_pairs_match_scipy(lake2, monkeypatch):
+    """A map built with the plain-float Dijkstra holds the arrays a scipy-built one does."""
+    import twin.physics.navigation as nav
+
+    assert len(lake2.nodes) <= nav.DIJKSTRA_NODES
+    monkeypatch.setattr(nav, "DIJKSTRA_NODES", -1)
+    ref = WaterMap(_two_island_lake(), clearance_m=3.0)
+    assert ref._dist.tobytes() == lake2._dist.tobytes() and ref._pred.tobytes() == lake2._pred.tobytes()
+    assert ref._pred.dtype == lake2._pred.dtype and ref.n_edges == lake2.n_edges
