@@ -131,7 +131,7 @@ def _poly_peak(d: np.ndarray, r: np.ndarray, lobe: np.ndarray, degree: int, half
     the two ends of the loop's axis may differ by the front/back ratio). Returns the
     vertex offset, the polynomial's rise there, the intercept of each lobe, and a reason
     when there is no maximum."""
-    n_orient = len(set(np.round(d, 6).tolist()))  # distinct orientations (np.unique's count, without its overhead)
+    n_orient = len(set(d.round(6).tolist()))  # distinct orientations (np.unique's count, without its overhead)
     if n_orient < degree + 1:
         return None, None, None, f"{n_orient} orientations in the fit window, need {degree + 1}"
     on = set(lobe.tolist())
@@ -175,7 +175,7 @@ def fit_anchor(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) ->
         return fit_bearing(a, r, replace(params, fit="trig")).z_rad
     reach = 1.5 * math.radians(params.step_deg) if params.anchor == "smooth" else 1e-9
     near = np.abs(((a[:, None] - a[None, :]) + math.pi) % TWO_PI - math.pi) <= reach + 1e-9
-    return float(a[int(np.argmax((near * r[None, :]).sum(axis=1) / near.sum(axis=1)))])
+    return float(a[int(((near * r[None, :]).sum(axis=1) / near.sum(axis=1)).argmax())])
 
 
 def fit_bearing(angles_rad, rssi_dbm, params: BearingParams = BearingParams()) -> FitResult:
@@ -301,7 +301,7 @@ def _conclude(samples, pose0, t_start, duration, frequency_mhz, floor, params) -
     rssi = [s.rssi_dbm for s in samples]
     heard = [v for v in rssi if math.isfinite(v)]  # floats: max and min as numpy's
     peak = max(heard) if heard else None
-    n_pulses = sum(s.n_pulses for s in samples)
+    n_pulses = sum([s.n_pulses for s in samples])
     if n_pulses == 0:
         return fail(f"no pulses heard: {frequency_mhz:.4f} MHz")
     if len(heard) < params.min_angles:

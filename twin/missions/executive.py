@@ -279,16 +279,19 @@ class _Executive:
     def soc(self) -> float:
         return float(self.robot.battery.state().soc)
 
-    def learn(self) -> None:
-        self.budget.observe_since_mark(self.soc(), self.odo.odometer_m, self.env.now)
+    def learn(self) -> float:
+        """Teach the budget the action since its mark; the state of charge read (now)."""
+        soc = self.soc()
+        self.budget.observe_since_mark(soc, self.odo.odometer_m, self.env.now)
+        return soc
 
     def check(self, end_xy=None, d_m: float = 0.0, dt_s: float = 0.0, slack: bool = True) -> str | None:
         """Why the robot cannot afford an action of ``d_m`` metres and ``dt_s`` seconds
         ending at ``end_xy`` (None: it can).  ``slack=False`` when the next check comes
         right after that action (a beta-cautious step: drive, one bearing), so ``slack_s``
         (kept for the driving between two checks) is not charged on top of the costed step."""
-        self.learn()
-        return self.budget.check(self.soc(), self.env.now, end_xy or self.here(), d_m, dt_s,
+        soc = self.learn()  # the gauge is read-only: the same reading as a second ``soc()`` now
+        return self.budget.check(soc, self.env.now, end_xy or self.here(), d_m, dt_s,
                                  self.p.slack_s if slack else 0.0)
 
     def mine(self, name: str) -> bool:
