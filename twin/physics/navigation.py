@@ -7,8 +7,7 @@ from land (the mitre is conservative at headlands and exact along straight shore
 
 Routing. A shortest path in a polygonal domain bends only at reflex vertices of the
 domain (island corners, headlands). ``WaterMap`` keeps those vertices, their visibility
-graph and the all-pairs shortest distances (Dijkstra: in plain floats up to
-``DIJKSTRA_NODES`` nodes, bit for bit ``scipy.sparse.csgraph``'s, which larger maps use), all
+graph and the all-pairs shortest distances (Dijkstra, ``scipy.sparse.csgraph``), all
 precomputed once. A query tests the straight line, then the visibility of start and goal
 to every node in one vectorized sweep, then takes the minimum of
 ``|s-i| + D[i, j] + |j-g|`` over all (i, j): no per-query graph search. On a small lake
@@ -26,7 +25,6 @@ stay inside the navigable water to within ``EPS_M``.
 
 from __future__ import annotations
 
-import heapq
 import math
 from typing import Sequence
 
@@ -42,7 +40,6 @@ _CHUNK = 1 << 18  # segment x edge pairs per vectorized block (memory bound)
 SCALAR_EDGES = 128  # up to this many boundary edges, one segment is tested in plain floats
 SCALAR_PAIRS = 512  # and up to this many nodes x edges, a route's graph stage too
 _MEMO = 4096  # routes remembered per map (cleared when full)
-DIJKSTRA_NODES = 32  # up to this many nodes, the all-pairs Dijkstra runs in plain floats (no scipy import)
 
 XY = tuple[float, float]
 
@@ -77,43 +74,6 @@ def path_length(points: Sequence[Sequence[float]]) -> float:
     if len(p) < 2:
         return 0.0
     return float(np.hypot(*np.diff(p, axis=0).T).sum())
-
-
-def _dijkstra_small(n: int, i: list, j: list, w: list):
-    """All-pairs Dijkstra on the undirected graph of edges (i[k], j[k]) of length w[k] > 0
-    (metres): (dist (n, n) float64, pred (n, n) int32, -9999 where none), the arrays of
-    ``scipy.sparse.csgraph.shortest_path(method="D", directed=False)`` bit for bit.
-
-    Every Dijkstra sums a route's lengths in the same order (from the source out) and
-    keeps the first strictly shorter; only where two predecessors give a node the same
-    float distance (or an edge adds nothing to it) does the heap's order pick one. Then
-    this returns None and the caller asks scipy, whose order it is."""
-    adj: list[list] = [[] for _ in range(n)]
-    for a, b, length in zip(i, j, w):
-        adj[a].append((b, length))
-        adj[b].append((a, length))
-    dist = [[math.inf] * n for _ in range(n)]
-    pred = [[-9999] * n for _ in range(n)]
-    for s in range(n):
-        d, p, done = dist[s], pred[s], [False] * n
-        d[s] = 0.0
-        heap = [(0.0, s)]
-        while heap:
-            du, u = heapq.heappop(heap)
-            if done[u]:
-                continue
-            done[u] = True
-            for v, length in adj[u]:
-                alt = du + length
-                if not done[v] and alt < d[v]:
-                    d[v], p[v] = alt, u
-                    heapq.heappush(heap, (alt, v))
-        for v in range(n):  # the predecessor of every node must be the only one, and strictly nearer
-            if v != s and d[v] < math.inf:
-                ties = [u for u, length in adj[v] if d[u] + length == d[v]]
-                if ties != [p[v]] or not d[p[v]] < d[v]:
-                    return None
-    return np.array(dist, dtype=float).reshape(n, n), np.array(pred, dtype=np.int32).reshape(n, n)
 
 
 def _parts(geom) -> list[Polygon]:
@@ -275,14 +235,11 @@ class WaterMap:
         ok = ~_blocked(a[:, 0], a[:, 1], b[:, 0], b[:, 1], self._edges)
         i, j = i[ok], j[ok]
         w = np.hypot(*(self.nodes[i] - self.nodes[j]).T)
-        self.n_edges = int(ok.sum())
-        got = _dijkstra_small(n, i.tolist(), j.tolist(), w.tolist()) if n <= DIJKSTRA_NODES else None
-        if got is not None:
-            return got
-        from scipy.sparse import csr_matrix  # here: ~0.3 s of imports a small lake never needs
+        from scipy.sparse import csr_matrix  # here: ~0.3 s of imports a lake without islands never needs
         from scipy.sparse.csgraph import shortest_path
 
         graph = csr_matrix((w, (i, j)), shape=(n, n))
+        self.n_edges = int(ok.sum())
         dist, pred = shortest_path(graph, method="D", directed=False, return_predecessors=True)
         return dist, pred
 
