@@ -180,37 +180,36 @@ class GpsErrorModel:
         times = [float(t) for t in times_s]
         j, m = 0, len(times)
         while j < m:
-            if self._fix:
-                # a run of common knots (a fix, both steps > 0, four normals left in the block):
-                # the same arithmetic as below, the draws read from the block in the same order,
-                # the state in locals until the run ends
+            if self._fix and self._t == self._th:
+                # a run of common knots (a fix, a step > 0 shared by both clocks, before the next
+                # switch, four normals each left in the block): the same arithmetic and draws in
+                # the same order as below, the state in locals until the run ends
                 buf, i = n._buf, n._i
-                stop = min(m, j + (len(buf) - i) // 4)
-                ex, ey, bias, tp, th, nxt = self._ex, self._ey, self._bias, self._t, self._th, self._next_switch
-                j0 = j
-                while j < stop:
-                    t = times[j]
-                    if not (tp < t < nxt and th < t):
-                        break
-                    dt = t - tp
-                    if dt != dt_p:
-                        dt_p, phi = dt, math.exp(-dt / tau)
-                        q = sig * math.sqrt(-math.expm1(-2.0 * dt / tau))
-                    dt = t - th
-                    if dt != dt_h:
-                        dt_h, hphi = dt, math.exp(-dt / htau)
-                        hq = hsig * math.sqrt(-math.expm1(-2.0 * dt / htau))
-                    ex = phi * ex + q * buf[i]
-                    ey = phi * ey + q * buf[i + 1]
-                    bias = hphi * bias + hq * buf[i + 2]
-                    out.append((ex, ey, True, bias + wsig * buf[i + 3]))
-                    tp = th = t
-                    i += 4
-                    j += 1
-                if j > j0:
-                    self._ex, self._ey, self._bias, self._t, self._th = ex, ey, bias, tp, th
-                    n._i = i
-                    continue
+                k = min((len(buf) - i) // 4, m - j)
+                if k:
+                    tp, nxt = self._t, self._next_switch
+                    ex, ey, bias = self._ex, self._ey, self._bias
+                    c0 = len(out)
+                    w = iter(buf[i:i + 4 * k])
+                    for t, w0, w1, w2, w3 in zip(times[j:j + k], w, w, w, w):
+                        if not tp < t < nxt:
+                            break
+                        dt = t - tp
+                        if dt != dt_p or dt != dt_h:
+                            dt_p = dt_h = dt
+                            phi, q = math.exp(-dt / tau), sig * math.sqrt(-math.expm1(-2.0 * dt / tau))
+                            hphi, hq = math.exp(-dt / htau), hsig * math.sqrt(-math.expm1(-2.0 * dt / htau))
+                        ex = phi * ex + q * w0
+                        ey = phi * ey + q * w1
+                        bias = hphi * bias + hq * w2
+                        out.append((ex, ey, True, bias + wsig * w3))
+                        tp = t
+                    c = len(out) - c0
+                    if c:
+                        self._ex, self._ey, self._bias, self._t, self._th = ex, ey, bias, tp, tp
+                        n._i = i + 4 * c
+                        j += c
+                        continue
             t = times[j]
             j += 1
             if t < self._t or t < self._th or self._next_switch <= t:
