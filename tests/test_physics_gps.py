@@ -133,3 +133,18 @@ def test_knots_in_one_loop_are_the_calls_one_by_one(block, monkeypatch):
     assert 0 < sum(not g[2] for g in got) < len(got)  # some knots without a fix
     with pytest.raises(ValueError):
         many.sample_headings([1.0])
+
+
+def test_knots_after_the_clocks_parted_are_the_calls_one_by_one():
+    """A position query alone (its clock ahead of the heading's) before the knots: the first
+    knot takes the general path, the rest the run of common knots, the same floats as the
+    calls one by one."""
+    one, many = _model(9), _model(9)
+    one.sample(3.0)
+    many.sample(3.0)
+    times = np.arange(4.0, 1000.0, 2.0)
+    expect = []
+    for t in times:
+        ex, ey, fix = one.sample(t)
+        expect.append((float(ex), float(ey), bool(fix), float(one.heading_error(t))))
+    assert many.sample_headings(times.tolist()) == expect
