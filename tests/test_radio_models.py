@@ -149,6 +149,40 @@ def test_the_gain_bound_at_a_loop_angle_is_never_below_the_gain(ant):
     assert np.allclose(ant.gain_bound_db(alpha, theta, 0.0, 0.0), alone, atol=1e-8)
 
 
+def _gain_one(ant, alpha, theta, amps, thetas):
+    """The gain at one loop angle as the code before ``gains_at_db`` computed it (the same floats)."""
+    def volt(phi):
+        c = math.cos(phi)
+        sv = c if ant._cos_law else math.copysign(abs(c) ** (ant._q / 2.0), c)
+        return (sv + ant._b) / (1.0 + ant._b) if ant._b else sv
+
+    vr, vi, total = volt(alpha - theta), 0.0, 1.0
+    for a, th in zip(amps, thetas):
+        c = volt(alpha - th)
+        vr += a.real * c
+        vi += a.imag * c
+        total += a.real * a.real + a.imag * a.imag
+    return 10.0 * math.log10((1.0 - ant._floor) * (vr * vr + vi * vi) + ant._floor * total) + ant.peak_gain_dbi
+
+
+@pytest.mark.parametrize("ant", [LoopAntenna(), LoopAntenna(front_back_db=6.0, beamwidth_deg=70.0, peak_gain_dbi=2.0)])
+def test_the_gains_of_a_sweep_at_rest_are_each_angle_alone(ant):
+    """``gains_at_db`` (many loop angles, one set of waves) gives each angle the float that
+    ``gain_at_db`` gives it alone, and both are ``gain_multipath_db`` to round-off."""
+    mp = SiteMultipath(seed=[3, 4])
+    rng = np.random.default_rng(5)
+    for x, y in rng.uniform(-300.0, 300.0, (20, 2)):
+        amps, th = mp.at_list(x, y)
+        alphas, theta = rng.uniform(-4.0, 4.0, 24).tolist(), float(rng.uniform(-4.0, 4.0))
+        many = ant.gains_at_db(alphas, theta, amps, th)
+        assert many == [ant.gain_at_db(a, theta, amps, th) for a in alphas] == [_gain_one(ant, a, theta, amps, th)
+                                                                                for a in alphas]
+        ref = ant.gain_multipath_db(np.array(alphas), theta, np.array(amps), np.array(th))
+        assert np.allclose(many, ref, rtol=0.0, atol=1e-9)
+    assert ant.gains_at_db([0.3, 1.1], 0.2) == [ant.gain_at_db(0.3, 0.2), ant.gain_at_db(1.1, 0.2)]
+    assert ant.gains_at_db([], 0.2) == []
+
+
 @pytest.mark.parametrize("ant", [LoopAntenna(), LoopAntenna(front_back_db=6.0, peak_gain_dbi=2.0, multipath=0.6)])
 def test_the_gain_bound_from_the_float32_fields_is_never_below_the_gain(ant):
     """``TagFields.multipath_near``: each float32 field within its stated error of the float64

@@ -100,6 +100,13 @@ def test_pulses_at_rest_batched_are_those_of_each_window_alone():
             for (t0, t1, src, rxy, alpha), (t, r) in zip(windows, together):
                 t1_, r1 = keyed.listen(f, t0, t1, src, np.array(rxy), alpha, rx.antenna, rx.propagation)
                 assert np.array_equal(t, t1_) and np.array_equal(r, r1)
+    places = [(100.0, 80.0), (100.0, 80.0), (140.0, 110.0), (100.0, 80.0)]  # sweeps at several places in one call
+    windows = [(t0, t0 + 3.0, sources, places[i % 4], 0.2 + 0.26 * i) for i, t0 in enumerate(starts)]
+    for f in (48.5, 48.6, 48.7, 48.8):
+        together = keyed.listen_at_rest(f, windows, rx.antenna, rx.propagation)
+        for (t0, t1, src, rxy, alpha), (t, r) in zip(windows, together):
+            t1_, r1 = keyed.listen(f, t0, t1, src, np.array(rxy), alpha, rx.antenna, rx.propagation)
+            assert np.array_equal(t, t1_) and np.array_equal(r, r1)
 
 
 def test_receivers_that_hear_as_they_go_scan_dwell_by_dwell():

@@ -162,6 +162,12 @@ class LoopAntenna:
     def gain_at_db(self, alpha_rad: float, theta_direct_rad: float, amps=(), thetas_rad=()) -> float:
         """``gain_multipath_db`` for one loop angle, in plain floats (a dwell at rest: every
         pulse sees the same pattern point)."""
+        return self.gains_at_db((alpha_rad,), theta_direct_rad, amps, thetas_rad)[0]
+
+    def gains_at_db(self, alphas_rad, theta_direct_rad: float, amps=(), thetas_rad=()) -> list[float]:
+        """``gain_at_db`` at each of several loop angles (rad, an iterable of floats) with the
+        same waves (a sweep at rest), in plain floats: each the same float as alone (the
+        waves' power ``total`` is summed once, in the same order)."""
         b, fl = self._b, self._floor
         if self._cos_law and b == 0.0:  # the small loop, no omni term: the voltage is the cosine
             volt = math.cos
@@ -173,15 +179,21 @@ class LoopAntenna:
                 sv = c if self._cos_law else math.copysign(abs(c) ** half_q, c)
                 return (sv + b) / (1.0 + b)
 
-        vr, vi, total = volt(alpha_rad - theta_direct_rad), 0.0, 1.0
+        waves, total = [], 1.0
         for a, th in zip(amps, thetas_rad):
-            c = volt(alpha_rad - th)
             ar, ai = a.real, a.imag
-            vr += ar * c
-            vi += ai * c
+            waves.append((ar, ai, th))
             total += ar * ar + ai * ai
-        p = (1.0 - fl) * (vr * vr + vi * vi) + fl * total
-        return 10.0 * math.log10(p) + self.peak_gain_dbi
+        out = []
+        for alpha in alphas_rad:
+            vr, vi = volt(alpha - theta_direct_rad), 0.0
+            for ar, ai, th in waves:
+                c = volt(alpha - th)
+                vr += ar * c
+                vi += ai * c
+            p = (1.0 - fl) * (vr * vr + vi * vi) + fl * total
+            out.append(10.0 * math.log10(p) + self.peak_gain_dbi)
+        return out
 
 
 class SiteMultipath:

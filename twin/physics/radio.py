@@ -16,6 +16,7 @@ to the tag, ``alpha`` the world angle of the loop plane (robot heading + servo a
 from __future__ import annotations
 
 import math
+from itertools import groupby
 from typing import Iterable
 
 import numpy as np
@@ -219,15 +220,14 @@ def hear_tag_at_rest(tag: TagRadio, windows, antenna: LoopAntenna, propagation: 
     starts = np.cumsum([0] + sizes[:-1])
     rng = noise(t_all)
     fading = fading_db(rng, t_all.size, propagation.fading_sigma_db)
-    at = None  # (receiver position, its scattered waves): a sweep stands still
-    levels = []
-    for (j, t, base, rx0, rx1, theta, a0), top in zip(live, np.maximum.reduceat(fading, starts).tolist()):
-        if base + top + top_gain < audible_dbm:
-            levels.append(-math.inf)  # dropped as hear_tag drops it; measured below only to keep the draws aligned
-            continue
-        if at is None or at[0] != (rx0, rx1):  # _gain_still_db, the waves found once per position
-            at = ((rx0, rx1), _waves_still(tag, antenna, rx0, rx1))
-        levels.append(base + antenna.gain_at_db(a0, theta, *at[1]))
+    levels = [-math.inf] * len(live)  # a window dropped as hear_tag drops it is measured only to keep the draws aligned
+    heard = [i for i, (w, top) in enumerate(zip(live, np.maximum.reduceat(fading, starts).tolist()))
+             if not w[2] + top + top_gain < audible_dbm]
+    for (rx0, rx1, theta), run in groupby(heard, key=lambda i: live[i][3:6]):  # a sweep: one position, many angles
+        run = list(run)  # _gain_still_db of each window, the waves found once
+        gains = antenna.gains_at_db([live[i][6] for i in run], theta, *_waves_still(tag, antenna, rx0, rx1))
+        for i, g in zip(run, gains):
+            levels[i] = live[i][2] + g
     r, kept = receiver.measure(np.repeat(levels, sizes) + fading, rng)
     t_kept = t_all[kept]
     i = 0
