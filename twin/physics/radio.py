@@ -126,10 +126,11 @@ def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_
         if tag.shadowing is not None:
             base = base + tag.shadowing.at_many(rx)
         top = None
+    top_gain = None if audible_dbm is None else _max_gain_db(tag, antenna)
     if audible_dbm is not None and fading_max_db is not None:
         if top is None:
             top = float(np.max(base, initial=-math.inf))
-        if top + fading_max_db + _max_gain_db(tag, antenna) < audible_dbm:
+        if top + fading_max_db + top_gain < audible_dbm:
             return None
     if callable(antenna_world_rad):
         antenna_world_rad = antenna_world_rad()
@@ -138,7 +139,7 @@ def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_
         theta = math.atan2(dy, dx)
         n = alpha.size
         fading = fading_db(rng, n, propagation.fading_sigma_db)
-        if audible_dbm is not None and base + float(fading.max(initial=-math.inf)) + _max_gain_db(tag, antenna) < audible_dbm:
+        if audible_dbm is not None and base + float(fading.max(initial=-math.inf)) + top_gain < audible_dbm:
             return None
         a0 = float(alpha[0]) if n else 0.0
         if n and (n == 1 or float(alpha.min()) == float(alpha.max())):  # at rest, loop still
@@ -153,7 +154,7 @@ def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_
         if alpha.shape != (n,):
             alpha = np.broadcast_to(alpha, (n,))
         fading = fading_db(rng, n, propagation.fading_sigma_db)
-        if audible_dbm is not None and float(np.max(base + fading, initial=-math.inf)) + _max_gain_db(tag, antenna) < audible_dbm:
+        if audible_dbm is not None and float(np.max(base + fading, initial=-math.inf)) + top_gain < audible_dbm:
             return None
         theta = np.arctan2(dy, dx)
         if _scattered(tag, antenna):
