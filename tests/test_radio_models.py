@@ -173,14 +173,14 @@ def test_the_gains_of_a_sweep_at_rest_are_each_angle_alone(ant):
     rng = np.random.default_rng(5)
     for x, y in rng.uniform(-300.0, 300.0, (20, 2)):
         amps, th = mp.at_list(x, y)
-        alphas, theta = rng.uniform(-4.0, 4.0, 24).tolist(), float(rng.uniform(-4.0, 4.0))
-        many = ant.gains_at_db(alphas, theta, amps, th)
-        assert many == [ant.gain_at_db(a, theta, amps, th) for a in alphas] == [_gain_one(ant, a, theta, amps, th)
-                                                                                for a in alphas]
-        ref = ant.gain_multipath_db(np.array(alphas), theta, np.array(amps), np.array(th))
+        alphas, thetas = rng.uniform(-4.0, 4.0, 24).tolist(), rng.uniform(-4.0, 4.0, 24).tolist()
+        many = ant.gains_at_db(alphas, thetas, amps, th)
+        assert many == [ant.gain_at_db(a, t, amps, th) for a, t in zip(alphas, thetas)] \
+            == [_gain_one(ant, a, t, amps, th) for a, t in zip(alphas, thetas)]
+        ref = ant.gain_multipath_db(np.array(alphas), np.array(thetas), np.array(amps), np.array(th))
         assert np.allclose(many, ref, rtol=0.0, atol=1e-9)
-    assert ant.gains_at_db([0.3, 1.1], 0.2) == [ant.gain_at_db(0.3, 0.2), ant.gain_at_db(1.1, 0.2)]
-    assert ant.gains_at_db([], 0.2) == []
+    assert ant.gains_at_db([0.3, 1.1], [0.2, -0.4]) == [ant.gain_at_db(0.3, 0.2), ant.gain_at_db(1.1, -0.4)]
+    assert ant.gains_at_db([], []) == []
 
 
 @pytest.mark.parametrize("ant", [LoopAntenna(), LoopAntenna(front_back_db=6.0, peak_gain_dbi=2.0, multipath=0.6)])

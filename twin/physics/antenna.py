@@ -162,12 +162,13 @@ class LoopAntenna:
     def gain_at_db(self, alpha_rad: float, theta_direct_rad: float, amps=(), thetas_rad=()) -> float:
         """``gain_multipath_db`` for one loop angle, in plain floats (a dwell at rest: every
         pulse sees the same pattern point)."""
-        return self.gains_at_db((alpha_rad,), theta_direct_rad, amps, thetas_rad)[0]
+        return self.gains_at_db((alpha_rad,), (theta_direct_rad,), amps, thetas_rad)[0]
 
-    def gains_at_db(self, alphas_rad, theta_direct_rad: float, amps=(), thetas_rad=()) -> list[float]:
-        """``gain_at_db`` at each of several loop angles (rad, an iterable of floats) with the
-        same waves (a sweep at rest), in plain floats: each the same float as alone (the
-        waves' power ``total`` is summed once, in the same order)."""
+    def gains_at_db(self, alphas_rad, thetas_direct_rad, amps=(), thetas_rad=()) -> list[float]:
+        """``gain_at_db`` at each of several loop angles ``alphas_rad`` with its own direct
+        wave's direction ``thetas_direct_rad`` (rad, iterables of floats of one length) and
+        the same scattered waves (a sweep at rest), in plain floats: each the same float as
+        alone (the waves' power ``total`` is summed once, in the same order)."""
         b, fl = self._b, self._floor
         if self._cos_law and b == 0.0:  # the small loop, no omni term: the voltage is the cosine
             volt = math.cos
@@ -185,8 +186,8 @@ class LoopAntenna:
             waves.append((ar, ai, th))
             total += ar * ar + ai * ai
         out = []
-        for alpha in alphas_rad:
-            vr, vi = volt(alpha - theta_direct_rad), 0.0
+        for alpha, theta in zip(alphas_rad, thetas_direct_rad):
+            vr, vi = volt(alpha - theta), 0.0
             for ar, ai, th in waves:
                 c = volt(alpha - th)
                 vr += ar * c

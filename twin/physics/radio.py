@@ -224,9 +224,10 @@ def hear_tag_at_rest(tag: TagRadio, windows, antenna: LoopAntenna, propagation: 
     levels = [-math.inf] * len(live)  # a window dropped as hear_tag drops it is measured only to keep the draws aligned
     heard = [i for i, (w, top) in enumerate(zip(live, np.maximum.reduceat(fading, starts).tolist()))
              if not w[2] + top + top_gain < audible_dbm]
-    for (rx0, rx1, theta), run in groupby(heard, key=lambda i: live[i][3:6]):  # a sweep: one position, many angles
+    for (rx0, rx1), run in groupby(heard, key=lambda i: live[i][3:5]):  # a sweep: one position, many angles
         run = list(run)  # _gain_still_db of each window, the waves found once
-        gains = antenna.gains_at_db([live[i][6] for i in run], theta, *_waves_still(tag, antenna, rx0, rx1))
+        gains = antenna.gains_at_db([live[i][6] for i in run], [live[i][5] for i in run],
+                                    *_waves_still(tag, antenna, rx0, rx1))
         for i, g in zip(run, gains):
             levels[i] = live[i][2] + g
     r, kept = receiver.measure(np.repeat(levels, sizes) + fading, rng)
