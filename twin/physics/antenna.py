@@ -185,15 +185,14 @@ class LoopAntenna:
             ar, ai = a.real, a.imag
             waves.append((ar, ai, th))
             total += ar * ar + ai * ai
-        out = []
+        out, direct, floor, peak = [], 1.0 - fl, fl * total, self.peak_gain_dbi
         for alpha, theta in zip(alphas_rad, thetas_direct_rad):
             vr, vi = volt(alpha - theta), 0.0
             for ar, ai, th in waves:
                 c = volt(alpha - th)
                 vr += ar * c
                 vi += ai * c
-            p = (1.0 - fl) * (vr * vr + vi * vi) + fl * total
-            out.append(10.0 * math.log10(p) + self.peak_gain_dbi)
+            out.append(10.0 * math.log10(direct * (vr * vr + vi * vi) + floor) + peak)
         return out
 
 
