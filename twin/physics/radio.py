@@ -403,7 +403,7 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
     t_all = np.concatenate([h[1] for h in hits])
     xy, heading = poses(t_all)
     ti = rows[row]  # each pulse's row in the stacked fields
-    to_tag = np.array([h[2] for h in hits], dtype=float).take(row, axis=0) - xy
+    to_tag = np.concatenate([h[2] for h in hits], dtype=float).reshape(-1, 2).take(row, axis=0) - xy  # (N, 2) m
     dx, dy = to_tag[:, 0], to_tag[:, 1]
     cover_db = propagation.cover_db
     cover = np.array([cover_db(h[3]) for h in hits])[row]
