@@ -16,6 +16,7 @@ to the tag, ``alpha`` the world angle of the loop plane (robot heading + servo a
 from __future__ import annotations
 
 import math
+from itertools import groupby
 from typing import Iterable
 
 import numpy as np
@@ -125,10 +126,11 @@ def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_
         if tag.shadowing is not None:
             base = base + tag.shadowing.at_many(rx)
         top = None
+    top_gain = None if audible_dbm is None else _max_gain_db(tag, antenna)
     if audible_dbm is not None and fading_max_db is not None:
         if top is None:
             top = float(np.max(base, initial=-math.inf))
-        if top + fading_max_db + _max_gain_db(tag, antenna) < audible_dbm:
+        if top + fading_max_db + top_gain < audible_dbm:
             return None
     if callable(antenna_world_rad):
         antenna_world_rad = antenna_world_rad()
@@ -137,7 +139,7 @@ def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_
         theta = math.atan2(dy, dx)
         n = alpha.size
         fading = fading_db(rng, n, propagation.fading_sigma_db)
-        if audible_dbm is not None and base + float(fading.max(initial=-math.inf)) + _max_gain_db(tag, antenna) < audible_dbm:
+        if audible_dbm is not None and base + float(fading.max(initial=-math.inf)) + top_gain < audible_dbm:
             return None
         a0 = float(alpha[0]) if n else 0.0
         if n and (n == 1 or float(alpha.min()) == float(alpha.max())):  # at rest, loop still
@@ -152,7 +154,7 @@ def pulse_power_dbm(tag: TagRadio, tag_xy, depth_m: float, rx_xy, antenna_world_
         if alpha.shape != (n,):
             alpha = np.broadcast_to(alpha, (n,))
         fading = fading_db(rng, n, propagation.fading_sigma_db)
-        if audible_dbm is not None and float(np.max(base + fading, initial=-math.inf)) + _max_gain_db(tag, antenna) < audible_dbm:
+        if audible_dbm is not None and float(np.max(base + fading, initial=-math.inf)) + top_gain < audible_dbm:
             return None
         theta = np.arctan2(dy, dx)
         if _scattered(tag, antenna):
@@ -219,15 +221,15 @@ def hear_tag_at_rest(tag: TagRadio, windows, antenna: LoopAntenna, propagation: 
     starts = np.cumsum([0] + sizes[:-1])
     rng = noise(t_all)
     fading = fading_db(rng, t_all.size, propagation.fading_sigma_db)
-    at = None  # (receiver position, its scattered waves): a sweep stands still
-    levels = []
-    for (j, t, base, rx0, rx1, theta, a0), top in zip(live, np.maximum.reduceat(fading, starts).tolist()):
-        if base + top + top_gain < audible_dbm:
-            levels.append(-math.inf)  # dropped as hear_tag drops it; measured below only to keep the draws aligned
-            continue
-        if at is None or at[0] != (rx0, rx1):  # _gain_still_db, the waves found once per position
-            at = ((rx0, rx1), _waves_still(tag, antenna, rx0, rx1))
-        levels.append(base + antenna.gain_at_db(a0, theta, *at[1]))
+    levels = [-math.inf] * len(live)  # a window dropped as hear_tag drops it is measured only to keep the draws aligned
+    heard = [i for i, (w, top) in enumerate(zip(live, np.maximum.reduceat(fading, starts).tolist()))
+             if not w[2] + top + top_gain < audible_dbm]
+    for (rx0, rx1), run in groupby(heard, key=lambda i: live[i][3:5]):  # a sweep: one position, many angles
+        run = list(run)  # _gain_still_db of each window, the waves found once
+        gains = antenna.gains_at_db([live[i][6] for i in run], [live[i][5] for i in run],
+                                    *_waves_still(tag, antenna, rx0, rx1))
+        for i, g in zip(run, gains):
+            levels[i] = live[i][2] + g
     r, kept = receiver.measure(np.repeat(levels, sizes) + fading, rng)
     t_kept = t_all[kept]
     i = 0
@@ -401,7 +403,7 @@ def hear_tags_moving(hits, poses, servo_rad: np.ndarray, antenna: LoopAntenna, p
     t_all = np.concatenate([h[1] for h in hits])
     xy, heading = poses(t_all)
     ti = rows[row]  # each pulse's row in the stacked fields
-    to_tag = np.array([h[2] for h in hits], dtype=float).take(row, axis=0) - xy
+    to_tag = np.concatenate([h[2] for h in hits], dtype=float).reshape(-1, 2).take(row, axis=0) - xy  # (N, 2) m
     dx, dy = to_tag[:, 0], to_tag[:, 1]
     cover_db = propagation.cover_db
     cover = np.array([cover_db(h[3]) for h in hits])[row]
