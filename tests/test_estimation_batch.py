@@ -255,11 +255,13 @@ def test_a_problem_solved_from_several_starts_is_each_solve_batch():
 
 def _reference_gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range, seen):
     """``_gauss_newton`` as it was: every trial point linearized. Counts in ``seen`` the
-    steps shorter than tol_sigma taken and refused."""
+    steps shorter than tol_sigma taken and refused, and the steps taken and refused right
+    after a refused one."""
     J, F00, F01, F11, g0, g1, T00, T01 = prob.linearize(xa, xb)
     mu, status, it, tol2 = 1e-3, "max_iterations", 0, tol_sigma * tol_sigma
     ra = rb = math.nan
     rejected = None
+    after = False
     while it < max_iter:
         it += 1
         tr = F00 + F11
@@ -281,6 +283,8 @@ def _reference_gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range
         Jn = lin[0]
         if Jn <= J:
             seen["taken_short"] += step2 <= tol2
+            seen["taken_after_refused"] += after
+            after = False
             xa, xb = na, nb
             decrease = J - Jn
             J, F00, F01, F11, g0, g1, T00, T01 = lin
@@ -293,6 +297,8 @@ def _reference_gauss_newton(prob, xa, xb, max_iter, tol_sigma, cx, cy, max_range
                 break
         else:
             seen["refused_short"] += step2 <= tol2
+            seen["refused_after_refused"] += after
+            after = True
             ra, rb, rejected = na, nb, lin
             mu *= 10.0
             if mu > 1e12:
@@ -324,9 +330,10 @@ def test_cost_and_information_are_linearize_bit_for_bit():
 
 def test_gauss_newton_is_the_iteration_that_linearizes_every_trial_point():
     """``_gauss_newton`` evaluates only the cost of a step shorter than tol_sigma (taken, it
-    ends the iteration): the same iterates, point, status and count as linearizing every
-    trial, bit for bit, over noisy ambiguous fixes from scattered starts (steps refused
-    at that length, the numerically flat end, included)."""
+    ends the iteration) and of a step after a refused one (linearized once taken): the same
+    iterates, point, status and count as linearizing every trial, bit for bit, over noisy
+    ambiguous fixes from scattered starts (steps refused at that length, the numerically
+    flat end, steps taken and refused after refused ones included)."""
     from collections import Counter
 
     from twin.estimation.batch import BatchProblem, _gauss_newton
@@ -347,6 +354,7 @@ def test_gauss_newton_is_the_iteration_that_linearizes_every_trial_point():
                 got = _gauss_newton(prob, float(x0[0]), float(x0[1]), *args)
                 assert got == _reference_gauss_newton(prob, float(x0[0]), float(x0[1]), *args, seen)
     assert seen["taken_short"] > 100 and seen["refused_short"] > 0, seen
+    assert seen["taken_after_refused"] > 50 and seen["refused_after_refused"] > 50, seen
 
 
 def test_the_wraps_skipped_inside_the_interval_leave_the_residual_as_the_full_wraps_do():

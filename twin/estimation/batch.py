@@ -750,7 +750,8 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
     """Levenberg-Marquardt-damped Gauss-Newton/Newton iteration (Eq 3.13) from (xa, xb).
     Returns (xa, xb, status, iterations).  A step shorter than ``tol_sigma`` ends the
     iteration if it is taken, so its trial point's cost alone is evaluated (``cost``: the
-    same float as ``linearize``'s J), not its linearization."""
+    same float as ``linearize``'s J), not its linearization; so is a trial point's after a
+    rejected one (mostly rejected too, with the larger damping), linearized once taken."""
     linearize, cost, hypot = prob.linearize, prob.cost, math.hypot
     J, F00, F01, F11, g0, g1, T00, T01 = linearize(xa, xb)
     mu = 1e-3
@@ -759,6 +760,7 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
     tol2 = tol_sigma * tol_sigma
     ra = rb = math.nan  # the last rejected trial point (never 0.0, whose sign the comparison ignores)
     rejected = None  # its linearization, or (J,) when only its cost was evaluated
+    after_rejected = False  # the last trial point was rejected
     while it < max_iter:
         it += 1
         tr = F00 + F11
@@ -781,7 +783,7 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
         last = step2 <= tol2  # taken, this step ends the iteration: its point's cost is all that is needed
         if na == ra and nb == rb and na != 0.0 and nb != 0.0 and (last or len(rejected) > 1):
             lin = rejected  # the larger damping moved the step by less than rounding: that point again
-        elif last:
+        elif last or after_rejected:
             lin = (cost(na, nb),)
         else:
             lin = linearize(na, nb)
@@ -799,9 +801,11 @@ def _gauss_newton(prob: _Problem, xa: float, xb: float, max_iter: int, tol_sigma
             if last or decrease <= 1e-15 * max(J, 1e-300):
                 status = STATUS_CONVERGED
                 break
-            J, F00, F01, F11, g0, g1, T00, T01 = lin
+            J, F00, F01, F11, g0, g1, T00, T01 = lin if len(lin) > 1 else linearize(xa, xb)
+            after_rejected = False
         else:
             ra, rb, rejected = na, nb, lin
+            after_rejected = True
             mu *= 10.0
             if mu > 1e12:
                 # no descent step exists: a stationary point (or numerically flat)
