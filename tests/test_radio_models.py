@@ -46,6 +46,30 @@ def test_schedule_blocks_are_drawn_from_the_generator_seeded_by_seed_and_block(s
         assert np.array_equal(s._block(b), 0.3 + np.arange(b * 64, (b + 1) * 64, dtype=float) * s.period_s + jit)
 
 
+def test_a_generator_put_in_a_seeded_state_draws_as_the_seeded_one():
+    from twin.physics import seedseq
+
+    assert seedseq.seeding_is_numpys()
+    rng, g = np.random.default_rng(5), np.random.Generator(np.random.PCG64(0))
+    for n in (1, 2, 3, 4, 5, 9):
+        for _ in range(50):
+            w = rng.integers(0, 2**32, n, dtype=np.uint64).astype(np.uint32)
+            assert np.array_equal(seedseq.seeded(g, w).uniform(-0.02, 0.02, 7),
+                                  np.random.default_rng(w).uniform(-0.02, 0.02, 7))
+
+
+def test_schedule_blocks_without_the_seeding_shortcut_are_the_same(monkeypatch):
+    """A numpy whose seeding failed ``seeding_is_numpys`` builds each block's generator."""
+    from twin.physics import seedseq
+
+    fast = TagSchedule(seed=2**40 + 9, phase_s=0.2)
+    want = [fast._block(b) for b in (0, 3, 2**33)]
+    monkeypatch.setattr(seedseq, "_CHECKED", [False])
+    slow = TagSchedule(seed=2**40 + 9, phase_s=0.2)
+    assert all(np.array_equal(slow._block(b), w) for b, w in zip((0, 3, 2**33), want))
+    assert slow._rng is None
+
+
 def test_window_overlap_by_width():
     s = TagSchedule(period_s=1.0, jitter_s=0.0, width_s=0.02, phase_s=0.5, seed=1)
     assert s.pulse_times(0.51, 0.6).tolist() == [0.5]  # started 10 ms before, still on

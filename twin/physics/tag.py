@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from twin.physics import seedseq
+
 PULSE_RATE_HZ = 1.1  # thesis ch 2
 BAND_MHZ = (48.0, 50.0)  # thesis ch 2
 _NONE = np.empty(0)
@@ -60,6 +62,7 @@ class TagSchedule:
         self.seed = int(seed)
         self.block = int(block)
         self._cache: dict[int, np.ndarray] = {}
+        self._rng = None  # the generator of the blocks' jitter, seeded block by block (``_jitter``)
 
     def __repr__(self) -> str:
         return (f"TagSchedule(period_s={self.period_s:g}, jitter_s={self.jitter_s:g}, "
@@ -71,14 +74,26 @@ class TagSchedule:
         if starts is None:
             if len(self._cache) > 64:  # a mission moves forward in time: keep it small
                 self._cache.clear()
-            k = np.arange(b * self.block, (b + 1) * self.block, dtype=float)
-            words = np.array(_words(self.seed) + _words(b), dtype=np.uint32)  # the entropy of [seed, b], cheaper
-            jit = np.random.Generator(np.random.PCG64(np.random.SeedSequence(words))).uniform(
-                -self.jitter_s, self.jitter_s, self.block)
-            starts = self.phase_s + k * self.period_s + jit
+            starts = np.arange(b * self.block, (b + 1) * self.block, dtype=float)  # k, then in place:
+            starts *= self.period_s
+            starts += self.phase_s  # phase_s + k period_s
+            starts += self._jitter(b)
             starts.flags.writeable = False  # pulse_times hands out views of it
             self._cache[b] = starts
         return starts
+
+    def _jitter(self, b: int) -> np.ndarray:
+        """Block ``b``'s jitters (s): ``np.random.default_rng([seed, b]).uniform(-jitter_s,
+        jitter_s, block)``, from a generator put in that state (``seedseq.seeded``, 3x
+        cheaper than building it) when this numpy seeds as it does."""
+        words = np.array(_words(self.seed) + _words(b), dtype=np.uint32)  # the entropy of [seed, b]
+        if seedseq.seeding_is_numpys():
+            if self._rng is None:
+                self._rng = np.random.Generator(np.random.PCG64(0))
+            rng = seedseq.seeded(self._rng, words)
+        else:
+            rng = np.random.default_rng(words)
+        return rng.uniform(-self.jitter_s, self.jitter_s, self.block)
 
     def pulse_times(self, t0: float, t1: float) -> np.ndarray:
         """Start times (s, sorted) of the pulses overlapping ``[t0, t1)`` (read-only: within one

@@ -17,6 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from twin.physics import radio
+from twin.physics.seedseq import first_double, pcg_seeded, seed_pcg64
 
 FA_SLOT_S = 64.0
 _EMPTY = (np.empty(0), np.empty(0))
@@ -32,8 +33,6 @@ _U_MAX = 1.0 - _U53  # the largest double below 1: (2^53 - 1 + 0.5) 2^-53 would 
 NORMAL_MAX = 8.209536151601387  # ndtri(_U_MAX): the largest normal draw of a PulseNoise (tested)
 
 
-_PCG_MULT = (2549297995355413924 << 64) + 4865540595714422341
-_M128 = (1 << 128) - 1
 _M32 = 0xFFFFFFFF
 
 
@@ -45,7 +44,6 @@ def _hash_consts(init: int, mult: int, n: int) -> list[int]:
 
 
 _HA = _hash_consts(0x43B0D7E5, 0x931E8875, 20)  # SeedSequence's hashmix constants, call by call (5 words: 20)
-_HB = _hash_consts(0x8B51F9DD, 0x58F38DED, 8)  # ... and those of its generate_state (8 uint32 words)
 _MIX_L, _MIX_R = 0xCA01F9DD, 0x4973F715
 
 
@@ -61,32 +59,12 @@ def _ss_mix(x: int, y: int) -> int:
     return r ^ (r >> 16)
 
 
-def _pcg_seeded(pool) -> tuple[int, int]:
-    """``PCG64(SeedSequence)``'s ``(state, inc)`` from the sequence's pool (4 uint32): its
-    ``generate_state(4, uint64)`` (8 uint32 words read as little-endian uint64: seed, then
-    increment) and the PCG64 seeding (a step from 0, the seed added, a step)."""
-    w = []
-    for i in range(8):
-        v = ((pool[i & 3] ^ _HB[i]) * _HB[i + 1]) & _M32
-        w.append(v ^ (v >> 16))
-    seed = (w[1] << 96) | (w[0] << 64) | (w[3] << 32) | w[2]
-    inc = ((((w[5] << 96) | (w[4] << 64) | (w[7] << 32) | w[6]) << 1) | 1) & _M128
-    return ((inc + seed) * _PCG_MULT + inc) & _M128, inc
-
-
-def _first_double(state: int, inc: int) -> float:
-    """The first ``random()`` of a PCG64 in ``(state, inc)``: a step, the XSL-RR output, 53 bits."""
-    s = (state * _PCG_MULT + inc) & _M128
-    x, rot = ((s >> 64) ^ s) & _MASK, s >> 122
-    return ((((x >> rot) | (x << (64 - rot))) & _MASK) >> 11) * _U53
-
-
 def first_uniform(words: np.ndarray) -> float:
     """``np.random.default_rng(words).random()`` for a uint32 array ``words`` without building
     the generator (3 times cheaper): numpy's ``SeedSequence`` pool, its
     ``generate_state(4, uint64)``, the PCG64 seeding and the first XSL-RR output as a double
     (numpy's algorithms, tested against numpy)."""
-    return _first_double(*_pcg_seeded(np.random.SeedSequence(words).pool.tolist()))
+    return first_double(*pcg_seeded(np.random.SeedSequence(words).pool.tolist()))
 
 
 class _SlotSeeds:
@@ -124,12 +102,6 @@ class _SlotSeeds:
         return out
 
 
-def _seeded(bit_generator: np.random.PCG64, state: int, inc: int) -> None:
-    """Put ``bit_generator`` in the PCG64 state ``(state, inc)``, as freshly seeded."""
-    bit_generator.state = {"bit_generator": "PCG64", "state": {"state": state, "inc": inc},
-                           "has_uint32": 0, "uinteger": 0}
-
-
 _SHORTCUT: list[bool] = []  # [whether the slots' seeding shortcuts are this numpy's], checked once
 
 
@@ -137,7 +109,7 @@ def _empty_slot_shortcut() -> bool:
     """Whether ``first_uniform(w) <= exp(-lam)`` is exactly this numpy's
     ``default_rng(w).poisson(lam) == 0`` (its Poisson draw for lam < 10 multiplies
     uniforms until the product is at most exp(-lam)), ``_SlotSeeds`` gives its
-    ``SeedSequence``'s pool and a PCG64 put in ``_pcg_seeded``'s state draws as
+    ``SeedSequence``'s pool and a PCG64 put in ``pcg_seeded``'s state draws as
     ``default_rng(w)``: checked once per process on 48 seeds and rates, so that another
     numpy's seeding or Poisson method turns the shortcuts off rather than changing a slot."""
     if not _SHORTCUT:
@@ -151,7 +123,7 @@ def _empty_slot_shortcut() -> bool:
             ok &= pool == np.random.SeedSequence(w).pool.tolist()
             for lam in (0.05, 2.0, 9.5):
                 ok &= (u <= math.exp(-lam)) == (np.random.default_rng(w).poisson(lam) == 0)
-                _seeded(g.bit_generator, *_pcg_seeded(pool))
+                seed_pcg64(g.bit_generator, *pcg_seeded(pool))
                 want = np.random.default_rng(w)
                 ok &= g.poisson(lam) == want.poisson(lam) and g.uniform(0.0, 64.0) == want.uniform(0.0, 64.0)
                 ok &= g.exponential(2.0) == want.exponential(2.0)
@@ -341,12 +313,12 @@ class KeyedListener:
         seeds = self._seeds.get(f_hz)
         if seeds is None:
             seeds = self._seeds[f_hz] = _SlotSeeds(self.key & 0xFFFFFFFF, self.key >> 32, f_hz & 0xFFFFFFFF)
-        state, inc = _pcg_seeded(seeds.pool(slot & 0xFFFFFFFF))
-        if _first_double(state, inc) <= self._p_empty:
+        state, inc = pcg_seeded(seeds.pool(slot & 0xFFFFFFFF))
+        if first_double(state, inc) <= self._p_empty:
             return None  # the generator's Poisson draw (numpy: by products of uniforms below 10) would be 0
         if self._rng is None:
             self._rng = np.random.Generator(np.random.PCG64(0))
-        _seeded(self._rng.bit_generator, state, inc)
+        seed_pcg64(self._rng.bit_generator, state, inc)
         got = self.model.false_alarms(t0, t1, self._rng)
         return got if got[0].size else None
 

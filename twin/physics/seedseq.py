@@ -1,0 +1,78 @@
+"""A PCG64 generator seeded as ``np.random.default_rng(words)`` without building one.
+
+``default_rng(words)`` costs ~15 us, most of it ``PCG64`` reading its ``SeedSequence``
+(``generate_state``); the sequence's pool (~3 us) turned into PCG64's ``(state, inc)`` in
+Python integers (``pcg_seeded``, ~2 us) and a generator put in that state draws as the
+fresh one. numpy's algorithms (``bit_generator.pyx``: ``generate_state``; ``pcg64.c``: the
+seeding); ``seeding_is_numpys`` checks them against this numpy once per process, so that
+another numpy's seeding turns the shortcut off rather than changing a draw.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_M32 = 0xFFFFFFFF
+_M128 = (1 << 128) - 1
+_MASK = 0xFFFFFFFFFFFFFFFF
+_U53 = 1.0 / 9007199254740992.0
+_PCG_MULT = (2549297995355413924 << 64) + 4865540595714422341
+
+
+def _hash_consts(init: int, mult: int, n: int) -> list[int]:
+    out = [init]
+    for _ in range(n):
+        out.append((out[-1] * mult) & _M32)
+    return out
+
+
+_HB = _hash_consts(0x8B51F9DD, 0x58F38DED, 8)  # generate_state's hashmix constants (8 uint32 words)
+
+
+def pcg_seeded(pool) -> tuple[int, int]:
+    """``PCG64(SeedSequence)``'s ``(state, inc)`` from the sequence's pool (4 uint32): its
+    ``generate_state(4, uint64)`` (8 uint32 words read as little-endian uint64: seed, then
+    increment) and the PCG64 seeding (a step from 0, the seed added, a step)."""
+    w = []
+    for i in range(8):
+        v = ((pool[i & 3] ^ _HB[i]) * _HB[i + 1]) & _M32
+        w.append(v ^ (v >> 16))
+    seed = (w[1] << 96) | (w[0] << 64) | (w[3] << 32) | w[2]
+    inc = ((((w[5] << 96) | (w[4] << 64) | (w[7] << 32) | w[6]) << 1) | 1) & _M128
+    return ((inc + seed) * _PCG_MULT + inc) & _M128, inc
+
+
+def first_double(state: int, inc: int) -> float:
+    """The first ``random()`` of a PCG64 in ``(state, inc)``: a step, the XSL-RR output, 53 bits."""
+    s = (state * _PCG_MULT + inc) & _M128
+    x, rot = ((s >> 64) ^ s) & _MASK, s >> 122
+    return ((((x >> rot) | (x << (64 - rot))) & _MASK) >> 11) * _U53
+
+
+def seed_pcg64(bit_generator: np.random.PCG64, state: int, inc: int) -> None:
+    """Put ``bit_generator`` in the PCG64 state ``(state, inc)``, as freshly seeded."""
+    bit_generator.state = {"bit_generator": "PCG64", "state": {"state": state, "inc": inc},
+                           "has_uint32": 0, "uinteger": 0}
+
+
+def seeded(rng: np.random.Generator, words: np.ndarray) -> np.random.Generator:
+    """``rng`` (a PCG64 ``Generator``) put in the state of ``np.random.default_rng(words)``
+    (``words`` uint32): it then draws as that generator. Only where ``seeding_is_numpys()``."""
+    seed_pcg64(rng.bit_generator, *pcg_seeded(np.random.SeedSequence(words).pool.tolist()))
+    return rng
+
+
+_CHECKED: list[bool] = []  # [whether this numpy seeds as ``seeded``], checked once
+
+
+def seeding_is_numpys() -> bool:
+    """Whether a generator put in ``seeded``'s state draws as ``default_rng(words)`` with this
+    numpy: checked once per process on entropies of 1 to 5 words."""
+    if not _CHECKED:
+        ok = True
+        g = np.random.Generator(np.random.PCG64(0))
+        for n in range(1, 6):
+            w = np.array([0x9E3779B9 * (i + n) & _M32 for i in range(n)], dtype=np.uint32)
+            ok &= np.array_equal(seeded(g, w).uniform(-0.5, 0.5, 3), np.random.default_rng(w).uniform(-0.5, 0.5, 3))
+        _CHECKED.append(bool(ok))
+    return _CHECKED[0]
