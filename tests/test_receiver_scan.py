@@ -201,3 +201,21 @@ def test_the_listen_after_a_full_batch_is_still_foreseen(servo_angles, freqs):
     assert [a.dwells for a in ahead] == [a.dwells for a in alone]
     assert n_alone <= 2 * len(ahead)
     assert len(expects) == len(ahead)
+
+
+def test_a_listening_is_a_frozen_dataclass_as_generated():
+    """``Listening``'s own ``__init__`` (cheaper) makes what the generated one made: the
+    fields by position or name, equal and hashable by value, frozen, ``replace``-able."""
+    from dataclasses import FrozenInstanceError, asdict, fields
+
+    from twin.devices import Listening, Pulse
+
+    a = Listening(48.5, 10.0, 1.5, (Pulse(10.2, -101.0),), -127.0)
+    b = Listening(frequency_mhz=48.5, t_start_s=10.0, dwell_s=1.5, pulses=(Pulse(10.2, -101.0),), noise_floor_dbm=-127.0)
+    assert a == b and hash(a) == hash(b) and a != replace(a, dwell_s=2.0)
+    assert [f.name for f in fields(a)] == list(asdict(a)) == list(vars(a))
+    assert replace(a, dwell_s=2.0).dwell_s == 2.0 and repr(a).startswith("Listening(frequency_mhz=48.5, t_start_s=10.0")
+    with pytest.raises(FrozenInstanceError):
+        a.dwell_s = 2.0
+    with pytest.raises(TypeError):
+        Listening(48.5, 10.0, 1.5, ())
