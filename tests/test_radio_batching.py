@@ -107,6 +107,17 @@ def test_keyed_noise_of_a_few_pulses_is_that_of_many():
     assert np.all(few.random(3) < 1.0)
 
 
+def test_keyed_rows_of_many_pulses_are_those_of_a_few_whatever_their_kind():
+    """Many pulses take rows 0-2 at once (the normal deviates of rows 0-1 only): row 2 as
+    normals, and row 0 as uniforms, are still those of a few pulses."""
+    ids = np.cumsum(np.full(40, 0.9091)) + 0.5678
+    many, few = PulseNoise(13579, ids), PulseNoise(13579, ids[7:9])
+    assert np.array_equal(many.random(40)[7:9], few.random(2))
+    assert np.array_equal(many.normal(0.0, 2.0, 40)[7:9], few.normal(0.0, 2.0, 2))
+    assert np.array_equal(many.normal(1.0, 0.5, 40)[7:9], few.normal(1.0, 0.5, 2))
+    assert np.array_equal(many.normal(0.0, 1.0, 40)[7:9], few.normal(0.0, 1.0, 2))  # row 3: one at a time
+
+
 def test_the_keyed_normal_bound_is_the_largest_draw():
     from scipy.special import ndtri
 

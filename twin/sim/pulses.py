@@ -179,7 +179,7 @@ class PulseNoise:
         self.many = isinstance(key, np.ndarray)  # one key per pulse (several tags' pulses at once)
         self.key = key.astype(np.uint64) if self.many else np.uint64(key & 0xFFFFFFFFFFFFFFFF)
         self._m = None  # the first mix of every pulse, shared by the rows (a few pulses, in Python)
-        self._u = self._z = None  # rows 0-2 of many pulses: uniforms (3, N) and their normal deviates
+        self._u = self._z = None  # rows 0-2 of many pulses: uniforms (3, N); rows 0-1's normal deviates
         self.calls = 0
 
     def _uniforms(self, k: int) -> np.ndarray:
@@ -209,8 +209,10 @@ class PulseNoise:
                 self._u = np.minimum(((h >> _S11).astype(np.float64) + 0.5) * _U53, _U_MAX)
             if not normal:
                 return self._u[k]
+            if k == 2:  # (row 2 is the misses' uniforms in radio.listen)
+                return _ndtri(self._u[2])
             if self._z is None:
-                self._z = _ndtri(self._u)
+                self._z = _ndtri(self._u[:2])
             return self._z[k]
         u = self._uniforms(k)
         return _ndtri(u) if normal else u
