@@ -204,8 +204,8 @@ def test_the_listen_after_a_full_batch_is_still_foreseen(servo_angles, freqs):
 
 
 def test_a_listening_is_a_frozen_dataclass_as_generated():
-    """``Listening``'s own ``__init__`` (cheaper) makes what the generated one made: the
-    fields by position or name, equal and hashable by value, frozen, ``replace``-able."""
+    """``Listening``'s and ``Pulse``'s own ``__init__`` (cheaper) make what the generated ones
+    made: the fields by position or name, equal and hashable by value, frozen, ``replace``-able."""
     from dataclasses import FrozenInstanceError, asdict, fields
 
     from twin.devices import Listening, Pulse
@@ -219,3 +219,8 @@ def test_a_listening_is_a_frozen_dataclass_as_generated():
         a.dwell_s = 2.0
     with pytest.raises(TypeError):
         Listening(48.5, 10.0, 1.5, ())
+    p = Pulse(rssi_dbm=-101.0, t_s=10.2)
+    assert p == a.pulses[0] and hash(p) == hash(Pulse(10.2, -101.0)) and vars(p) == {"t_s": 10.2, "rssi_dbm": -101.0}
+    assert replace(p, t_s=3.0) == Pulse(3.0, -101.0) != p and repr(p) == "Pulse(t_s=10.2, rssi_dbm=-101.0)"
+    with pytest.raises(FrozenInstanceError):
+        p.t_s = 1.0

@@ -47,19 +47,24 @@ class GotoResult:
     distance_m: float = 0.0  # distance driven by this call
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Pulse:
-    """One received tag pulse: time of arrival and received signal strength."""
+    """One received tag pulse: time of arrival and received signal strength. (Frozen; its
+    ``__init__`` sets the fields in the instance's ``__dict__``, a third cheaper than the
+    generated ``object.__setattr__`` per field: a run makes ~5,800 Pulses, ~4,500 Listenings.)"""
 
     t_s: float
     rssi_dbm: float
 
+    def __init__(self, t_s: float, rssi_dbm: float) -> None:
+        d = self.__dict__
+        d["t_s"] = t_s
+        d["rssi_dbm"] = rssi_dbm
+
 
 @dataclass(frozen=True, init=False)
 class Listening:
-    """What a receiver heard while dwelling on one frequency. (Frozen; its ``__init__``
-    fills the instance's ``__dict__`` at once, a third cheaper than the generated one's
-    ``object.__setattr__`` per field: a run makes ~4,500.)"""
+    """What a receiver heard while dwelling on one frequency. (Frozen; ``__init__`` as ``Pulse``'s.)"""
 
     frequency_mhz: float
     t_start_s: float
@@ -69,8 +74,12 @@ class Listening:
 
     def __init__(self, frequency_mhz: float, t_start_s: float, dwell_s: float, pulses: tuple[Pulse, ...],
                  noise_floor_dbm: float) -> None:
-        self.__dict__.update(frequency_mhz=frequency_mhz, t_start_s=t_start_s, dwell_s=dwell_s, pulses=pulses,
-                             noise_floor_dbm=noise_floor_dbm)
+        d = self.__dict__
+        d["frequency_mhz"] = frequency_mhz
+        d["t_start_s"] = t_start_s
+        d["dwell_s"] = dwell_s
+        d["pulses"] = pulses
+        d["noise_floor_dbm"] = noise_floor_dbm
 
 
 @dataclass(frozen=True)
