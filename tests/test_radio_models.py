@@ -46,16 +46,25 @@ def test_schedule_blocks_are_drawn_from_the_generator_seeded_by_seed_and_block(s
         assert np.array_equal(s._block(b), 0.3 + np.arange(b * 64, (b + 1) * 64, dtype=float) * s.period_s + jit)
 
 
-def test_a_generator_put_in_a_seeded_state_draws_as_the_seeded_one():
+def test_a_generator_seeded_by_array_operations_draws_as_numpys():
     from twin.physics import seedseq
 
     assert seedseq.seeding_is_numpys()
-    rng, g = np.random.default_rng(5), np.random.Generator(np.random.PCG64(0))
+    rng = np.random.default_rng(5)
     for n in (1, 2, 3, 4, 5, 9):
         for _ in range(50):
             w = rng.integers(0, 2**32, n, dtype=np.uint64).astype(np.uint32)
-            assert np.array_equal(seedseq.seeded(g, w).uniform(-0.02, 0.02, 7),
-                                  np.random.default_rng(w).uniform(-0.02, 0.02, 7))
+            got, want = seedseq.generator(w), np.random.default_rng(w)
+            assert got.bit_generator.state == want.bit_generator.state
+            assert np.array_equal(got.uniform(-0.02, 0.02, 7), want.uniform(-0.02, 0.02, 7))
+
+
+def test_the_seeding_shortcut_is_off_when_it_is_not_numpys(monkeypatch):
+    from twin.physics import seedseq
+
+    monkeypatch.setattr(seedseq, "_CHECKED", [])
+    monkeypatch.setattr(seedseq, "_HB_MUL", seedseq._HB_MUL + np.uint32(2))
+    assert not seedseq.seeding_is_numpys()
 
 
 def test_schedule_blocks_without_the_seeding_shortcut_are_the_same(monkeypatch):
@@ -66,8 +75,8 @@ def test_schedule_blocks_without_the_seeding_shortcut_are_the_same(monkeypatch):
     want = [fast._block(b) for b in (0, 3, 2**33)]
     monkeypatch.setattr(seedseq, "_CHECKED", [False])
     slow = TagSchedule(seed=2**40 + 9, phase_s=0.2)
+    monkeypatch.setattr(seedseq, "generator", None)
     assert all(np.array_equal(slow._block(b), w) for b, w in zip((0, 3, 2**33), want))
-    assert slow._rng is None
 
 
 def test_window_overlap_by_width():

@@ -1,16 +1,19 @@
-"""A PCG64 generator seeded as ``np.random.default_rng(words)`` without building one.
+"""numpy's PCG64 seeding from a ``SeedSequence``, cheaper, for generators made by the hundred.
 
-``default_rng(words)`` costs ~15 us, most of it ``PCG64`` reading its ``SeedSequence``
-(``generate_state``); the sequence's pool (~3 us) turned into PCG64's ``(state, inc)`` in
-Python integers (``pcg_seeded``, ~2 us) and a generator put in that state draws as the
-fresh one. numpy's algorithms (``bit_generator.pyx``: ``generate_state``; ``pcg64.c``: the
-seeding); ``seeding_is_numpys`` checks them against this numpy once per process, so that
-another numpy's seeding turns the shortcut off rather than changing a draw.
+``np.random.default_rng(words)`` costs ~66k instructions, more than half of it the
+sequence's ``generate_state(4, uint64)`` that ``PCG64`` asks for (a loop word by word).
+``generator(words)`` makes the same generator from the same pool, the state words hashed
+in four uint32 array operations (~48k instructions); ``pcg_seeded`` gives
+PCG64's ``(state, inc)`` in Python integers (for one draw without a generator). numpy's
+algorithms (``bit_generator.pyx``: ``generate_state``; ``pcg64.c``: the seeding);
+``seeding_is_numpys`` checks them against this numpy once per process, so that another
+numpy's seeding turns the shortcut off rather than changing a draw.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numpy.random.bit_generator import ISeedSequence
 
 _M32 = 0xFFFFFFFF
 _M128 = (1 << 128) - 1
@@ -55,24 +58,42 @@ def seed_pcg64(bit_generator: np.random.PCG64, state: int, inc: int) -> None:
                            "has_uint32": 0, "uinteger": 0}
 
 
-def seeded(rng: np.random.Generator, words: np.ndarray) -> np.random.Generator:
-    """``rng`` (a PCG64 ``Generator``) put in the state of ``np.random.default_rng(words)``
-    (``words`` uint32): it then draws as that generator. Only where ``seeding_is_numpys()``."""
-    seed_pcg64(rng.bit_generator, *pcg_seeded(np.random.SeedSequence(words).pool.tolist()))
-    return rng
+_HB_XOR = np.array(_HB[:8], dtype=np.uint32)
+_HB_MUL = np.array(_HB[1:9], dtype=np.uint32)
+_CYCLE = np.array([0, 1, 2, 3, 0, 1, 2, 3])
 
 
-_CHECKED: list[bool] = []  # [whether this numpy seeds as ``seeded``], checked once
+class _StateWords(ISeedSequence):
+    """A seed sequence that hands ``PCG64`` its state words, already made."""
+
+    def __init__(self, words: np.ndarray) -> None:
+        self.words = words
+
+    def generate_state(self, n_words, dtype=np.uint32):
+        return self.words
+
+
+def generator(words: np.ndarray) -> np.random.Generator:
+    """``np.random.default_rng(words)`` (``words`` uint32): the ``SeedSequence``'s pool, its
+    ``generate_state(4, uint64)`` (the pool cycled twice, each word hashed, read as
+    little-endian uint64) in array operations (~48k instructions, not ~66k). Only where ``seeding_is_numpys()``."""
+    v = np.random.SeedSequence(words).pool[_CYCLE]
+    v ^= _HB_XOR
+    v *= _HB_MUL  # (uint32: wraps as numpy's hashmix)
+    v ^= v >> 16
+    return np.random.Generator(np.random.PCG64(_StateWords(v.view(np.uint64))))  # (a little-endian machine's)
+
+
+_CHECKED: list[bool] = []  # [whether this numpy seeds as ``generator``], checked once
 
 
 def seeding_is_numpys() -> bool:
-    """Whether a generator put in ``seeded``'s state draws as ``default_rng(words)`` with this
-    numpy: checked once per process on entropies of 1 to 5 words."""
+    """Whether ``generator(words)`` draws as ``default_rng(words)`` with this numpy: checked
+    once per process on entropies of 1 to 5 words."""
     if not _CHECKED:
         ok = True
-        g = np.random.Generator(np.random.PCG64(0))
         for n in range(1, 6):
             w = np.array([0x9E3779B9 * (i + n) & _M32 for i in range(n)], dtype=np.uint32)
-            ok &= np.array_equal(seeded(g, w).uniform(-0.5, 0.5, 3), np.random.default_rng(w).uniform(-0.5, 0.5, 3))
+            ok &= np.array_equal(generator(w).uniform(-0.5, 0.5, 3), np.random.default_rng(w).uniform(-0.5, 0.5, 3))
         _CHECKED.append(bool(ok))
     return _CHECKED[0]

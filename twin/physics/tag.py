@@ -62,7 +62,6 @@ class TagSchedule:
         self.seed = int(seed)
         self.block = int(block)
         self._cache: dict[int, np.ndarray] = {}
-        self._rng = None  # the generator of the blocks' jitter, seeded block by block (``_jitter``)
 
     def __repr__(self) -> str:
         return (f"TagSchedule(period_s={self.period_s:g}, jitter_s={self.jitter_s:g}, "
@@ -84,15 +83,10 @@ class TagSchedule:
 
     def _jitter(self, b: int) -> np.ndarray:
         """Block ``b``'s jitters (s): ``np.random.default_rng([seed, b]).uniform(-jitter_s,
-        jitter_s, block)``, from a generator put in that state (``seedseq.seeded``, 3x
-        cheaper than building it) when this numpy seeds as it does."""
+        jitter_s, block)``, by ``seedseq.generator`` (half the instructions) when this numpy
+        seeds as it does."""
         words = np.array(_words(self.seed) + _words(b), dtype=np.uint32)  # the entropy of [seed, b]
-        if seedseq.seeding_is_numpys():
-            if self._rng is None:
-                self._rng = np.random.Generator(np.random.PCG64(0))
-            rng = seedseq.seeded(self._rng, words)
-        else:
-            rng = np.random.default_rng(words)
+        rng = seedseq.generator(words) if seedseq.seeding_is_numpys() else np.random.default_rng(words)
         return rng.uniform(-self.jitter_s, self.jitter_s, self.block)
 
     def pulse_times(self, t0: float, t1: float) -> np.ndarray:
