@@ -59,6 +59,17 @@ def test_a_generator_seeded_by_array_operations_draws_as_numpys():
             assert np.array_equal(got.uniform(-0.02, 0.02, 7), want.uniform(-0.02, 0.02, 7))
 
 
+def test_pcg64_state_in_plain_integers_is_numpys():
+    from twin.physics import seedseq
+
+    rng = np.random.default_rng(6)
+    for n in (1, 3, 5):
+        for _ in range(100):
+            w = rng.integers(0, 2**32, n, dtype=np.uint64).astype(np.uint32)
+            state, inc = seedseq.pcg_seeded(np.random.SeedSequence(w).pool.tolist())
+            assert np.random.default_rng(w).bit_generator.state["state"] == {"state": state, "inc": inc}
+
+
 def test_the_seeding_shortcut_is_off_when_it_is_not_numpys(monkeypatch):
     from twin.physics import seedseq
 

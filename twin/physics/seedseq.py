@@ -32,16 +32,21 @@ def _hash_consts(init: int, mult: int, n: int) -> list[int]:
 _HB = _hash_consts(0x8B51F9DD, 0x58F38DED, 8)  # generate_state's hashmix constants (8 uint32 words)
 
 
+_HB_PAIRS = tuple((_HB[i], _HB[i + 1]) for i in range(8))  # (xor, multiplier) of each state word
+
+
 def pcg_seeded(pool) -> tuple[int, int]:
     """``PCG64(SeedSequence)``'s ``(state, inc)`` from the sequence's pool (4 uint32): its
-    ``generate_state(4, uint64)`` (8 uint32 words read as little-endian uint64: seed, then
-    increment) and the PCG64 seeding (a step from 0, the seed added, a step)."""
-    w = []
-    for i in range(8):
-        v = ((pool[i & 3] ^ _HB[i]) * _HB[i + 1]) & _M32
-        w.append(v ^ (v >> 16))
-    seed = (w[1] << 96) | (w[0] << 64) | (w[3] << 32) | w[2]
-    inc = ((((w[5] << 96) | (w[4] << 64) | (w[7] << 32) | w[6]) << 1) | 1) & _M128
+    ``generate_state(4, uint64)`` (the pool cycled twice, each word hashed; 8 uint32 words
+    read as little-endian uint64: seed, then increment) and the PCG64 seeding (a step from
+    0, the seed added, a step). Unrolled: a fifth fewer instructions than a loop."""
+    p0, p1, p2, p3 = pool
+    (a0, b0), (a1, b1), (a2, b2), (a3, b3), (a4, b4), (a5, b5), (a6, b6), (a7, b7) = _HB_PAIRS
+    w0, w1, w2, w3 = ((p0 ^ a0) * b0) & _M32, ((p1 ^ a1) * b1) & _M32, ((p2 ^ a2) * b2) & _M32, ((p3 ^ a3) * b3) & _M32
+    w4, w5, w6, w7 = ((p0 ^ a4) * b4) & _M32, ((p1 ^ a5) * b5) & _M32, ((p2 ^ a6) * b6) & _M32, ((p3 ^ a7) * b7) & _M32
+    seed = ((w1 ^ (w1 >> 16)) << 96) | ((w0 ^ (w0 >> 16)) << 64) | ((w3 ^ (w3 >> 16)) << 32) | (w2 ^ (w2 >> 16))
+    inc = ((((w5 ^ (w5 >> 16)) << 96) | ((w4 ^ (w4 >> 16)) << 64) | ((w7 ^ (w7 >> 16)) << 32) | (w6 ^ (w6 >> 16))) << 1
+           | 1) & _M128
     return ((inc + seed) * _PCG_MULT + inc) & _M128, inc
 
 
