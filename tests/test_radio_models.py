@@ -46,6 +46,50 @@ def test_schedule_blocks_are_drawn_from_the_generator_seeded_by_seed_and_block(s
         assert np.array_equal(s._block(b), 0.3 + np.arange(b * 64, (b + 1) * 64, dtype=float) * s.period_s + jit)
 
 
+def test_a_generator_seeded_by_array_operations_draws_as_numpys():
+    from twin.physics import seedseq
+
+    assert seedseq.seeding_is_numpys()
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 4, 5, 9):
+        for _ in range(50):
+            w = rng.integers(0, 2**32, n, dtype=np.uint64).astype(np.uint32)
+            got, want = seedseq.generator(w), np.random.default_rng(w)
+            assert got.bit_generator.state == want.bit_generator.state
+            assert np.array_equal(got.uniform(-0.02, 0.02, 7), want.uniform(-0.02, 0.02, 7))
+
+
+def test_pcg64_state_in_plain_integers_is_numpys():
+    from twin.physics import seedseq
+
+    rng = np.random.default_rng(6)
+    for n in (1, 3, 5):
+        for _ in range(100):
+            w = rng.integers(0, 2**32, n, dtype=np.uint64).astype(np.uint32)
+            state, inc = seedseq.pcg_seeded(np.random.SeedSequence(w).pool.tolist())
+            assert np.random.default_rng(w).bit_generator.state["state"] == {"state": state, "inc": inc}
+
+
+def test_the_seeding_shortcut_is_off_when_it_is_not_numpys(monkeypatch):
+    from twin.physics import seedseq
+
+    monkeypatch.setattr(seedseq, "_CHECKED", [])
+    monkeypatch.setattr(seedseq, "_HB_MUL", seedseq._HB_MUL + np.uint32(2))
+    assert not seedseq.seeding_is_numpys()
+
+
+def test_schedule_blocks_without_the_seeding_shortcut_are_the_same(monkeypatch):
+    """A numpy whose seeding failed ``seeding_is_numpys`` builds each block's generator."""
+    from twin.physics import seedseq
+
+    fast = TagSchedule(seed=2**40 + 9, phase_s=0.2)
+    want = [fast._block(b) for b in (0, 3, 2**33)]
+    monkeypatch.setattr(seedseq, "_CHECKED", [False])
+    slow = TagSchedule(seed=2**40 + 9, phase_s=0.2)
+    monkeypatch.setattr(seedseq, "generator", None)
+    assert all(np.array_equal(slow._block(b), w) for b, w in zip((0, 3, 2**33), want))
+
+
 def test_window_overlap_by_width():
     s = TagSchedule(period_s=1.0, jitter_s=0.0, width_s=0.02, phase_s=0.5, seed=1)
     assert s.pulse_times(0.51, 0.6).tolist() == [0.5]  # started 10 ms before, still on
