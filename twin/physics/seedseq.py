@@ -22,14 +22,15 @@ _U53 = 1.0 / 9007199254740992.0
 _PCG_MULT = (2549297995355413924 << 64) + 4865540595714422341
 
 
-def _hash_consts(init: int, mult: int, n: int) -> list[int]:
+def hash_consts(init: int, mult: int, n: int) -> list[int]:
+    """SeedSequence's hashmix constants: ``init`` and ``n`` successive products by ``mult`` (uint32)."""
     out = [init]
     for _ in range(n):
         out.append((out[-1] * mult) & _M32)
     return out
 
 
-_HB = _hash_consts(0x8B51F9DD, 0x58F38DED, 8)  # generate_state's hashmix constants (8 uint32 words)
+_HB = hash_consts(0x8B51F9DD, 0x58F38DED, 8)  # generate_state's hashmix constants (8 uint32 words)
 
 
 _HB_PAIRS = tuple((_HB[i], _HB[i + 1]) for i in range(8))  # (xor, multiplier) of each state word

@@ -17,7 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from twin.physics import radio
-from twin.physics.seedseq import first_double, pcg_seeded, seed_pcg64
+from twin.physics.seedseq import first_double, hash_consts, pcg_seeded, seed_pcg64
 
 FA_SLOT_S = 64.0
 _EMPTY = (np.empty(0), np.empty(0))
@@ -31,19 +31,8 @@ _SALT_U64 = np.array(_SALTS, dtype=np.uint64)
 _U53 = 1.0 / 9007199254740992.0
 _U_MAX = 1.0 - _U53  # the largest double below 1: (2^53 - 1 + 0.5) 2^-53 would round to 1.0
 NORMAL_MAX = 8.209536151601387  # ndtri(_U_MAX): the largest normal draw of a PulseNoise (tested)
-
-
 _M32 = 0xFFFFFFFF
-
-
-def _hash_consts(init: int, mult: int, n: int) -> list[int]:
-    out = [init]
-    for _ in range(n):
-        out.append((out[-1] * mult) & _M32)
-    return out
-
-
-_HA = _hash_consts(0x43B0D7E5, 0x931E8875, 20)  # SeedSequence's hashmix constants, call by call (5 words: 20)
+_HA = hash_consts(0x43B0D7E5, 0x931E8875, 20)  # SeedSequence's hashmix constants, call by call (5 words: 20)
 _MIX_L, _MIX_R = 0xCA01F9DD, 0x4973F715
 
 
